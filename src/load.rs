@@ -1,0 +1,89 @@
+//! Reading users' files: every failure names the file, the line and what was wrong.
+
+use mmevo_systems::FieldError;
+use serde::de::DeserializeOwned;
+use std::fmt;
+use std::path::Path;
+
+/// Largest file mmevo reads, so a hostile file cannot exhaust memory.
+pub const MAX_FILE_BYTES: u64 = 256 * 1024 * 1024;
+
+/// An error the user can fix: printed as is, exit code 2.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UserError(pub String);
+
+impl fmt::Display for UserError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for UserError {}
+
+impl UserError {
+    pub fn in_file(path: &Path, err: impl fmt::Display) -> Self {
+        UserError(format!("{}: {err}", path.display()))
+    }
+    pub fn field(path: &Path, err: &FieldError) -> Self {
+        UserError(format!("{}: {err}", path.display()))
+    }
+}
+
+/// Reads a text file, refusing ones that are too large or not UTF-8.
+pub fn read_text(path: &Path) -> Result<String, UserError> {
+    let meta = std::fs::metadata(path)
+        .map_err(|e| UserError::in_file(path, format!("cannot read: {e}")))?;
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(UserError::in_file(
+            path,
+            format!(
+                "file is {} bytes; at most {MAX_FILE_BYTES} are read",
+                meta.len()
+            ),
+        ));
+    }
+    let bytes =
+        std::fs::read(path).map_err(|e| UserError::in_file(path, format!("cannot read: {e}")))?;
+    String::from_utf8(bytes).map_err(|e| UserError::in_file(path, format!("not UTF-8 text: {e}")))
+}
+
+/// Parses RON text; errors carry `line:column` and name the field when serde does.
+pub fn parse_ron<T: DeserializeOwned>(path: &Path, text: &str) -> Result<T, UserError> {
+    ron::Options::default()
+        .with_recursion_limit(64)
+        .from_str(text)
+        .map_err(|e| {
+            UserError(format!(
+                "{}:{}:{}: {}",
+                path.display(),
+                e.position.line,
+                e.position.col,
+                e.code
+            ))
+        })
+}
+
+/// Reads and parses a RON file.
+pub fn load_ron<T: DeserializeOwned>(path: &Path) -> Result<T, UserError> {
+    parse_ron(path, &read_text(path)?)
+}
+
+/// Writes a file atomically: a temporary file beside it, then a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::Write;
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path)
+}

@@ -1,0 +1,89 @@
+//! The think stage: every living monster's network is activated and a mode chosen.
+
+use crate::components::{Action, Brain, EpisodeId, Knockback, Monster, MonsterRecord, Senses};
+use crate::network::CompiledNetwork;
+use crate::table::EpisodeTable;
+use crate::{Parallel, each_mut};
+use bevy_ecs::prelude::*;
+use std::sync::Arc;
+
+/// The compiled networks of the batch, shared by every agent that uses them.
+#[derive(Resource, Clone)]
+pub struct Networks(pub Arc<Vec<CompiledNetwork>>);
+
+/// A non-finite output counts as 0; outputs are clamped to [-1, 1].
+#[inline]
+pub fn sanitize(x: f32) -> (f32, bool) {
+    if x.is_finite() {
+        (x.clamp(-1.0, 1.0), false)
+    } else {
+        (0.0, true)
+    }
+}
+
+/// One monster's think: activate, arbitrate, write the action. Returns the chosen mode.
+#[inline]
+pub fn think_one(
+    net: &CompiledNetwork,
+    state: &mut [f32],
+    inputs: &[f32],
+    task_index: usize,
+) -> (Action, u32) {
+    net.activate(state, inputs);
+    let mode = net.choose_mode(state, task_index);
+    let (turn, thrust) = net.mode_outputs(state, mode);
+    let (turn, bad_turn) = sanitize(turn);
+    let (thrust, bad_thrust) = sanitize(thrust);
+    (
+        Action {
+            turn,
+            thrust,
+            mode: mode as u8,
+        },
+        bad_turn as u32 + bad_thrust as u32,
+    )
+}
+
+/// A knocked-back monster's network still runs (its state advances) but its outputs are
+/// ignored by the move stage, and its mode is not counted as having driven it.
+pub fn think(
+    mut q: Query<
+        (
+            &EpisodeId,
+            &Senses,
+            &mut Brain,
+            &mut Action,
+            &mut MonsterRecord,
+            &Knockback,
+        ),
+        With<Monster>,
+    >,
+    nets: Res<Networks>,
+    table: Res<EpisodeTable>,
+    par: Res<Parallel>,
+) {
+    let nets = &nets.0;
+    let rows = &table.rows;
+    each_mut!(q, par, |(
+        ep,
+        senses,
+        mut brain,
+        mut action,
+        mut record,
+        kb,
+    )| {
+        let brain = &mut *brain;
+        let net = &nets[brain.net as usize];
+        let (a, bad) = think_one(
+            net,
+            &mut brain.state,
+            &senses.0,
+            rows[ep.0 as usize].task.index(),
+        );
+        *action = a;
+        if kb.counter == 0 {
+            record.mode_usage[a.mode as usize] += 1;
+            record.non_finite_outputs += bad;
+        }
+    });
+}

@@ -1,0 +1,220 @@
+//! Bat hits, contact hits, opponent respawn (the opponent's side), then hits and respawn
+//! applied to the monsters (their side).
+
+use crate::components::{
+    Body, Brain, EpisodeId, EpisodeRng, Health, Knockback, Monster, MonsterRecord, Opponent,
+    StepEvents, Swing, TeamSlot,
+};
+use crate::config::BattleConfig;
+use crate::geometry::{angle_of, bearing, dist2};
+use crate::table::{EpisodeRow, EpisodeTable, OpponentView};
+use crate::{Parallel, each_mut};
+use bevy_ecs::prelude::*;
+use glam::Vec2;
+use rand::Rng;
+use std::f32::consts::{FRAC_PI_2, TAU};
+
+/// Whether the bat sweeping from phase `from` to `to` hits a monster at `m`.
+#[inline]
+pub fn bat_sweeps(cfg: &BattleConfig, opp: &OpponentView, (from, to): (u8, u8), m: Vec2) -> bool {
+    let d = (m - opp.pos).length();
+    if d > cfg.bat_length + cfg.radius {
+        return false;
+    }
+    if d <= cfg.radius {
+        return true;
+    }
+    let delta = (cfg.radius / d).min(1.0).asin();
+    let b = bearing(opp.pos, opp.heading, m);
+    b >= cfg.bat_angle(from) - delta && b <= cfg.bat_angle(to) + delta
+}
+
+/// Start position of team slot `i`.
+#[inline]
+pub fn start_pos(cfg: &BattleConfig, slot: usize) -> Vec2 {
+    let a = slot as f32 * FRAC_PI_2;
+    Vec2::new(a.cos(), a.sin()) * cfg.spawn_distance
+}
+
+/// Start heading of team slot `i`: straight at the opponent's start (0, 0).
+#[inline]
+pub fn start_heading(cfg: &BattleConfig, slot: usize) -> f32 {
+    angle_of(-start_pos(cfg, slot))
+}
+
+/// A fresh opponent heading from the episode's generator, uniform in [0, 2pi).
+#[inline]
+pub fn draw_heading(rng: &mut impl Rng) -> f32 {
+    rng.random::<f32>() * TAU
+}
+
+/// The opponent's side of the step, after movement: who the bat hits, which monster deals a
+/// contact hit, and the opponent's death and respawn.
+#[allow(clippy::too_many_arguments)]
+pub fn strike_one(
+    cfg: &BattleConfig,
+    row: &EpisodeRow,
+    body: &mut Body,
+    hp: &mut Health,
+    kb: &mut Knockback,
+    swing: Option<&mut Swing>,
+    rng: &mut impl Rng,
+) -> StepEvents {
+    let mut ev = StepEvents::default();
+    let opp = &row.opponent;
+    if let Some(sweep) = opp.sweep {
+        for (j, m) in row.monsters.iter().enumerate() {
+            if m.alive && !m.invulnerable && bat_sweeps(cfg, opp, sweep, m.pos) {
+                ev.bat_hit[j] = true;
+            }
+        }
+    }
+    if kb.invulnerable {
+        return ev;
+    }
+    let reach2 = (2.0 * cfg.radius) * (2.0 * cfg.radius);
+    let mut best: Option<(usize, f32)> = None;
+    for (j, m) in row.monsters.iter().enumerate() {
+        // "Not knocked back": in control this step and not just hit by the bat.
+        if !m.alive || m.invulnerable || ev.bat_hit[j] {
+            continue;
+        }
+        let d = dist2(body.pos, m.pos);
+        if d < reach2 && best.is_none_or(|(_, bd)| d < bd) {
+            best = Some((j, d));
+        }
+    }
+    let Some((j, _)) = best else { return ev };
+    ev.contact = Some(j as u8);
+    hp.0 -= cfg.damage;
+    kb.counter = cfg.knockback_steps as u8;
+    body.heading = angle_of(row.monsters[j].pos - body.pos);
+    let swing = swing.map(|s| {
+        s.phase = 0;
+        s.sweep = None;
+        s
+    });
+    if hp.0 <= 0 {
+        ev.respawn = true;
+        hp.0 = cfg.health;
+        body.pos = Vec2::ZERO;
+        body.heading = draw_heading(rng);
+        kb.counter = 0;
+        if let Some(s) = swing {
+            s.phase = 0;
+        }
+    }
+    ev
+}
+
+pub fn strike(
+    mut q: Query<
+        (
+            &EpisodeId,
+            &mut Body,
+            &mut Health,
+            &mut Knockback,
+            Option<&mut Swing>,
+            &mut StepEvents,
+            &mut EpisodeRng,
+        ),
+        With<Opponent>,
+    >,
+    table: Res<EpisodeTable>,
+    cfg: Res<crate::Config>,
+    par: Res<Parallel>,
+) {
+    let rows = &table.rows;
+    let cfg = &cfg.0;
+    each_mut!(q, par, |(
+        ep,
+        mut body,
+        mut hp,
+        mut kb,
+        swing,
+        mut events,
+        mut rng,
+    )| {
+        let swing = swing.map(|s| s.into_inner());
+        *events = strike_one(
+            cfg,
+            &rows[ep.0 as usize],
+            &mut body,
+            &mut hp,
+            &mut kb,
+            swing,
+            &mut rng.0,
+        );
+    });
+}
+
+/// The monsters' side: bat hits land (damage, knockback, facing the fighter); on the opponent's
+/// respawn every surviving monster returns to its start slot with its network state reset.
+#[allow(clippy::too_many_arguments)]
+pub fn take_hit_one(
+    cfg: &BattleConfig,
+    row: &EpisodeRow,
+    slot: usize,
+    body: &mut Body,
+    hp: &mut Health,
+    kb: &mut Knockback,
+    state: &mut [f32],
+    record: &mut MonsterRecord,
+) {
+    if row.events.bat_hit[slot] {
+        hp.0 -= cfg.damage;
+        record.damage_taken += cfg.damage;
+        kb.counter = cfg.knockback_steps as u8;
+        body.heading = angle_of(row.opponent.pos - body.pos);
+    }
+    if hp.0 > 0 && row.events.respawn {
+        body.pos = start_pos(cfg, slot);
+        body.heading = start_heading(cfg, slot);
+        kb.counter = 0;
+        state.fill(0.0);
+    }
+}
+
+pub fn take_hits(
+    mut q: Query<
+        (
+            &EpisodeId,
+            &TeamSlot,
+            &mut Body,
+            &mut Health,
+            &mut Knockback,
+            &mut Brain,
+            &mut MonsterRecord,
+        ),
+        With<Monster>,
+    >,
+    table: Res<EpisodeTable>,
+    cfg: Res<crate::Config>,
+    par: Res<Parallel>,
+) {
+    let rows = &table.rows;
+    let cfg = &cfg.0;
+    each_mut!(q, par, |(
+        ep,
+        slot,
+        mut body,
+        mut hp,
+        mut kb,
+        mut brain,
+        mut record,
+    )| {
+        let row = &rows[ep.0 as usize];
+        if row.events.bat_hit[slot.0 as usize] || row.events.respawn {
+            take_hit_one(
+                cfg,
+                row,
+                slot.0 as usize,
+                &mut body,
+                &mut hp,
+                &mut kb,
+                &mut brain.state,
+                &mut record,
+            );
+        }
+    });
+}

@@ -1,0 +1,116 @@
+//! Components of the Battle world: what every agent carries.
+
+use bevy_ecs::prelude::*;
+use glam::Vec2;
+
+/// Index of the episode an agent belongs to (its row in the [`EpisodeTable`](crate::EpisodeTable)).
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq)]
+pub struct EpisodeId(pub u32);
+
+/// A monster's team slot, 0..3.
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TeamSlot(pub u8);
+
+/// Marks an evolved, network-driven agent.
+#[derive(Component, Clone, Copy, Debug, Default)]
+pub struct Monster;
+
+/// Marks the scripted opponent of an episode.
+#[derive(Component, Clone, Copy, Debug, Default)]
+pub struct Opponent;
+
+/// Fight: the opponent chases the nearest monster in front and swings a bat.
+#[derive(Component, Clone, Copy, Debug, Default)]
+pub struct Fighter;
+
+/// Flight: the opponent backs away from the nearest monster.
+#[derive(Component, Clone, Copy, Debug, Default)]
+pub struct Prey;
+
+/// Position and heading on the plane.
+#[derive(Component, Clone, Copy, Debug, PartialEq)]
+pub struct Body {
+    pub pos: Vec2,
+    pub heading: f32,
+}
+
+/// Top speed of an agent in control (u/step).
+#[derive(Component, Clone, Copy, Debug, PartialEq)]
+pub struct Speed(pub f32);
+
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Health(pub i32);
+
+/// Knockback counter: while above 0 at the start of a step the agent is pushed backward,
+/// ignores its controller and cannot be damaged during that step.
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Knockback {
+    pub counter: u8,
+    /// Whether the counter was above 0 at the start of this step (set by the move stage).
+    pub invulnerable: bool,
+}
+
+/// A controller's wish for this step; `mode` is the network mode that produced it.
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq)]
+pub struct Action {
+    pub turn: f32,
+    pub thrust: f32,
+    pub mode: u8,
+}
+
+/// The bat's swing. `sweep` is the phase pair swept on this step, if any.
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Swing {
+    pub phase: u8,
+    pub sweep: Option<(u8, u8)>,
+}
+
+/// The 38 sensor values of a monster for this step.
+#[derive(Component, Clone, Copy, Debug, PartialEq)]
+pub struct Senses(pub [f32; crate::N_INPUTS]);
+
+impl Default for Senses {
+    fn default() -> Self {
+        Senses([0.0; crate::N_INPUTS])
+    }
+}
+
+/// A monster's brain: which compiled network drives it, and its own node values.
+#[derive(Component, Clone, Debug, PartialEq)]
+pub struct Brain {
+    pub net: u32,
+    pub state: Vec<f32>,
+}
+
+/// What a monster accumulates over its trial.
+#[derive(Component, Clone, Debug, Default, PartialEq)]
+pub struct MonsterRecord {
+    pub damage_taken: i32,
+    /// Steps in which each mode drove this monster (steps in control only).
+    pub mode_usage: Vec<u32>,
+    /// Network outputs that were not finite and were counted as 0.
+    pub non_finite_outputs: u32,
+}
+
+/// What happened in the current step around an opponent: written by the strike stage.
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct StepEvents {
+    /// Slots hit by the bat in this step.
+    pub bat_hit: [bool; 4],
+    /// The slot that dealt a contact hit in this step.
+    pub contact: Option<u8>,
+    /// Whether the opponent was killed and respawned.
+    pub respawn: bool,
+    /// Slots that died in this step (filled by the settle stage).
+    pub deaths: [bool; 4],
+    /// Whether the prey escaped (Flight).
+    pub escape: bool,
+}
+
+/// The generator of one episode; lives on its opponent.
+#[derive(Component, Clone, Debug)]
+pub struct EpisodeRng(pub rand_pcg::Pcg64Mcg);
+
+/// Marks the agents of an episode whose trace is recorded.
+#[derive(Component, Clone, Copy, Debug, Default)]
+pub struct Traced;

@@ -1,0 +1,251 @@
+//! Task configuration: every number of `battle.md` as a field with the spec's default.
+
+use serde::{Deserialize, Serialize};
+use std::f32::consts::PI;
+use std::fmt;
+
+/// The task an episode plays. Fight: the fighter with its bat; Flight: the prey.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Task {
+    Fight,
+    Flight,
+}
+
+impl Task {
+    /// Index used by multitask networks (Fight = 0, Flight = 1).
+    pub fn index(self) -> usize {
+        match self {
+            Task::Fight => 0,
+            Task::Flight => 1,
+        }
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            Task::Fight => "fight",
+            Task::Flight => "flight",
+        }
+    }
+    /// The per-trial objectives of this task, as (name, minimum, goal).
+    pub fn objectives(self, cfg: &BattleConfig) -> Vec<ObjectiveSpec> {
+        match self {
+            Task::Fight => vec![
+                ObjectiveSpec::new("damage_dealt", 0.0, cfg.goals.damage_dealt),
+                ObjectiveSpec::new(
+                    "damage_received",
+                    -(cfg.health as f32),
+                    cfg.goals.damage_received,
+                ),
+                ObjectiveSpec::new("time_alive", 0.0, cfg.goals.time_alive),
+            ],
+            Task::Flight => vec![ObjectiveSpec::new(
+                "flight_damage_dealt",
+                0.0,
+                cfg.goals.flight_damage_dealt,
+            )],
+        }
+    }
+}
+
+impl std::str::FromStr for Task {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "fight" => Ok(Task::Fight),
+            "flight" => Ok(Task::Flight),
+            other => Err(format!(
+                "unknown task `{other}`: expected `fight` or `flight`"
+            )),
+        }
+    }
+}
+
+/// An objective: its name, the lowest score it can take, and its goal.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ObjectiveSpec {
+    pub name: String,
+    pub minimum: f32,
+    pub goal: f32,
+}
+
+impl ObjectiveSpec {
+    pub fn new(name: &str, minimum: f32, goal: f32) -> Self {
+        ObjectiveSpec {
+            name: name.to_string(),
+            minimum,
+            goal,
+        }
+    }
+}
+
+/// Goals of the four objectives (battle.md, "Objectives and goals").
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Goals {
+    pub damage_dealt: f32,
+    pub damage_received: f32,
+    pub time_alive: f32,
+    pub flight_damage_dealt: f32,
+}
+
+impl Default for Goals {
+    fn default() -> Self {
+        Goals {
+            damage_dealt: 50.0,
+            damage_received: -20.0,
+            time_alive: 540.0,
+            flight_damage_dealt: 100.0,
+        }
+    }
+}
+
+/// The Battle domain's world, physics, opponents and sensors.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BattleConfig {
+    /// Steps per trial `T`.
+    pub steps: u32,
+    /// Radius of every agent's disc.
+    pub radius: f32,
+    /// Monster top speed `v` (u/step); the opponent moves at `level_speed * v`.
+    pub monster_speed: f32,
+    /// Top turn rate `w` (rad/step) of every agent.
+    pub turn_rate: f32,
+    /// Health of monsters, fighter and prey.
+    pub health: i32,
+    /// Damage per hit.
+    pub damage: i32,
+    /// Steps of knockback after a hit.
+    pub knockback_steps: u32,
+    /// Backward speed while knocked back (u/step).
+    pub knockback_speed: f32,
+    /// Distance of the monsters' start slots from the opponent.
+    pub spawn_distance: f32,
+    /// Bat length `L`.
+    pub bat_length: f32,
+    /// Phases of one swing (`k = 0..swing_phases-1`, from -pi/2 to +pi/2).
+    pub swing_phases: u32,
+    /// Length of each of the 5 sensor rays.
+    pub ray_length: f32,
+    /// Angle between neighbouring rays (rays at 0, +a, -a, +2a, -2a).
+    pub ray_spacing: f32,
+    /// Margin added on every side of the monsters' box in the Flight escape rule.
+    pub escape_margin: f32,
+    /// Goals of the objectives.
+    pub goals: Goals,
+}
+
+impl Default for BattleConfig {
+    fn default() -> Self {
+        BattleConfig {
+            steps: 600,
+            radius: 10.0,
+            monster_speed: 2.0,
+            turn_rate: PI / 12.0,
+            health: 50,
+            damage: 10,
+            knockback_steps: 5,
+            knockback_speed: 4.0,
+            spawn_distance: 60.0,
+            bat_length: 35.0,
+            swing_phases: 11,
+            ray_length: 40.0,
+            ray_spacing: PI / 8.0,
+            escape_margin: 20.0,
+            goals: Goals::default(),
+        }
+    }
+}
+
+/// A value out of its allowed range, naming the field.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FieldError {
+    pub field: String,
+    pub message: String,
+}
+
+impl fmt::Display for FieldError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "field `{}`: {}", self.field, self.message)
+    }
+}
+
+impl std::error::Error for FieldError {}
+
+impl FieldError {
+    pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
+        FieldError {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// Checks that a float is finite and within `[lo, hi]`.
+pub fn check_range(field: &str, v: f32, lo: f32, hi: f32) -> Result<(), FieldError> {
+    if !v.is_finite() || v < lo || v > hi {
+        return Err(FieldError::new(
+            field,
+            format!("{v} is out of range: allowed [{lo}, {hi}]"),
+        ));
+    }
+    Ok(())
+}
+
+/// Checks that an integer is within `[lo, hi]`.
+pub fn check_int(field: &str, v: i64, lo: i64, hi: i64) -> Result<(), FieldError> {
+    if v < lo || v > hi {
+        return Err(FieldError::new(
+            field,
+            format!("{v} is out of range: allowed [{lo}, {hi}]"),
+        ));
+    }
+    Ok(())
+}
+
+impl BattleConfig {
+    /// Rejects values the physics cannot use, naming the field.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        check_int("steps", self.steps as i64, 1, 1_000_000)?;
+        check_range("radius", self.radius, 1e-3, 1e4)?;
+        check_range("monster_speed", self.monster_speed, 0.0, 1e4)?;
+        check_range("turn_rate", self.turn_rate, 0.0, PI)?;
+        check_int("health", self.health as i64, 1, 1_000_000)?;
+        check_int("damage", self.damage as i64, 1, 1_000_000)?;
+        check_int("knockback_steps", self.knockback_steps as i64, 0, 255)?;
+        check_range("knockback_speed", self.knockback_speed, 0.0, 1e4)?;
+        check_range("spawn_distance", self.spawn_distance, 0.0, 1e5)?;
+        check_range("bat_length", self.bat_length, 0.0, 1e4)?;
+        check_int("swing_phases", self.swing_phases as i64, 2, 1000)?;
+        check_range("ray_length", self.ray_length, 0.0, 1e4)?;
+        check_range("ray_spacing", self.ray_spacing, 0.0, PI / 2.0)?;
+        check_range("escape_margin", self.escape_margin, 0.0, 1e5)?;
+        for (name, v) in [
+            ("goals.damage_dealt", self.goals.damage_dealt),
+            ("goals.damage_received", self.goals.damage_received),
+            ("goals.time_alive", self.goals.time_alive),
+            ("goals.flight_damage_dealt", self.goals.flight_damage_dealt),
+        ] {
+            check_range(name, v, -1e9, 1e9)?;
+        }
+        Ok(())
+    }
+
+    /// Bat angle of swing phase `k` relative to the fighter's heading.
+    #[inline]
+    pub fn bat_angle(&self, k: u8) -> f32 {
+        -PI / 2.0 + k as f32 * (PI / (self.swing_phases - 1) as f32)
+    }
+
+    /// Ray angles from the heading, in input order: 0, +a, -a, +2a, -2a.
+    #[inline]
+    pub fn ray_angles(&self) -> [f32; 5] {
+        let a = self.ray_spacing;
+        [0.0, a, -a, 2.0 * a, -2.0 * a]
+    }
+}
+
+/// Checks an opponent level speed (fraction of the monster speed).
+pub fn check_level_speed(v: f32) -> Result<(), FieldError> {
+    check_range("level_speed", v, 0.0, 1.0)
+}

@@ -1,0 +1,152 @@
+//! Plane geometry of the Battle domain: angle wrapping, bearings, and ray tests.
+
+use glam::Vec2;
+use std::f32::consts::{PI, TAU};
+
+/// Maps an angle into (-pi, pi].
+#[inline]
+pub fn wrap(a: f32) -> f32 {
+    let x = a.rem_euclid(TAU);
+    // rem_euclid can round up to exactly TAU for tiny negative inputs.
+    let x = if x >= TAU { 0.0 } else { x };
+    if x > PI { x - TAU } else { x }
+}
+
+/// Direction of travel for a heading.
+#[inline]
+pub fn unit(heading: f32) -> Vec2 {
+    let (s, c) = heading.sin_cos();
+    Vec2::new(c, s)
+}
+
+/// Angle of the vector `d` (atan2 of its components).
+#[inline]
+pub fn angle_of(d: Vec2) -> f32 {
+    d.y.atan2(d.x)
+}
+
+/// `bearing(A, q)`: where point `q` lies as seen by an agent at `pos` facing `heading`.
+#[inline]
+pub fn bearing(pos: Vec2, heading: f32, q: Vec2) -> f32 {
+    wrap(angle_of(q - pos) - heading)
+}
+
+/// Squared distance; comparisons of "nearest" use it to avoid a square root.
+#[inline]
+pub fn dist2(a: Vec2, b: Vec2) -> f32 {
+    let d = b - a;
+    d.x * d.x + d.y * d.y
+}
+
+/// Whether the segment from `a` to `b` meets the closed disc of radius `r` at `c`.
+#[inline]
+pub fn segment_meets_disc(a: Vec2, b: Vec2, c: Vec2, r: f32) -> bool {
+    let ab = b - a;
+    let ac = c - a;
+    let len2 = ab.x * ab.x + ab.y * ab.y;
+    let t = if len2 > 0.0 {
+        ((ac.x * ab.x + ac.y * ab.y) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let closest = Vec2::new(a.x + ab.x * t, a.y + ab.y * t);
+    dist2(closest, c) <= r * r
+}
+
+#[inline]
+fn cross(a: Vec2, b: Vec2) -> f32 {
+    a.x * b.y - a.y * b.x
+}
+
+#[inline]
+fn on_segment(p: Vec2, q: Vec2, x: Vec2) -> bool {
+    x.x >= p.x.min(q.x) && x.x <= p.x.max(q.x) && x.y >= p.y.min(q.y) && x.y <= p.y.max(q.y)
+}
+
+/// Whether the closed segments `p1-p2` and `q1-q2` meet (touching counts).
+#[inline]
+pub fn segments_meet(p1: Vec2, p2: Vec2, q1: Vec2, q2: Vec2) -> bool {
+    let d1 = cross(q2 - q1, p1 - q1);
+    let d2 = cross(q2 - q1, p2 - q1);
+    let d3 = cross(p2 - p1, q1 - p1);
+    let d4 = cross(p2 - p1, q2 - p1);
+    if ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0))
+        && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0))
+    {
+        return true;
+    }
+    (d1 == 0.0 && on_segment(q1, q2, p1))
+        || (d2 == 0.0 && on_segment(q1, q2, p2))
+        || (d3 == 0.0 && on_segment(p1, p2, q1))
+        || (d4 == 0.0 && on_segment(p1, p2, q2))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wrap_maps_into_half_open_interval() {
+        assert_eq!(wrap(PI), PI);
+        assert_eq!(wrap(-PI), PI);
+        assert!((wrap(3.0 * PI) - PI).abs() < 1e-5);
+        assert!((wrap(0.5) - 0.5).abs() < 1e-7);
+        assert!((wrap(-0.5) + 0.5).abs() < 1e-7);
+        assert!((wrap(TAU + 0.25) - 0.25).abs() < 1e-5);
+        for i in -2000..2000 {
+            let w = wrap(i as f32 * 0.01);
+            assert!(w > -PI && w <= PI, "{w}");
+        }
+        assert_eq!(wrap(-1e-9), -1e-9);
+    }
+
+    #[test]
+    fn bearing_is_relative_to_heading() {
+        let b = bearing(Vec2::ZERO, 0.0, Vec2::new(0.0, 5.0));
+        assert!((b - PI / 2.0).abs() < 1e-6);
+        let b = bearing(Vec2::ZERO, PI / 2.0, Vec2::new(0.0, 5.0));
+        assert!(b.abs() < 1e-6);
+        let b = bearing(Vec2::new(1.0, 1.0), 0.0, Vec2::new(0.0, 1.0));
+        assert!((b - PI).abs() < 1e-6);
+    }
+
+    #[test]
+    fn segment_disc_and_segment_segment() {
+        let a = Vec2::ZERO;
+        let b = Vec2::new(40.0, 0.0);
+        assert!(segment_meets_disc(a, b, Vec2::new(45.0, 0.0), 10.0));
+        assert!(!segment_meets_disc(a, b, Vec2::new(51.0, 0.0), 10.0));
+        assert!(segment_meets_disc(a, b, Vec2::new(20.0, 10.0), 10.0));
+        assert!(!segment_meets_disc(a, b, Vec2::new(20.0, 10.5), 10.0));
+        assert!(segments_meet(
+            a,
+            b,
+            Vec2::new(20.0, -5.0),
+            Vec2::new(20.0, 5.0)
+        ));
+        assert!(!segments_meet(
+            a,
+            b,
+            Vec2::new(41.0, -5.0),
+            Vec2::new(41.0, 5.0)
+        ));
+        assert!(segments_meet(
+            a,
+            b,
+            Vec2::new(40.0, 0.0),
+            Vec2::new(41.0, 5.0)
+        ));
+        assert!(segments_meet(
+            a,
+            b,
+            Vec2::new(10.0, 0.0),
+            Vec2::new(50.0, 0.0)
+        ));
+        assert!(!segments_meet(
+            a,
+            b,
+            Vec2::new(10.0, 1.0),
+            Vec2::new(50.0, 1.0)
+        ));
+    }
+}

@@ -1,0 +1,73 @@
+//! mmevo's world: the Battle domain (Fight and Flight) as bevy_ecs components and systems,
+//! batched so thousands of episodes play at once in one `World`. Knows nothing about evolution.
+
+mod brain;
+mod combat;
+mod components;
+mod config;
+pub mod geometry;
+mod motion;
+mod network;
+mod opponents;
+pub mod sensors;
+mod table;
+mod trace;
+mod world;
+
+pub use brain::{Networks, sanitize, think_one};
+pub use combat::{bat_sweeps, draw_heading, start_heading, start_pos, strike_one, take_hit_one};
+pub use components::*;
+pub use config::{
+    BattleConfig, FieldError, Goals, ObjectiveSpec, Task, check_int, check_level_speed, check_range,
+};
+pub use motion::move_body;
+pub use network::{
+    Arbitration, CompiledMode, CompiledNetwork, LinkDesc, MAX_LINKS, MAX_NODES, MAX_WEIGHT,
+    ModeDesc, NetworkDesc, NodeDesc, NodeKind, random_network,
+};
+pub use opponents::{advance_swing, fighter_action, nearest_monster, prey_action, turn_towards};
+pub use table::{EndReason, EpisodeRow, EpisodeTable, MonsterView, OpponentView};
+pub use trace::{Frame, MonsterFrame, OpponentFrame, Trace, TraceEvent};
+pub use world::{Batch, BatchStats, EpisodeOutcome, EpisodeSpec, escaped, objectives, run_batch};
+
+use bevy_ecs::prelude::Resource;
+
+/// Inputs per monster in the Battle tasks.
+pub const N_INPUTS: usize = 38;
+
+/// The task configuration, as a world resource.
+#[derive(Resource, Clone)]
+pub struct Config(pub BattleConfig);
+
+/// Whether systems iterate in parallel (on the compute task pool) or on one thread.
+#[derive(Resource, Clone, Copy)]
+pub struct Parallel(pub bool);
+
+/// Iterates a query mutably, in parallel when the batch is parallel. The closure must be `Fn`:
+/// each item is computed from its own components and shared read-only data only, so the result
+/// does not depend on the thread count.
+#[macro_export]
+#[doc(hidden)]
+macro_rules! each_mut {
+    ($q:ident, $par:ident, $f:expr) => {{
+        if $par.0 {
+            $q.par_iter_mut().for_each($f)
+        } else {
+            $q.iter_mut().for_each($f)
+        }
+    }};
+}
+
+/// Sets up the compute task pool with `threads` threads (0: one per core) and returns the
+/// number it has. The pool is global to the process: once made, later calls return its size.
+pub fn init_threads(threads: usize) -> usize {
+    let n = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    };
+    bevy_tasks::ComputeTaskPool::get_or_init(|| {
+        bevy_tasks::TaskPoolBuilder::new().num_threads(n).build()
+    })
+    .thread_num()
+}

@@ -1,0 +1,508 @@
+//! Network descriptions and their compiled form: flat arrays, one pass per step.
+//!
+//! Node order is activation order. A link is recurrent when its target does not come after its
+//! source; activating nodes in order *in place* on one state array gives exactly the spec's
+//! semantics: a forward link reads a value already updated this pass, a recurrent link reads the
+//! value its source kept from the previous step.
+
+use crate::config::FieldError;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+
+/// What a node is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NodeKind {
+    Input,
+    Hidden,
+    Output,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NodeDesc {
+    pub id: u32,
+    pub kind: NodeKind,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkDesc {
+    pub source: u32,
+    pub target: u32,
+    pub weight: f32,
+}
+
+/// One output mode: the nodes whose values are `turn` and `thrust`, and its preference neuron.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModeDesc {
+    pub turn: u32,
+    pub thrust: u32,
+    #[serde(default)]
+    pub preference: Option<u32>,
+}
+
+/// How the mode that drives an agent is chosen each step.
+#[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Arbitration {
+    /// The mode with the highest preference output (ties: the lower mode). One mode: always it.
+    #[default]
+    Preference,
+    /// The task picks the mode (Fight = 0, Flight = 1).
+    Multitask,
+}
+
+/// A network as data: nodes in activation order (inputs first), links, modes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NetworkDesc {
+    pub nodes: Vec<NodeDesc>,
+    pub links: Vec<LinkDesc>,
+    pub modes: Vec<ModeDesc>,
+    #[serde(default)]
+    pub arbitration: Arbitration,
+}
+
+/// Largest network the engine accepts (nodes and links), so a hostile file cannot exhaust memory.
+pub const MAX_NODES: usize = 100_000;
+pub const MAX_LINKS: usize = 1_000_000;
+/// Largest weight magnitude accepted.
+pub const MAX_WEIGHT: f32 = 1e6;
+
+/// A compiled mode: indices into the node order.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CompiledMode {
+    pub turn: u32,
+    pub thrust: u32,
+    pub preference: Option<u32>,
+}
+
+/// A network compiled into flat arrays, shared by every agent that uses it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CompiledNetwork {
+    n_inputs: usize,
+    n_nodes: usize,
+    /// For non-input node `n_inputs + j`, its links are `link_start[j]..link_start[j + 1]`.
+    link_start: Vec<u32>,
+    link_source: Vec<u32>,
+    link_weight: Vec<f32>,
+    modes: Vec<CompiledMode>,
+    arbitration: Arbitration,
+    /// Output values reported in traces: per mode turn, thrust, then preference if any.
+    reported: Vec<u32>,
+}
+
+impl NetworkDesc {
+    /// Validates the description against a task's input count and compiles it.
+    pub fn compile(&self, n_inputs: usize) -> Result<CompiledNetwork, FieldError> {
+        if self.nodes.len() > MAX_NODES {
+            return Err(FieldError::new(
+                "nodes",
+                format!(
+                    "{} nodes: at most {MAX_NODES} are allowed",
+                    self.nodes.len()
+                ),
+            ));
+        }
+        if self.links.len() > MAX_LINKS {
+            return Err(FieldError::new(
+                "links",
+                format!(
+                    "{} links: at most {MAX_LINKS} are allowed",
+                    self.links.len()
+                ),
+            ));
+        }
+        let inputs = self
+            .nodes
+            .iter()
+            .filter(|n| n.kind == NodeKind::Input)
+            .count();
+        if inputs != n_inputs {
+            return Err(FieldError::new(
+                "nodes",
+                format!("the network has {inputs} input nodes but the task provides {n_inputs}"),
+            ));
+        }
+        let mut index = HashMap::with_capacity(self.nodes.len());
+        for (i, n) in self.nodes.iter().enumerate() {
+            if (n.kind == NodeKind::Input) != (i < n_inputs) {
+                return Err(FieldError::new(
+                    format!("nodes[{i}]"),
+                    "input nodes must come first, before every hidden and output node",
+                ));
+            }
+            if index.insert(n.id, i).is_some() {
+                return Err(FieldError::new(
+                    format!("nodes[{i}].id"),
+                    format!("duplicate node id {}", n.id),
+                ));
+            }
+        }
+        let n_nodes = self.nodes.len();
+        let node = |field: String, id: u32| -> Result<usize, FieldError> {
+            index
+                .get(&id)
+                .copied()
+                .ok_or_else(|| FieldError::new(field, format!("no node has id {id}")))
+        };
+        let mut per_target: Vec<Vec<(u32, f32)>> = vec![Vec::new(); n_nodes - n_inputs];
+        for (i, l) in self.links.iter().enumerate() {
+            let s = node(format!("links[{i}].source"), l.source)?;
+            let t = node(format!("links[{i}].target"), l.target)?;
+            if t < n_inputs {
+                return Err(FieldError::new(
+                    format!("links[{i}].target"),
+                    format!(
+                        "node {} is an input; links cannot lead into inputs",
+                        l.target
+                    ),
+                ));
+            }
+            if !l.weight.is_finite() || l.weight.abs() > MAX_WEIGHT {
+                return Err(FieldError::new(
+                    format!("links[{i}].weight"),
+                    format!(
+                        "{} is not a finite weight within [-{MAX_WEIGHT}, {MAX_WEIGHT}]",
+                        l.weight
+                    ),
+                ));
+            }
+            per_target[t - n_inputs].push((s as u32, l.weight));
+        }
+        if self.modes.is_empty() {
+            return Err(FieldError::new(
+                "modes",
+                "a network needs at least one mode",
+            ));
+        }
+        if self.modes.len() > 255 {
+            return Err(FieldError::new("modes", "at most 255 modes are allowed"));
+        }
+        let mut modes = Vec::with_capacity(self.modes.len());
+        let mut reported = Vec::new();
+        for (m, md) in self.modes.iter().enumerate() {
+            let out = |name: &str, id: u32| -> Result<u32, FieldError> {
+                let field = format!("modes[{m}].{name}");
+                let i = node(field.clone(), id)?;
+                if self.nodes[i].kind != NodeKind::Output {
+                    return Err(FieldError::new(
+                        field,
+                        format!("node {id} is not an output node"),
+                    ));
+                }
+                Ok(i as u32)
+            };
+            let cm = CompiledMode {
+                turn: out("turn", md.turn)?,
+                thrust: out("thrust", md.thrust)?,
+                preference: md.preference.map(|p| out("preference", p)).transpose()?,
+            };
+            reported.push(cm.turn);
+            reported.push(cm.thrust);
+            reported.extend(cm.preference);
+            modes.push(cm);
+        }
+        match self.arbitration {
+            Arbitration::Preference if modes.len() > 1 => {
+                if let Some(m) = modes.iter().position(|m| m.preference.is_none()) {
+                    return Err(FieldError::new(
+                        format!("modes[{m}].preference"),
+                        "with more than one mode and preference arbitration every mode needs a preference output",
+                    ));
+                }
+            }
+            Arbitration::Multitask if modes.len() < 2 => {
+                return Err(FieldError::new(
+                    "modes",
+                    "multitask arbitration needs one mode per task (Fight = 0, Flight = 1): at least 2",
+                ));
+            }
+            _ => {}
+        }
+        let mut link_start = Vec::with_capacity(per_target.len() + 1);
+        let mut link_source = Vec::with_capacity(self.links.len());
+        let mut link_weight = Vec::with_capacity(self.links.len());
+        link_start.push(0);
+        for links in &per_target {
+            for &(s, w) in links {
+                link_source.push(s);
+                link_weight.push(w);
+            }
+            link_start.push(link_source.len() as u32);
+        }
+        Ok(CompiledNetwork {
+            n_inputs,
+            n_nodes,
+            link_start,
+            link_source,
+            link_weight,
+            modes,
+            arbitration: self.arbitration,
+            reported,
+        })
+    }
+}
+
+impl CompiledNetwork {
+    pub fn n_inputs(&self) -> usize {
+        self.n_inputs
+    }
+    /// Length of an agent's state array.
+    pub fn n_nodes(&self) -> usize {
+        self.n_nodes
+    }
+    pub fn n_links(&self) -> usize {
+        self.link_source.len()
+    }
+    pub fn modes(&self) -> &[CompiledMode] {
+        &self.modes
+    }
+    pub fn arbitration(&self) -> Arbitration {
+        self.arbitration
+    }
+
+    /// One pass: inputs are copied into the state, then every other node in order.
+    #[inline]
+    pub fn activate(&self, state: &mut [f32], inputs: &[f32]) {
+        debug_assert_eq!(state.len(), self.n_nodes);
+        state[..self.n_inputs].copy_from_slice(&inputs[..self.n_inputs]);
+        for j in 0..self.n_nodes - self.n_inputs {
+            let lo = self.link_start[j] as usize;
+            let hi = self.link_start[j + 1] as usize;
+            let mut sum = 0.0f32;
+            for l in lo..hi {
+                sum += self.link_weight[l] * state[self.link_source[l] as usize];
+            }
+            state[self.n_inputs + j] = sum.tanh();
+        }
+    }
+
+    /// The mode that drives the agent this step, from the activated state.
+    #[inline]
+    pub fn choose_mode(&self, state: &[f32], task_index: usize) -> usize {
+        match self.arbitration {
+            Arbitration::Multitask => task_index.min(self.modes.len() - 1),
+            Arbitration::Preference => {
+                let mut best = 0;
+                let mut best_pref = f32::NEG_INFINITY;
+                for (m, mode) in self.modes.iter().enumerate() {
+                    let p = mode.preference.map_or(0.0, |p| state[p as usize]);
+                    // Strictly greater: ties go to the lower mode; NaN never wins.
+                    if p > best_pref || (m == 0 && !p.is_nan()) {
+                        best = m;
+                        best_pref = p;
+                    }
+                }
+                best
+            }
+        }
+    }
+
+    /// `(turn, thrust)` of mode `m` from the activated state.
+    #[inline]
+    pub fn mode_outputs(&self, state: &[f32], m: usize) -> (f32, f32) {
+        let mode = &self.modes[m];
+        (state[mode.turn as usize], state[mode.thrust as usize])
+    }
+
+    /// Output values in trace order: per mode turn, thrust, and preference if any.
+    pub fn reported_outputs(&self, state: &[f32]) -> Vec<f32> {
+        self.reported.iter().map(|&i| state[i as usize]).collect()
+    }
+}
+
+/// A random network of a given shape, for benchmarks and tests: `hidden` hidden nodes, one mode,
+/// `links` links of which `recurrent` are recurrent (target not after source).
+pub fn random_network(
+    rng: &mut impl rand::Rng,
+    n_inputs: usize,
+    hidden: usize,
+    links: usize,
+    recurrent: usize,
+) -> NetworkDesc {
+    let mut nodes: Vec<NodeDesc> = (0..n_inputs)
+        .map(|i| NodeDesc {
+            id: i as u32,
+            kind: NodeKind::Input,
+        })
+        .collect();
+    for h in 0..hidden {
+        nodes.push(NodeDesc {
+            id: (n_inputs + h) as u32,
+            kind: NodeKind::Hidden,
+        });
+    }
+    let turn = (n_inputs + hidden) as u32;
+    nodes.push(NodeDesc {
+        id: turn,
+        kind: NodeKind::Output,
+    });
+    nodes.push(NodeDesc {
+        id: turn + 1,
+        kind: NodeKind::Output,
+    });
+    let n = nodes.len();
+    let recurrent = recurrent.min(links);
+    let mut out = Vec::with_capacity(links);
+    for k in 0..links {
+        let (s, t) = if k < recurrent {
+            // target at or before source, target not an input
+            let t = rng.random_range(n_inputs..n);
+            let s = rng.random_range(t..n);
+            (s, t)
+        } else {
+            let t = rng.random_range(n_inputs..n);
+            let s = rng.random_range(0..t);
+            (s, t)
+        };
+        out.push(LinkDesc {
+            source: nodes[s].id,
+            target: nodes[t].id,
+            weight: rng.random_range(-1.0..1.0),
+        });
+    }
+    NetworkDesc {
+        nodes,
+        links: out,
+        modes: vec![ModeDesc {
+            turn,
+            thrust: turn + 1,
+            preference: None,
+        }],
+        arbitration: Arbitration::Preference,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tiny() -> NetworkDesc {
+        // inputs 0,1; hidden 2; outputs 3,4
+        NetworkDesc {
+            nodes: vec![
+                NodeDesc {
+                    id: 0,
+                    kind: NodeKind::Input,
+                },
+                NodeDesc {
+                    id: 1,
+                    kind: NodeKind::Input,
+                },
+                NodeDesc {
+                    id: 2,
+                    kind: NodeKind::Hidden,
+                },
+                NodeDesc {
+                    id: 3,
+                    kind: NodeKind::Output,
+                },
+                NodeDesc {
+                    id: 4,
+                    kind: NodeKind::Output,
+                },
+            ],
+            links: vec![
+                LinkDesc {
+                    source: 0,
+                    target: 2,
+                    weight: 0.5,
+                },
+                LinkDesc {
+                    source: 2,
+                    target: 3,
+                    weight: 2.0,
+                },
+                LinkDesc {
+                    source: 3,
+                    target: 2,
+                    weight: 1.0,
+                }, // recurrent
+                LinkDesc {
+                    source: 1,
+                    target: 4,
+                    weight: -1.0,
+                },
+            ],
+            modes: vec![ModeDesc {
+                turn: 3,
+                thrust: 4,
+                preference: None,
+            }],
+            arbitration: Arbitration::Preference,
+        }
+    }
+
+    #[test]
+    fn forward_links_cross_the_network_in_one_pass_and_recurrent_links_read_the_previous_step() {
+        let net = tiny().compile(2).unwrap();
+        let mut s = vec![0.0; 5];
+        net.activate(&mut s, &[1.0, 0.5]);
+        let h = (0.5f32).tanh();
+        let o = (2.0 * h).tanh();
+        assert_eq!(s[2], h);
+        assert_eq!(s[3], o);
+        assert_eq!(s[4], (-0.5f32).tanh());
+        net.activate(&mut s, &[1.0, 0.5]);
+        let h2 = (0.5f32 + 1.0 * o).tanh();
+        assert_eq!(s[2], h2);
+        assert_eq!(s[3], (2.0 * h2).tanh());
+    }
+
+    #[test]
+    fn compile_rejects_bad_networks_naming_the_field() {
+        let mut d = tiny();
+        d.links[1].target = 99;
+        assert_eq!(d.compile(2).unwrap_err().field, "links[1].target");
+        let mut d = tiny();
+        d.links[0].weight = f32::NAN;
+        assert_eq!(d.compile(2).unwrap_err().field, "links[0].weight");
+        assert_eq!(tiny().compile(38).unwrap_err().field, "nodes");
+        let mut d = tiny();
+        d.nodes[3].id = 2;
+        assert_eq!(d.compile(2).unwrap_err().field, "nodes[3].id");
+        let mut d = tiny();
+        d.links[0].target = 1;
+        assert_eq!(d.compile(2).unwrap_err().field, "links[0].target");
+        let mut d = tiny();
+        d.modes[0].turn = 2;
+        assert_eq!(d.compile(2).unwrap_err().field, "modes[0].turn");
+    }
+
+    #[test]
+    fn preference_arbitration_picks_highest_and_ties_go_to_the_lower_mode() {
+        let mut d = tiny();
+        d.nodes.push(NodeDesc {
+            id: 5,
+            kind: NodeKind::Output,
+        });
+        d.nodes.push(NodeDesc {
+            id: 6,
+            kind: NodeKind::Output,
+        });
+        d.modes = vec![
+            ModeDesc {
+                turn: 3,
+                thrust: 4,
+                preference: Some(5),
+            },
+            ModeDesc {
+                turn: 4,
+                thrust: 3,
+                preference: Some(6),
+            },
+        ];
+        let net = d.compile(2).unwrap();
+        let mut s = vec![0.0, 0.0, 0.0, 0.1, 0.2, 0.3, 0.3];
+        assert_eq!(net.choose_mode(&s, 0), 0);
+        s[6] = 0.31;
+        assert_eq!(net.choose_mode(&s, 0), 1);
+        s[5] = f32::NAN;
+        assert_eq!(net.choose_mode(&s, 0), 1);
+        assert_eq!(net.mode_outputs(&s, 1), (0.2, 0.1));
+        assert_eq!(net.reported_outputs(&s).len(), 6);
+    }
+}

@@ -1,0 +1,696 @@
+//! The batch: many episodes in one `World`, stepped stage by stage until the last one ends.
+
+use crate::brain::Networks;
+use crate::combat::{draw_heading, start_heading, start_pos};
+use crate::components::*;
+use crate::config::{BattleConfig, FieldError, Task, check_level_speed};
+use crate::network::CompiledNetwork;
+use crate::table::{EndReason, EpisodeRow, EpisodeTable, MonsterView, OpponentView};
+use crate::trace::{Frame, MonsterFrame, OpponentFrame, Trace, TraceEvent};
+use crate::{Config, N_INPUTS, Parallel};
+use bevy_ecs::prelude::*;
+use bevy_ecs::schedule::{IntoScheduleConfigs, ScheduleLabel, SingleThreadedExecutor};
+use glam::Vec2;
+use rand::SeedableRng;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// One episode to play: a task, the opponent's level speed, the network index of each of the
+/// 4 team slots, and the seed of its own generator.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EpisodeSpec {
+    pub task: Task,
+    pub level_speed: f32,
+    pub networks: [u32; 4],
+    pub seed: u64,
+    pub trace: bool,
+}
+
+/// What an episode produced.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EpisodeOutcome {
+    pub task: Task,
+    pub steps_run: u32,
+    pub end: EndReason,
+    /// In the order of [`Task::objectives`].
+    pub objectives: Vec<f32>,
+    pub damage_dealt: i32,
+    pub damage_taken: [i32; 4],
+    pub time_alive: [u32; 4],
+    pub mode_usage: [Vec<u32>; 4],
+    pub non_finite_outputs: u32,
+    pub trace: Option<Trace>,
+}
+
+/// Counters of a batch run, like rapier's per-stage timings.
+#[derive(Clone, Debug, Default)]
+pub struct BatchStats {
+    pub episodes: usize,
+    pub steps: u32,
+    pub monster_steps: u64,
+    pub build_seconds: f64,
+    pub run_seconds: f64,
+    /// Seconds spent in each stage, in step order.
+    pub stage_seconds: Vec<(&'static str, f64)>,
+    /// Entities spawned and bytes of component and table data per episode (networks aside).
+    pub bytes_per_episode: usize,
+}
+
+#[derive(Resource, Default)]
+struct Finished {
+    outcomes: Vec<Option<EpisodeOutcome>>,
+    running: usize,
+    monster_steps: u64,
+}
+
+#[derive(Resource, Default)]
+struct Traces {
+    traces: Vec<Option<Trace>>,
+    /// Traces still being recorded.
+    active: usize,
+}
+
+#[derive(Clone, Debug, PartialEq, Eq, Hash, ScheduleLabel)]
+struct StageLabel(&'static str);
+
+/// One stage of the step: a named schedule of systems, timed as a unit.
+struct Stage {
+    name: &'static str,
+    schedule: Schedule,
+    seconds: f64,
+}
+
+fn stage<M>(
+    name: &'static str,
+    systems: impl IntoScheduleConfigs<bevy_ecs::system::ScheduleSystem, M>,
+) -> Stage {
+    let mut schedule = Schedule::new(StageLabel(name));
+    schedule.set_executor(SingleThreadedExecutor::new());
+    schedule.add_systems(systems);
+    Stage {
+        name,
+        schedule,
+        seconds: 0.0,
+    }
+}
+
+/// The order of one step (battle.md, "One step, in order"), in one place.
+fn step_stages() -> Vec<Stage> {
+    use crate::{brain, combat, motion, opponents, sensors};
+    vec![
+        // 1. Sense, from the start-of-step state in the table.
+        stage(
+            "sense",
+            (
+                sensors::sense_opponent,
+                sensors::sense_flags,
+                sensors::sense_teammates,
+                sensors::sense_rays,
+            )
+                .chain(),
+        ),
+        // 2. Think.
+        stage("think", brain::think),
+        stage("trace_inputs", trace_inputs),
+        // 3. Decide the opponent's action from the same state.
+        stage(
+            "decide",
+            (opponents::decide_fighter, opponents::decide_prey).chain(),
+        ),
+        // 4. Move every agent; the fighter's swing advances.
+        stage("move", (motion::move_agents, opponents::swing_bats).chain()),
+        stage("snapshot_moved", snapshot_moved),
+        // 5-6. Bat and contact hits, opponent respawn.
+        stage("strike", combat::strike),
+        stage("snapshot_events", snapshot_events),
+        // 5, 7. Hits land on monsters; respawn resets them.
+        stage("take_hits", combat::take_hits),
+        // 7-9. Deaths, end checks, flags for the next step.
+        stage("settle", settle),
+    ]
+}
+
+/// Copies post-move state into the table for the strike stage.
+fn snapshot_moved(
+    monsters: Query<(&EpisodeId, &TeamSlot, &Body, &Knockback), With<Monster>>,
+    opponents: Query<(&EpisodeId, &Body, &Knockback, Option<&Swing>), With<Opponent>>,
+    mut table: ResMut<EpisodeTable>,
+) {
+    let rows = &mut table.rows;
+    for (ep, slot, body, kb) in &monsters {
+        let m = &mut rows[ep.0 as usize].monsters[slot.0 as usize];
+        m.pos = body.pos;
+        m.heading = body.heading;
+        m.knockback = kb.counter;
+        m.invulnerable = kb.invulnerable;
+    }
+    for (ep, body, kb, swing) in &opponents {
+        let o = &mut rows[ep.0 as usize].opponent;
+        o.pos = body.pos;
+        o.heading = body.heading;
+        o.knockback = kb.counter;
+        o.invulnerable = kb.invulnerable;
+        o.sweep = swing.and_then(|s| s.sweep);
+    }
+}
+
+/// Copies the strike stage's events into the table: they are this step's flags.
+fn snapshot_events(
+    opponents: Query<(&EpisodeId, &StepEvents), With<Opponent>>,
+    mut table: ResMut<EpisodeTable>,
+) {
+    let rows = &mut table.rows;
+    for (ep, ev) in &opponents {
+        rows[ep.0 as usize].events = *ev;
+    }
+}
+
+/// Deaths, damage accounting, end checks, traces; leaves the table holding the next step's start
+/// state. Ended episodes give their results and are despawned, so they stop costing time.
+#[allow(clippy::too_many_arguments)]
+fn settle(
+    mut commands: Commands,
+    monsters: Query<
+        (
+            Entity,
+            &EpisodeId,
+            &TeamSlot,
+            &Body,
+            &Knockback,
+            &Health,
+            &MonsterRecord,
+        ),
+        With<Monster>,
+    >,
+    opponents: Query<
+        (
+            Entity,
+            &EpisodeId,
+            &Body,
+            &Knockback,
+            &Health,
+            Option<&Swing>,
+            Has<Prey>,
+        ),
+        With<Opponent>,
+    >,
+    mut table: ResMut<EpisodeTable>,
+    mut finished: ResMut<Finished>,
+    mut traces: ResMut<Traces>,
+    cfg: Res<Config>,
+) {
+    let cfg = &cfg.0;
+    let rows = &mut table.rows;
+    let finished = &mut *finished;
+    let mut monster_steps = 0u64;
+    for (e, ep, slot, body, kb, hp, record) in &monsters {
+        monster_steps += 1;
+        let row = &mut rows[ep.0 as usize];
+        let s = slot.0 as usize;
+        let m = &mut row.monsters[s];
+        m.pos = body.pos;
+        m.heading = body.heading;
+        m.knockback = kb.counter;
+        m.hp = hp.0;
+        if hp.0 <= 0 {
+            m.alive = false;
+            row.death_step[s] = Some(row.steps_run);
+            row.events.deaths[s] = true;
+            let out =
+                finished.outcomes[ep.0 as usize].get_or_insert_with(|| blank_outcome(row.task));
+            take_record(out, s, record);
+            commands.entity(e).despawn();
+        }
+    }
+    finished.monster_steps += monster_steps;
+    for (opp_e, ep, body, kb, hp, swing, prey) in &opponents {
+        let i = ep.0 as usize;
+        let row = &mut rows[i];
+        let o = &mut row.opponent;
+        o.pos = body.pos;
+        o.heading = body.heading;
+        o.knockback = kb.counter;
+        o.hp = hp.0;
+        o.swing_phase = swing.map_or(0, |s| s.phase);
+        if row.events.contact.is_some() {
+            row.damage_dealt += cfg.damage;
+        }
+        row.steps_run += 1;
+        let alive = row.monsters.iter().filter(|m| m.alive).count();
+        row.end = if alive == 0 && !prey {
+            Some(EndReason::AllDead)
+        } else if prey && escaped(cfg, &row.opponent.pos, &row.monsters) {
+            row.events.escape = true;
+            Some(EndReason::Escape)
+        } else if row.steps_run >= cfg.steps {
+            Some(EndReason::Time)
+        } else {
+            None
+        };
+        row.running = row.end.is_none();
+        if let Some(tr) = traces.traces[i].as_mut() {
+            let frame = tr.frames.last_mut().expect("trace frame of this step");
+            frame.events = step_events(&row.events);
+            if !row.running {
+                tr.frames.push(state_frame(row));
+            }
+        }
+        let Some(end) = row.end else { continue };
+        finished.running -= 1;
+        let out = finished.outcomes[i].get_or_insert_with(|| blank_outcome(row.task));
+        for s in 0..4 {
+            if row.monsters[s].alive {
+                let e = row.monster_entities[s];
+                let (.., record) = monsters.get(e).expect("a living monster is in the world");
+                take_record(out, s, record);
+                commands.entity(e).despawn();
+            }
+            out.time_alive[s] = row.death_step[s].unwrap_or(cfg.steps);
+        }
+        commands.entity(opp_e).despawn();
+        out.steps_run = row.steps_run;
+        out.end = end;
+        out.damage_dealt = row.damage_dealt;
+        out.objectives = objectives(row.task, out);
+        if let Some(mut tr) = traces.traces[i].take() {
+            tr.steps_run = out.steps_run;
+            tr.end = end.name().to_string();
+            for (spec, v) in row.task.objectives(cfg).iter().zip(&out.objectives) {
+                tr.objectives
+                    .insert(spec.name.clone(), serde_json::json!(*v));
+            }
+            out.trace = Some(tr);
+            traces.active -= 1;
+        }
+    }
+}
+
+fn take_record(out: &mut EpisodeOutcome, slot: usize, record: &MonsterRecord) {
+    out.damage_taken[slot] = record.damage_taken;
+    out.mode_usage[slot] = record.mode_usage.clone();
+    out.non_finite_outputs += record.non_finite_outputs;
+}
+
+/// The Flight escape rule: the prey is not strictly inside the living monsters' box grown by the margin.
+pub fn escaped(cfg: &BattleConfig, prey: &Vec2, monsters: &[MonsterView; 4]) -> bool {
+    let mut lo = Vec2::splat(f32::INFINITY);
+    let mut hi = Vec2::splat(f32::NEG_INFINITY);
+    let mut any = false;
+    for m in monsters.iter().filter(|m| m.alive) {
+        lo = lo.min(m.pos);
+        hi = hi.max(m.pos);
+        any = true;
+    }
+    if !any {
+        return true;
+    }
+    let g = cfg.escape_margin;
+    let inside = prey.x > lo.x - g && prey.x < hi.x + g && prey.y > lo.y - g && prey.y < hi.y + g;
+    !inside
+}
+
+fn blank_outcome(task: Task) -> EpisodeOutcome {
+    EpisodeOutcome {
+        task,
+        steps_run: 0,
+        end: EndReason::Time,
+        objectives: Vec::new(),
+        damage_dealt: 0,
+        damage_taken: [0; 4],
+        time_alive: [0; 4],
+        mode_usage: Default::default(),
+        non_finite_outputs: 0,
+        trace: None,
+    }
+}
+
+/// The per-trial objectives (battle.md), in the task's order.
+pub fn objectives(task: Task, out: &EpisodeOutcome) -> Vec<f32> {
+    match task {
+        Task::Fight => {
+            let taken: i32 = out.damage_taken.iter().sum();
+            let alive: u32 = out.time_alive.iter().sum();
+            vec![
+                out.damage_dealt as f32,
+                -(taken as f32) / 4.0,
+                alive as f32 / 4.0,
+            ]
+        }
+        Task::Flight => vec![out.damage_dealt as f32],
+    }
+}
+
+fn step_events(ev: &StepEvents) -> Vec<TraceEvent> {
+    let mut out = Vec::new();
+    let e = |kind: &str, slot: Option<u8>| TraceEvent {
+        kind: kind.to_string(),
+        slot,
+    };
+    for (s, &hit) in ev.bat_hit.iter().enumerate() {
+        if hit {
+            out.push(e("bat_hit", Some(s as u8)));
+        }
+    }
+    if let Some(s) = ev.contact {
+        out.push(e("contact_hit", Some(s)));
+    }
+    for (s, &d) in ev.deaths.iter().enumerate() {
+        if d {
+            out.push(e("monster_death", Some(s as u8)));
+        }
+    }
+    if ev.respawn {
+        out.push(e("respawn", None));
+    }
+    if ev.escape {
+        out.push(e("escape", None));
+    }
+    out
+}
+
+fn state_frame(row: &EpisodeRow) -> Frame {
+    let o = &row.opponent;
+    Frame {
+        t: row.steps_run,
+        opponent: OpponentFrame {
+            x: o.pos.x,
+            y: o.pos.y,
+            heading: o.heading,
+            hp: o.hp,
+            knockback: o.knockback,
+            swing_phase: o.swing_phase,
+        },
+        monsters: row
+            .monsters
+            .iter()
+            .enumerate()
+            .map(|(s, m)| MonsterFrame {
+                slot: s as u8,
+                alive: m.alive,
+                x: m.pos.x,
+                y: m.pos.y,
+                heading: m.heading,
+                hp: m.hp,
+                knockback: m.knockback,
+                inputs: None,
+                outputs: None,
+                mode: None,
+            })
+            .collect(),
+        events: Vec::new(),
+    }
+}
+
+/// Opens this step's trace frame: the start-of-step state and what each monster sensed and chose.
+fn trace_inputs(
+    monsters: Query<
+        (&EpisodeId, &TeamSlot, &Senses, &Brain, &Action),
+        (With<Monster>, With<Traced>),
+    >,
+    nets: Res<Networks>,
+    table: Res<EpisodeTable>,
+    mut traces: ResMut<Traces>,
+) {
+    if traces.active == 0 {
+        return;
+    }
+    for (i, tr) in traces.traces.iter_mut().enumerate() {
+        if let Some(tr) = tr {
+            tr.frames.push(state_frame(&table.rows[i]));
+        }
+    }
+    for (ep, slot, senses, brain, action) in &monsters {
+        let Some(tr) = traces.traces[ep.0 as usize].as_mut() else {
+            continue;
+        };
+        let f = tr.frames.last_mut().expect("frame pushed above");
+        let m = &mut f.monsters[slot.0 as usize];
+        m.inputs = Some(senses.0.to_vec());
+        m.outputs = Some(nets.0[brain.net as usize].reported_outputs(&brain.state));
+        m.mode = Some(action.mode);
+    }
+}
+
+/// A batch of episodes in one world.
+pub struct Batch {
+    world: World,
+    stages: Vec<Stage>,
+    build_seconds: f64,
+    episodes: usize,
+}
+
+impl Batch {
+    /// Builds the world: one opponent and 4 monsters per episode.
+    pub fn new(
+        cfg: &BattleConfig,
+        networks: Arc<Vec<CompiledNetwork>>,
+        episodes: &[EpisodeSpec],
+        parallel: bool,
+    ) -> Result<Batch, FieldError> {
+        let t0 = Instant::now();
+        cfg.validate()?;
+        for (i, e) in episodes.iter().enumerate() {
+            check_level_speed(e.level_speed).map_err(|err| {
+                FieldError::new(format!("episodes[{i}].level_speed"), err.message)
+            })?;
+            for (s, &n) in e.networks.iter().enumerate() {
+                let Some(net) = networks.get(n as usize) else {
+                    return Err(FieldError::new(
+                        format!("episodes[{i}].networks[{s}]"),
+                        format!(
+                            "network {n} does not exist: the batch has {}",
+                            networks.len()
+                        ),
+                    ));
+                };
+                if net.n_inputs() != N_INPUTS {
+                    return Err(FieldError::new(
+                        format!("episodes[{i}].networks[{s}]"),
+                        format!(
+                            "network {n} has {} inputs; the Battle tasks provide {N_INPUTS}",
+                            net.n_inputs()
+                        ),
+                    ));
+                }
+            }
+        }
+        if episodes.len() > u32::MAX as usize {
+            return Err(FieldError::new(
+                "episodes",
+                "too many episodes in one batch",
+            ));
+        }
+        let mut world = World::new();
+        let mut rows = Vec::with_capacity(episodes.len());
+        let mut traces = Vec::with_capacity(episodes.len());
+        for (i, spec) in episodes.iter().enumerate() {
+            let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(spec.seed);
+            let heading = draw_heading(&mut rng);
+            let ep = EpisodeId(i as u32);
+            let opp_body = Body {
+                pos: Vec2::ZERO,
+                heading,
+            };
+            let mut opp = world.spawn((
+                Opponent,
+                ep,
+                opp_body,
+                Speed(spec.level_speed * cfg.monster_speed),
+                Health(cfg.health),
+                Knockback::default(),
+                Action::default(),
+                StepEvents::default(),
+                EpisodeRng(rng),
+            ));
+            match spec.task {
+                Task::Fight => opp.insert((Fighter, Swing::default())),
+                Task::Flight => opp.insert(Prey),
+            };
+            if spec.trace {
+                opp.insert(Traced);
+            }
+            let opponent_entity = opp.id();
+            let mut monster_entities = [Entity::PLACEHOLDER; 4];
+            let mut views = [MonsterView::default(); 4];
+            for s in 0..4 {
+                let net = &networks[spec.networks[s] as usize];
+                let body = Body {
+                    pos: start_pos(cfg, s),
+                    heading: start_heading(cfg, s),
+                };
+                let mut m = world.spawn((
+                    Monster,
+                    ep,
+                    TeamSlot(s as u8),
+                    body,
+                    Speed(cfg.monster_speed),
+                    Health(cfg.health),
+                    Knockback::default(),
+                    Action::default(),
+                    Senses::default(),
+                    Brain {
+                        net: spec.networks[s],
+                        state: vec![0.0; net.n_nodes()],
+                    },
+                    MonsterRecord {
+                        mode_usage: vec![0; net.modes().len()],
+                        ..Default::default()
+                    },
+                ));
+                if spec.trace {
+                    m.insert(Traced);
+                }
+                monster_entities[s] = m.id();
+                views[s] = MonsterView {
+                    pos: body.pos,
+                    heading: body.heading,
+                    alive: true,
+                    hp: cfg.health,
+                    knockback: 0,
+                    invulnerable: false,
+                };
+            }
+            rows.push(EpisodeRow {
+                task: spec.task,
+                level_speed: spec.level_speed,
+                seed: spec.seed,
+                running: true,
+                steps_run: 0,
+                end: None,
+                monsters: views,
+                opponent: OpponentView {
+                    pos: opp_body.pos,
+                    heading: opp_body.heading,
+                    hp: cfg.health,
+                    knockback: 0,
+                    invulnerable: false,
+                    has_bat: spec.task == Task::Fight,
+                    swing_phase: 0,
+                    sweep: None,
+                },
+                events: StepEvents::default(),
+                damage_dealt: 0,
+                death_step: [None; 4],
+                monster_entities,
+                opponent_entity,
+            });
+            traces.push(spec.trace.then(|| Trace {
+                task: spec.task.name().to_string(),
+                level_speed: spec.level_speed,
+                seed: spec.seed,
+                steps_run: 0,
+                end: String::new(),
+                frames: Vec::new(),
+                objectives: serde_json::Map::new(),
+            }));
+        }
+        world.insert_resource(EpisodeTable { rows });
+        let active = traces.iter().filter(|t| t.is_some()).count();
+        world.insert_resource(Traces { traces, active });
+        world.insert_resource(Finished {
+            outcomes: vec![None; episodes.len()],
+            running: episodes.len(),
+            monster_steps: 0,
+        });
+        world.insert_resource(Config(cfg.clone()));
+        world.insert_resource(Networks(networks));
+        world.insert_resource(Parallel(parallel));
+        Ok(Batch {
+            world,
+            stages: step_stages(),
+            build_seconds: t0.elapsed().as_secs_f64(),
+            episodes: episodes.len(),
+        })
+    }
+
+    /// Episodes still running.
+    pub fn running(&self) -> usize {
+        self.world.resource::<Finished>().running
+    }
+
+    /// Plays one step of every running episode.
+    pub fn step(&mut self) {
+        for st in &mut self.stages {
+            let t = Instant::now();
+            st.schedule.run(&mut self.world);
+            st.seconds += t.elapsed().as_secs_f64();
+        }
+    }
+
+    /// Plays until every episode has ended; returns one outcome per episode, in order.
+    pub fn run(mut self) -> (Vec<EpisodeOutcome>, BatchStats) {
+        let t0 = Instant::now();
+        let mut steps = 0;
+        while self.running() > 0 {
+            self.step();
+            steps += 1;
+        }
+        let run_seconds = t0.elapsed().as_secs_f64();
+        let bytes_per_episode = self.bytes_per_episode();
+        let mut finished = self.world.remove_resource::<Finished>().expect("finished");
+        let outcomes = finished
+            .outcomes
+            .iter_mut()
+            .map(|o| o.take().expect("every episode ended"))
+            .collect();
+        let stats = BatchStats {
+            episodes: self.episodes,
+            steps,
+            monster_steps: finished.monster_steps,
+            build_seconds: self.build_seconds,
+            run_seconds,
+            stage_seconds: self.stages.iter().map(|s| (s.name, s.seconds)).collect(),
+            bytes_per_episode,
+        };
+        (outcomes, stats)
+    }
+
+    /// Component and table bytes per episode, networks' shared arrays aside (brain state included).
+    fn bytes_per_episode(&self) -> usize {
+        use std::mem::size_of;
+        let monster = size_of::<EpisodeId>()
+            + size_of::<TeamSlot>()
+            + size_of::<Body>()
+            + size_of::<Speed>()
+            + size_of::<Health>()
+            + size_of::<Knockback>()
+            + size_of::<Action>()
+            + size_of::<Senses>()
+            + size_of::<Brain>()
+            + size_of::<MonsterRecord>()
+            + size_of::<Entity>();
+        let opponent = size_of::<EpisodeId>()
+            + size_of::<Body>()
+            + size_of::<Speed>()
+            + size_of::<Health>()
+            + size_of::<Knockback>()
+            + size_of::<Action>()
+            + size_of::<StepEvents>()
+            + size_of::<EpisodeRng>()
+            + size_of::<Swing>()
+            + size_of::<Entity>();
+        let nets = &self.world.resource::<Networks>().0;
+        let mean_state = if nets.is_empty() {
+            0
+        } else {
+            nets.iter()
+                .map(|n| n.n_nodes() * 4 + n.modes().len() * 4)
+                .sum::<usize>()
+                / nets.len()
+        };
+        4 * (monster + mean_state)
+            + opponent
+            + size_of::<EpisodeRow>()
+            + size_of::<Option<EpisodeOutcome>>()
+    }
+}
+
+/// Plays a batch to the end.
+pub fn run_batch(
+    cfg: &BattleConfig,
+    networks: Arc<Vec<CompiledNetwork>>,
+    episodes: &[EpisodeSpec],
+    parallel: bool,
+) -> Result<(Vec<EpisodeOutcome>, BatchStats), FieldError> {
+    Ok(Batch::new(cfg, networks, episodes, parallel)?.run())
+}
