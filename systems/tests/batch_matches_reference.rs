@@ -1,0 +1,93 @@
+//! The batched ECS world against the plain reference episode: bit for bit, alone and mixed into
+//! large batches, on one thread and on two.
+
+mod common;
+
+use common::*;
+use mmevo_systems::*;
+use rand::{Rng, SeedableRng};
+use std::sync::Arc;
+
+fn setup(n_nets: usize, seed: u64) -> (Vec<NetworkDesc>, Arc<Vec<CompiledNetwork>>) {
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+    let descs: Vec<NetworkDesc> = (0..n_nets).map(|_| random_desc(&mut rng)).collect();
+    let nets = descs.iter().map(|d| d.compile(N_INPUTS).unwrap()).collect();
+    (descs, Arc::new(nets))
+}
+
+fn check(cfg: &BattleConfig, descs: &[NetworkDesc], spec: &EpisodeSpec, out: &EpisodeOutcome) {
+    let d = spec.networks.map(|n| &descs[n as usize]);
+    let r = play(cfg, &[d[0], d[1], d[2], d[3]], spec.task, spec.level_speed, spec.seed);
+    assert_eq!(out.steps_run, r.steps_run, "{spec:?}");
+    assert_eq!(out.end, r.end, "{spec:?}");
+    assert_eq!(out.damage_taken, r.damage_taken, "{spec:?}");
+    assert_eq!(out.time_alive, r.time_alive, "{spec:?}");
+    assert_eq!(out.mode_usage, r.mode_usage, "{spec:?}");
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&out.objectives), bits(&r.objectives), "{spec:?}");
+    if let Some(tr) = &out.trace {
+        assert_eq!(tr.frames.len(), r.trace.frames.len());
+        for (a, b) in tr.frames.iter().zip(&r.trace.frames) {
+            assert_eq!(a, b, "first differing frame, {spec:?}");
+        }
+        assert_eq!(tr, &r.trace);
+    }
+}
+
+#[test]
+fn traces_match_the_reference_bit_for_bit() {
+    init_threads(2);
+    let cfg = BattleConfig::default();
+    let (descs, nets) = setup(60, 11);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(12);
+    let specs: Vec<EpisodeSpec> = (0..120).map(|_| random_spec(&mut rng, descs.len(), true)).collect();
+    for parallel in [false, true] {
+        let (outs, _) = run_batch(&cfg, nets.clone(), &specs, parallel).unwrap();
+        let mut kinds = std::collections::BTreeMap::new();
+        for (spec, out) in specs.iter().zip(&outs) {
+            check(&cfg, &descs, spec, out);
+            for f in &out.trace.as_ref().unwrap().frames {
+                for e in &f.events {
+                    *kinds.entry(e.kind.clone()).or_insert(0) += 1;
+                }
+            }
+        }
+        // The comparison means something only if the episodes exercise every rule.
+        for k in ["bat_hit", "contact_hit", "monster_death", "respawn", "escape"] {
+            assert!(kinds.get(k).copied().unwrap_or(0) > 0, "no {k} event in {kinds:?}");
+        }
+    }
+}
+
+#[test]
+fn thousand_episodes_match_the_reference_alone_and_in_a_batch_of_ten_thousand() {
+    init_threads(2);
+    let cfg = BattleConfig::default();
+    let (descs, nets) = setup(300, 21);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(22);
+    let specs: Vec<EpisodeSpec> = (0..1000).map(|_| random_spec(&mut rng, descs.len(), false)).collect();
+    // Alone, on one thread and on two.
+    let (one, _) = run_batch(&cfg, nets.clone(), &specs, false).unwrap();
+    let (two, _) = run_batch(&cfg, nets.clone(), &specs, true).unwrap();
+    assert_eq!(one, two);
+    for (spec, out) in specs.iter().zip(&one) {
+        check(&cfg, &descs, spec, out);
+    }
+    // Mixed, at random places, into a batch of 10,000 other episodes.
+    let mut mixed: Vec<(Option<usize>, EpisodeSpec)> = (0..9000).map(|_| (None, random_spec(&mut rng, descs.len(), false))).collect();
+    for (i, s) in specs.iter().enumerate() {
+        let at = rng.random_range(0..=mixed.len());
+        mixed.insert(at, (Some(i), s.clone()));
+    }
+    let big: Vec<EpisodeSpec> = mixed.iter().map(|(_, s)| s.clone()).collect();
+    for parallel in [false, true] {
+        let (outs, stats) = run_batch(&cfg, nets.clone(), &big, parallel).unwrap();
+        assert_eq!(outs.len(), 10_000);
+        assert!(stats.monster_steps > 0);
+        for ((orig, _), out) in mixed.iter().zip(&outs) {
+            if let Some(i) = orig {
+                assert_eq!(out, &one[*i], "episode {i} differs inside the big batch");
+            }
+        }
+    }
+}
