@@ -3,13 +3,33 @@
 use glam::Vec2;
 use std::f32::consts::{PI, TAU};
 
-/// Maps an angle into (-pi, pi].
+/// Maps an angle into (-pi, pi]. Angles already in range come back unchanged; others move by
+/// whole turns (exact remainder first for very large angles). Non-finite angles give NaN.
 #[inline]
 pub fn wrap(a: f32) -> f32 {
-    let x = a.rem_euclid(TAU);
-    // rem_euclid can round up to exactly TAU for tiny negative inputs.
-    let x = if x >= TAU { 0.0 } else { x };
-    if x > PI { x - TAU } else { x }
+    if a > -PI && a <= PI {
+        return a;
+    }
+    let mut x = if a.abs() > 8.0 * TAU { a % TAU } else { a };
+    while x > PI {
+        x -= TAU;
+    }
+    while x <= -PI {
+        x += TAU;
+    }
+    x
+}
+
+/// `(cos a, sin a)` of a fixed angle, for rotating directions without another sin/cos.
+#[inline]
+pub fn rotation(a: f32) -> Vec2 {
+    unit(a)
+}
+
+/// The direction `d` (a unit vector) turned by the rotation `r` (from [`rotation`]).
+#[inline]
+pub fn rotate(d: Vec2, r: Vec2) -> Vec2 {
+    Vec2::new(d.x * r.x - d.y * r.y, d.y * r.x + d.x * r.y)
 }
 
 /// Direction of travel for a heading.
@@ -19,10 +39,10 @@ pub fn unit(heading: f32) -> Vec2 {
     Vec2::new(c, s)
 }
 
-/// Angle of the vector `d` (atan2 of its components).
+/// Angle of the vector `d` (atan2 of its components, by the engine's fast [`crate::math::atan2`]).
 #[inline]
 pub fn angle_of(d: Vec2) -> f32 {
-    d.y.atan2(d.x)
+    crate::math::atan2(d.y, d.x)
 }
 
 /// `bearing(A, q)`: where point `q` lies as seen by an agent at `pos` facing `heading`.
@@ -98,6 +118,10 @@ mod tests {
             assert!(w > -PI && w <= PI, "{w}");
         }
         assert_eq!(wrap(-1e-9), -1e-9);
+        assert!(wrap(f32::INFINITY).is_nan());
+        let w = wrap(1e7);
+        assert!(w > -PI && w <= PI);
+        assert!((unit(w) - unit(1e7f32 % TAU)).length() < 1e-5);
     }
 
     #[test]

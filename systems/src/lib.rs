@@ -6,6 +6,7 @@ mod combat;
 mod components;
 mod config;
 pub mod geometry;
+pub mod math;
 mod motion;
 mod network;
 mod opponents;

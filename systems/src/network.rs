@@ -273,10 +273,13 @@ impl CompiledNetwork {
             let lo = self.link_start[j] as usize;
             let hi = self.link_start[j + 1] as usize;
             let mut sum = 0.0f32;
-            for l in lo..hi {
-                sum += self.link_weight[l] * state[self.link_source[l] as usize];
+            for (&s, &w) in self.link_source[lo..hi]
+                .iter()
+                .zip(&self.link_weight[lo..hi])
+            {
+                sum += w * state[s as usize];
             }
-            state[self.n_inputs + j] = sum.tanh();
+            state[self.n_inputs + j] = crate::math::tanh(sum);
         }
     }
 
@@ -441,15 +444,16 @@ mod tests {
         let net = tiny().compile(2).unwrap();
         let mut s = vec![0.0; 5];
         net.activate(&mut s, &[1.0, 0.5]);
-        let h = (0.5f32).tanh();
-        let o = (2.0 * h).tanh();
-        assert_eq!(s[2], h);
-        assert_eq!(s[3], o);
-        assert_eq!(s[4], (-0.5f32).tanh());
+        let t = crate::math::tanh;
+        let h = t(0.5);
+        let o = t(2.0 * h);
+        assert!((s[2] - h).abs() < 1e-5);
+        assert!((s[3] - o).abs() < 1e-5);
+        assert!((s[4] - (-0.5f32).tanh()).abs() < 1e-5);
         net.activate(&mut s, &[1.0, 0.5]);
-        let h2 = (0.5f32 + 1.0 * o).tanh();
+        let h2 = t(0.5f32 + 1.0 * o);
         assert_eq!(s[2], h2);
-        assert_eq!(s[3], (2.0 * h2).tanh());
+        assert_eq!(s[3], t(2.0 * h2));
     }
 
     #[test]

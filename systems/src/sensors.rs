@@ -3,10 +3,13 @@
 
 use crate::components::{Body, EpisodeId, Monster, Senses, TeamSlot};
 use crate::config::BattleConfig;
-use crate::geometry::{bearing, dist2, segment_meets_disc, segments_meet, unit, wrap};
+use crate::geometry::{
+    bearing, dist2, rotate, rotation, segment_meets_disc, segments_meet, unit, wrap,
+};
 use crate::table::{EpisodeRow, EpisodeTable};
 use crate::{Parallel, each_mut};
 use bevy_ecs::prelude::*;
+use glam::Vec2;
 use std::f32::consts::{FRAC_PI_2, PI};
 use std::ops::Range;
 
@@ -95,23 +98,49 @@ pub fn teammate_inputs(row: &EpisodeRow, slot: usize, me: &Body, out: &mut [f32]
 }
 
 /// Inputs 23-37: what each of the 5 rays meets: the opponent, another monster, the bat.
-pub fn ray_inputs(cfg: &BattleConfig, row: &EpisodeRow, slot: usize, me: &Body, out: &mut [f32]) {
+/// Objects too far for any ray to reach are skipped (the margin keeps rounding on the safe side).
+pub fn ray_inputs(
+    cfg: &BattleConfig,
+    rays: &[Vec2; 5],
+    row: &EpisodeRow,
+    slot: usize,
+    me: &Body,
+    out: &mut [f32],
+) {
     let opp = &row.opponent;
+    let reach = cfg.ray_length + cfg.radius + 1.0;
+    let near = |p| dist2(me.pos, p) <= reach * reach;
+    let opp_near = near(opp.pos);
+    let bat_reach = cfg.ray_length + cfg.bat_length + 1.0;
+    let bat_near = opp.has_bat && dist2(me.pos, opp.pos) <= bat_reach * bat_reach;
+    let mut mates = [false; 4];
+    for (j, m) in row.monsters.iter().enumerate() {
+        mates[j] = j != slot && m.alive && near(m.pos);
+    }
+    out[23..38].fill(0.0);
+    if !opp_near && !bat_near && !mates.iter().any(|&m| m) {
+        return;
+    }
     let bat_tip = opp.pos + unit(opp.heading + cfg.bat_angle(opp.swing_phase)) * cfg.bat_length;
-    for (k, a) in cfg.ray_angles().into_iter().enumerate() {
-        let end = me.pos + unit(me.heading + a) * cfg.ray_length;
-        out[23 + k] = flag(segment_meets_disc(me.pos, end, opp.pos, cfg.radius));
+    let facing = unit(me.heading);
+    for (k, r) in rays.iter().enumerate() {
+        let end = me.pos + rotate(facing, *r) * cfg.ray_length;
+        out[23 + k] = flag(opp_near && segment_meets_disc(me.pos, end, opp.pos, cfg.radius));
         let mut mate = false;
         for j in 0..4 {
-            let m = &row.monsters[j];
-            if j != slot && m.alive && segment_meets_disc(me.pos, end, m.pos, cfg.radius) {
+            if mates[j] && segment_meets_disc(me.pos, end, row.monsters[j].pos, cfg.radius) {
                 mate = true;
                 break;
             }
         }
         out[28 + k] = flag(mate);
-        out[33 + k] = flag(opp.has_bat && segments_meet(me.pos, end, opp.pos, bat_tip));
+        out[33 + k] = flag(bat_near && segments_meet(me.pos, end, opp.pos, bat_tip));
     }
+}
+
+/// The rotations from a monster's heading to each of its rays.
+pub fn ray_rotations(cfg: &BattleConfig) -> [Vec2; 5] {
+    cfg.ray_angles().map(rotation)
 }
 
 /// All 38 inputs of one monster at once (used by the reference and by tests).
@@ -125,7 +154,7 @@ pub fn all_inputs(
     opponent_inputs(cfg, row, me, &mut out);
     flag_inputs(row, slot, &mut out);
     teammate_inputs(row, slot, me, &mut out);
-    ray_inputs(cfg, row, slot, me, &mut out);
+    ray_inputs(cfg, &ray_rotations(cfg), row, slot, me, &mut out);
     out
 }
 
@@ -164,9 +193,11 @@ pub fn sense_rays(
 ) {
     let rows = &table.rows;
     let cfg = &cfg.0;
+    let rays = &ray_rotations(cfg);
     each_mut!(q, par, |(ep, slot, body, mut senses)| {
         ray_inputs(
             cfg,
+            rays,
             &rows[ep.0 as usize],
             slot.0 as usize,
             body,

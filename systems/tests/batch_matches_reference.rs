@@ -17,7 +17,13 @@ fn setup(n_nets: usize, seed: u64) -> (Vec<NetworkDesc>, Arc<Vec<CompiledNetwork
 
 fn check(cfg: &BattleConfig, descs: &[NetworkDesc], spec: &EpisodeSpec, out: &EpisodeOutcome) {
     let d = spec.networks.map(|n| &descs[n as usize]);
-    let r = play(cfg, &[d[0], d[1], d[2], d[3]], spec.task, spec.level_speed, spec.seed);
+    let r = play(
+        cfg,
+        &[d[0], d[1], d[2], d[3]],
+        spec.task,
+        spec.level_speed,
+        spec.seed,
+    );
     assert_eq!(out.steps_run, r.steps_run, "{spec:?}");
     assert_eq!(out.end, r.end, "{spec:?}");
     assert_eq!(out.damage_taken, r.damage_taken, "{spec:?}");
@@ -40,7 +46,9 @@ fn traces_match_the_reference_bit_for_bit() {
     let cfg = BattleConfig::default();
     let (descs, nets) = setup(60, 11);
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(12);
-    let specs: Vec<EpisodeSpec> = (0..120).map(|_| random_spec(&mut rng, descs.len(), true)).collect();
+    let specs: Vec<EpisodeSpec> = (0..120)
+        .map(|_| random_spec(&mut rng, descs.len(), true))
+        .collect();
     for parallel in [false, true] {
         let (outs, _) = run_batch(&cfg, nets.clone(), &specs, parallel).unwrap();
         let mut kinds = std::collections::BTreeMap::new();
@@ -53,8 +61,17 @@ fn traces_match_the_reference_bit_for_bit() {
             }
         }
         // The comparison means something only if the episodes exercise every rule.
-        for k in ["bat_hit", "contact_hit", "monster_death", "respawn", "escape"] {
-            assert!(kinds.get(k).copied().unwrap_or(0) > 0, "no {k} event in {kinds:?}");
+        for k in [
+            "bat_hit",
+            "contact_hit",
+            "monster_death",
+            "respawn",
+            "escape",
+        ] {
+            assert!(
+                kinds.get(k).copied().unwrap_or(0) > 0,
+                "no {k} event in {kinds:?}"
+            );
         }
     }
 }
@@ -65,7 +82,9 @@ fn thousand_episodes_match_the_reference_alone_and_in_a_batch_of_ten_thousand() 
     let cfg = BattleConfig::default();
     let (descs, nets) = setup(300, 21);
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(22);
-    let specs: Vec<EpisodeSpec> = (0..1000).map(|_| random_spec(&mut rng, descs.len(), false)).collect();
+    let specs: Vec<EpisodeSpec> = (0..1000)
+        .map(|_| random_spec(&mut rng, descs.len(), false))
+        .collect();
     // Alone, on one thread and on two.
     let (one, _) = run_batch(&cfg, nets.clone(), &specs, false).unwrap();
     let (two, _) = run_batch(&cfg, nets.clone(), &specs, true).unwrap();
@@ -74,7 +93,9 @@ fn thousand_episodes_match_the_reference_alone_and_in_a_batch_of_ten_thousand() 
         check(&cfg, &descs, spec, out);
     }
     // Mixed, at random places, into a batch of 10,000 other episodes.
-    let mut mixed: Vec<(Option<usize>, EpisodeSpec)> = (0..9000).map(|_| (None, random_spec(&mut rng, descs.len(), false))).collect();
+    let mut mixed: Vec<(Option<usize>, EpisodeSpec)> = (0..9000)
+        .map(|_| (None, random_spec(&mut rng, descs.len(), false)))
+        .collect();
     for (i, s) in specs.iter().enumerate() {
         let at = rng.random_range(0..=mixed.len());
         mixed.insert(at, (Some(i), s.clone()));

@@ -21,7 +21,12 @@ pub struct RefNet {
 impl RefNet {
     pub fn new(desc: &NetworkDesc) -> Self {
         let n = desc.nodes.len();
-        RefNet { desc: desc.clone(), order: desc.nodes.iter().map(|n| n.id).collect(), prev: vec![0.0; n], cur: vec![0.0; n] }
+        RefNet {
+            desc: desc.clone(),
+            order: desc.nodes.iter().map(|n| n.id).collect(),
+            prev: vec![0.0; n],
+            cur: vec![0.0; n],
+        }
     }
     fn pos(&self, id: u32) -> usize {
         self.order.iter().position(|&x| x == id).unwrap()
@@ -44,7 +49,7 @@ impl RefNet {
                 let v = if s < t { self.cur[s] } else { self.prev[s] };
                 sum += l.weight * v;
             }
-            self.cur[t] = sum.tanh();
+            self.cur[t] = mmevo_systems::math::tanh(sum);
         }
         self.prev.copy_from_slice(&self.cur);
     }
@@ -77,8 +82,17 @@ impl RefNet {
         v
     }
     pub fn action(&self, m: usize) -> (f32, f32) {
-        let clean = |x: f32| if x.is_finite() { x.clamp(-1.0, 1.0) } else { 0.0 };
-        (clean(self.value(self.desc.modes[m].turn)), clean(self.value(self.desc.modes[m].thrust)))
+        let clean = |x: f32| {
+            if x.is_finite() {
+                x.clamp(-1.0, 1.0)
+            } else {
+                0.0
+            }
+        };
+        (
+            clean(self.value(self.desc.modes[m].turn)),
+            clean(self.value(self.desc.modes[m].thrust)),
+        )
     }
 }
 
@@ -102,7 +116,7 @@ fn d2(a: Vec2, b: Vec2) -> f32 {
 }
 
 fn at(d: Vec2) -> f32 {
-    d.y.atan2(d.x)
+    mmevo_systems::math::atan2(d.y, d.x)
 }
 
 fn b01(b: bool) -> f32 {
@@ -122,7 +136,14 @@ pub struct RefOutcome {
 fn frame(t: u32, opp: &Agent, phase: u8, ms: &[Agent; 4]) -> Frame {
     Frame {
         t,
-        opponent: OpponentFrame { x: opp.pos.x, y: opp.pos.y, heading: opp.heading, hp: opp.hp, knockback: opp.kb, swing_phase: phase },
+        opponent: OpponentFrame {
+            x: opp.pos.x,
+            y: opp.pos.y,
+            heading: opp.heading,
+            hp: opp.hp,
+            knockback: opp.kb,
+            swing_phase: phase,
+        },
         monsters: (0..4)
             .map(|s| MonsterFrame {
                 slot: s as u8,
@@ -142,11 +163,20 @@ fn frame(t: u32, opp: &Agent, phase: u8, ms: &[Agent; 4]) -> Frame {
 }
 
 fn ev(kind: &str, slot: Option<usize>) -> TraceEvent {
-    TraceEvent { kind: kind.into(), slot: slot.map(|s| s as u8) }
+    TraceEvent {
+        kind: kind.into(),
+        slot: slot.map(|s| s as u8),
+    }
 }
 
 /// Plays one episode the plain way.
-pub fn play(cfg: &BattleConfig, nets: &[&NetworkDesc; 4], task: Task, level: f32, seed: u64) -> RefOutcome {
+pub fn play(
+    cfg: &BattleConfig,
+    nets: &[&NetworkDesc; 4],
+    task: Task,
+    level: f32,
+    seed: u64,
+) -> RefOutcome {
     let fight = task == Task::Fight;
     let r = cfg.radius;
     let w = cfg.turn_rate;
@@ -157,12 +187,24 @@ pub fn play(cfg: &BattleConfig, nets: &[&NetworkDesc; 4], task: Task, level: f32
         let p = Vec2::new(a.cos(), a.sin()) * cfg.spawn_distance;
         (p, at(-p))
     };
-    let mut opp = Agent { pos: Vec2::ZERO, heading: rng.random::<f32>() * TAU, hp: cfg.health, kb: 0, alive: true };
+    let mut opp = Agent {
+        pos: Vec2::ZERO,
+        heading: rng.random::<f32>() * TAU,
+        hp: cfg.health,
+        kb: 0,
+        alive: true,
+    };
     let mut phase: u8 = 0;
     let mut ms = [opp; 4];
     for s in 0..4 {
         let (p, h) = start(s);
-        ms[s] = Agent { pos: p, heading: h, hp: cfg.health, kb: 0, alive: true };
+        ms[s] = Agent {
+            pos: p,
+            heading: h,
+            hp: cfg.health,
+            kb: 0,
+            alive: true,
+        };
     }
     let mut prev_bat = [false; 4];
     let mut prev_contact: Option<usize> = None;
@@ -208,9 +250,15 @@ pub fn play(cfg: &BattleConfig, nets: &[&NetworkDesc; 4], task: Task, level: f32
             let tip = opp.pos + dir(opp.heading + bat_angle(phase)) * cfg.bat_length;
             let a = cfg.ray_spacing;
             for (k, ang) in [0.0, a, -a, 2.0 * a, -2.0 * a].into_iter().enumerate() {
-                let end = me.pos + dir(me.heading + ang) * cfg.ray_length;
+                let d = Vec2::new(
+                    dir(me.heading).x * dir(ang).x - dir(me.heading).y * dir(ang).y,
+                    dir(me.heading).y * dir(ang).x + dir(me.heading).x * dir(ang).y,
+                );
+                let end = me.pos + d * cfg.ray_length;
                 x[23 + k] = b01(segment_meets_disc(me.pos, end, opp.pos, r));
-                x[28 + k] = b01((0..4).any(|j| j != s && ms[j].alive && segment_meets_disc(me.pos, end, ms[j].pos, r)));
+                x[28 + k] = b01((0..4).any(|j| {
+                    j != s && ms[j].alive && segment_meets_disc(me.pos, end, ms[j].pos, r)
+                }));
                 x[33 + k] = b01(fight && segments_meet(me.pos, end, opp.pos, tip));
             }
         }
@@ -235,7 +283,9 @@ pub fn play(cfg: &BattleConfig, nets: &[&NetworkDesc; 4], task: Task, level: f32
         let nearest = |front: bool| {
             let mut best: Option<(usize, f32)> = None;
             for j in 0..4 {
-                if !ms[j].alive || (front && bearing(opp.pos, opp.heading, ms[j].pos).abs() >= FRAC_PI_2) {
+                if !ms[j].alive
+                    || (front && bearing(opp.pos, opp.heading, ms[j].pos).abs() >= FRAC_PI_2)
+                {
                     continue;
                 }
                 let d = d2(opp.pos, ms[j].pos);
@@ -245,8 +295,14 @@ pub fn play(cfg: &BattleConfig, nets: &[&NetworkDesc; 4], task: Task, level: f32
             }
             best.map(|b| b.0)
         };
-        let target = if fight { nearest(true).or_else(|| nearest(false)) } else { nearest(false) };
-        let opp_turn = target.map_or(0.0, |j| (bearing(opp.pos, opp.heading, ms[j].pos) / w).clamp(-1.0, 1.0));
+        let target = if fight {
+            nearest(true).or_else(|| nearest(false))
+        } else {
+            nearest(false)
+        };
+        let opp_turn = target.map_or(0.0, |j| {
+            (bearing(opp.pos, opp.heading, ms[j].pos) / w).clamp(-1.0, 1.0)
+        });
         let opp_thrust = if fight { 1.0 } else { -1.0 };
         // 4. Move.
         let mut inv = [false; 4];
@@ -347,7 +403,13 @@ pub fn play(cfg: &BattleConfig, nets: &[&NetworkDesc; 4], task: Task, level: f32
         }
         if opp.hp <= 0 {
             fr.events.push(ev("respawn", None));
-            opp = Agent { pos: Vec2::ZERO, heading: rng.random::<f32>() * TAU, hp: cfg.health, kb: 0, alive: true };
+            opp = Agent {
+                pos: Vec2::ZERO,
+                heading: rng.random::<f32>() * TAU,
+                hp: cfg.health,
+                kb: 0,
+                alive: true,
+            };
             phase = 0;
             for s in 0..4 {
                 if ms[s].alive {
@@ -369,9 +431,19 @@ pub fn play(cfg: &BattleConfig, nets: &[&NetworkDesc; 4], task: Task, level: f32
             let g = cfg.escape_margin;
             let inside = !alive.is_empty()
                 && opp.pos.x > alive.iter().map(|m| m.pos.x).fold(f32::INFINITY, f32::min) - g
-                && opp.pos.x < alive.iter().map(|m| m.pos.x).fold(f32::NEG_INFINITY, f32::max) + g
+                && opp.pos.x
+                    < alive
+                        .iter()
+                        .map(|m| m.pos.x)
+                        .fold(f32::NEG_INFINITY, f32::max)
+                        + g
                 && opp.pos.y > alive.iter().map(|m| m.pos.y).fold(f32::INFINITY, f32::min) - g
-                && opp.pos.y < alive.iter().map(|m| m.pos.y).fold(f32::NEG_INFINITY, f32::max) + g;
+                && opp.pos.y
+                    < alive
+                        .iter()
+                        .map(|m| m.pos.y)
+                        .fold(f32::NEG_INFINITY, f32::max)
+                        + g;
             if !inside {
                 fr.events.push(ev("escape", None));
                 this_end = Some(EndReason::Escape);
@@ -413,7 +485,15 @@ pub fn play(cfg: &BattleConfig, nets: &[&NetworkDesc; 4], task: Task, level: f32
         frames,
         objectives: obj,
     };
-    RefOutcome { steps_run: t, end, objectives, damage_taken: taken, time_alive, mode_usage: usage, trace }
+    RefOutcome {
+        steps_run: t,
+        end,
+        objectives,
+        damage_taken: taken,
+        time_alive,
+        mode_usage: usage,
+        trace,
+    }
 }
 
 /// A random network of random size: 0-12 hidden nodes, up to 80 links (some recurrent),
@@ -422,10 +502,18 @@ pub fn play(cfg: &BattleConfig, nets: &[&NetworkDesc; 4], task: Task, level: f32
 pub fn random_desc(rng: &mut impl Rng) -> NetworkDesc {
     let hidden = rng.random_range(0..13usize);
     let modes = rng.random_range(1..4usize);
-    let mut nodes: Vec<NodeDesc> = (0..38).map(|i| NodeDesc { id: i, kind: NodeKind::Input }).collect();
+    let mut nodes: Vec<NodeDesc> = (0..38)
+        .map(|i| NodeDesc {
+            id: i,
+            kind: NodeKind::Input,
+        })
+        .collect();
     let mut next = 1000u32;
     for _ in 0..hidden {
-        nodes.push(NodeDesc { id: next, kind: NodeKind::Hidden });
+        nodes.push(NodeDesc {
+            id: next,
+            kind: NodeKind::Hidden,
+        });
         next += 1;
     }
     let mut mode_descs = Vec::new();
@@ -433,28 +521,51 @@ pub fn random_desc(rng: &mut impl Rng) -> NetworkDesc {
         let ids: Vec<u32> = (0..3).map(|k| next + k).collect();
         next += 3;
         for &id in &ids {
-            nodes.push(NodeDesc { id, kind: NodeKind::Output });
+            nodes.push(NodeDesc {
+                id,
+                kind: NodeKind::Output,
+            });
         }
-        mode_descs.push(ModeDesc { turn: ids[0], thrust: ids[1], preference: if modes > 1 { Some(ids[2]) } else { None } });
+        mode_descs.push(ModeDesc {
+            turn: ids[0],
+            thrust: ids[1],
+            preference: if modes > 1 { Some(ids[2]) } else { None },
+        });
     }
     let n = nodes.len();
     let mut links = Vec::new();
     for _ in 0..rng.random_range(0..80usize) {
         let t = rng.random_range(38..n);
         let s = rng.random_range(0..n);
-        links.push(LinkDesc { source: nodes[s].id, target: nodes[t].id, weight: rng.random_range(-3.0..3.0) });
+        links.push(LinkDesc {
+            source: nodes[s].id,
+            target: nodes[t].id,
+            weight: rng.random_range(-3.0..3.0),
+        });
     }
     if rng.random_bool(0.5) {
         for m in &mode_descs {
-            links.push(LinkDesc { source: 2, target: m.turn, weight: rng.random_range(2.0..8.0) });
-            links.push(LinkDesc { source: 0, target: m.thrust, weight: rng.random_range(0.5..3.0) });
+            links.push(LinkDesc {
+                source: 2,
+                target: m.turn,
+                weight: rng.random_range(2.0..8.0),
+            });
+            links.push(LinkDesc {
+                source: 0,
+                target: m.thrust,
+                weight: rng.random_range(0.5..3.0),
+            });
         }
     }
     NetworkDesc {
         nodes,
         links,
         modes: mode_descs,
-        arbitration: if modes > 1 && rng.random_bool(0.2) { Arbitration::Multitask } else { Arbitration::Preference },
+        arbitration: if modes > 1 && rng.random_bool(0.2) {
+            Arbitration::Multitask
+        } else {
+            Arbitration::Preference
+        },
     }
 }
 
@@ -462,8 +573,16 @@ pub fn random_desc(rng: &mut impl Rng) -> NetworkDesc {
 pub fn random_spec(rng: &mut impl Rng, n_nets: usize, trace: bool) -> EpisodeSpec {
     let levels = [0.0, 0.4, 0.8, 0.9, 0.95, 1.0];
     EpisodeSpec {
-        task: if rng.random_bool(0.5) { Task::Fight } else { Task::Flight },
-        level_speed: if rng.random_bool(0.5) { levels[rng.random_range(0..6)] } else { rng.random_range(0.0..=1.0) },
+        task: if rng.random_bool(0.5) {
+            Task::Fight
+        } else {
+            Task::Flight
+        },
+        level_speed: if rng.random_bool(0.5) {
+            levels[rng.random_range(0..6)]
+        } else {
+            rng.random_range(0.0..=1.0)
+        },
         networks: std::array::from_fn(|_| rng.random_range(0..n_nets as u32)),
         seed: rng.random(),
         trace,
