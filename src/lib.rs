@@ -5,3 +5,5 @@ pub mod cli;
 pub mod load;
 
 pub use mmevo_systems as world;
+pub mod genome;
+pub mod nsga2;
