@@ -1,6 +1,9 @@
 //! Command-line interface. Bad input is reported with what to change and exit code 2.
 
+use crate::config::RunConfig;
+use crate::genome::Genome;
 use crate::load::{UserError, load_ron, write_atomic};
+use crate::run::RunOptions;
 use clap::{Args, Parser, Subcommand};
 use mmevo_systems::{
     BattleConfig, CompiledNetwork, EpisodeSpec, N_INPUTS, NetworkDesc, Task, init_threads,
@@ -23,6 +26,10 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
+    /// Evolve: a run of multiobjective neuroevolution, written to a folder.
+    Run(RunArgs),
+    /// NSGA-II ranks and crowding distances of the points in a CSV file.
+    Pareto(ParetoArgs),
     /// Play one episode (the same network in all 4 slots) and print its objectives.
     Episode(EpisodeArgs),
     /// Measure the world's throughput on a batch of random evolved-size networks.
@@ -30,16 +37,55 @@ pub enum Command {
 }
 
 #[derive(Args, Debug)]
+pub struct RunArgs {
+    /// The run configuration (RON).
+    #[arg(required_unless_present = "resume", conflicts_with = "resume")]
+    pub config: Option<PathBuf>,
+    /// The run folder (default: runs/<config file name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Override the configuration's seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Override the generation cap.
+    #[arg(long)]
+    pub generations: Option<u32>,
+    /// Worker threads (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Continue the stopped run in this folder.
+    #[arg(long, value_name = "DIR")]
+    pub resume: Option<PathBuf>,
+    /// Stop after this many generations of this session, leaving a resumable run.
+    #[arg(long, value_name = "N")]
+    pub stop_after: Option<u32>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct ParetoArgs {
+    /// A CSV file: a header of objective names, one row of numbers per point.
+    pub file: PathBuf,
+    /// The objectives are to be minimised (default: maximised).
+    #[arg(long)]
+    pub minimize: bool,
+    /// Also mark the K points NSGA-II survival keeps.
+    #[arg(long, value_name = "K")]
+    pub select: Option<usize>,
+}
+
+#[derive(Args, Debug)]
 pub struct EpisodeArgs {
     /// A network description (RON).
-    #[arg(
-        long,
-        conflicts_with = "random_network",
-        required_unless_present = "random_network"
-    )]
+    #[arg(long, group = "brain", required_unless_present_any = ["random_network", "genome"])]
     pub network: Option<PathBuf>,
+    /// A saved genome (RON), for example a run's best_damage_dealt.ron.
+    #[arg(long, group = "brain")]
+    pub genome: Option<PathBuf>,
     /// Use a random evolved-size network made from this seed.
-    #[arg(long, value_name = "SEED")]
+    #[arg(long, value_name = "SEED", group = "brain")]
     pub random_network: Option<u64>,
     /// fight or flight.
     #[arg(long, default_value = "fight")]
@@ -100,6 +146,8 @@ pub fn main() -> i32 {
         }
     };
     let result = match cli.command {
+        Command::Run(a) => run(a),
+        Command::Pareto(a) => pareto(a),
         Command::Episode(a) => episode(a),
         Command::Bench(a) => bench(a),
     };
@@ -129,6 +177,103 @@ pub fn load_network(path: &Path) -> Result<CompiledNetwork, UserError> {
     let desc: NetworkDesc = load_ron(path)?;
     desc.compile(N_INPUTS)
         .map_err(|e| UserError::field(path, &e))
+}
+
+/// Loads and checks a saved genome.
+pub fn load_genome(path: &Path) -> Result<Genome, UserError> {
+    let g: Genome = load_ron(path)?;
+    g.validate(N_INPUTS)
+        .map_err(|e| UserError::field(path, &e))?;
+    Ok(g)
+}
+
+fn run(a: RunArgs) -> Result<(), UserError> {
+    let threads = init_threads(a.threads);
+    let opts = RunOptions {
+        parallel: threads > 1,
+        progress: !a.quiet,
+        stop_after: a.stop_after,
+    };
+    let outcome = if let Some(dir) = &a.resume {
+        if a.seed.is_some() || a.generations.is_some() || a.out.is_some() {
+            return Err(UserError("--resume continues a run as configured: --seed, --generations and --out cannot be changed".into()));
+        }
+        crate::run::resume(dir, &opts)?
+    } else {
+        let path = a
+            .config
+            .as_ref()
+            .expect("clap requires CONFIG without --resume");
+        let mut cfg = RunConfig::load(path)?;
+        if let Some(s) = a.seed {
+            cfg.seed = s;
+        }
+        if let Some(g) = a.generations {
+            cfg.generations = g;
+        }
+        cfg.validate()
+            .map_err(|e| UserError(format!("after the command-line overrides: {e}")))?;
+        let dir = a.out.clone().unwrap_or_else(|| {
+            let stem = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "run".into());
+            PathBuf::from("runs").join(stem)
+        });
+        crate::run::start(&cfg, &dir, &opts)?
+    };
+    print_outcome(&outcome)?;
+    Ok(())
+}
+
+fn print_outcome(o: &crate::run::RunOutcome) -> Result<(), UserError> {
+    let cfg = RunConfig::load(&o.dir.join(crate::run::CONFIG_FILE))?;
+    let st = &o.state;
+    if !o.finished {
+        println!(
+            "stopped after generation {} in {}; continue with `mmevo run --resume {}`",
+            st.generation,
+            o.dir.display(),
+            o.dir.display()
+        );
+        return Ok(());
+    }
+    println!(
+        "{}: {} after {} generations ({} episodes) in {}",
+        if cfg.name.is_empty() {
+            "run"
+        } else {
+            &cfg.name
+        },
+        if st.goals.success {
+            "success"
+        } else {
+            "not finished by the cap"
+        },
+        st.generation,
+        st.episodes_total,
+        o.dir.display()
+    );
+    for (speed, b) in cfg.levels.iter().zip(&st.goals.beaten_at) {
+        match b {
+            Some(g) => println!("  speed {speed:<5} beaten at generation {g}"),
+            None => println!("  speed {speed:<5} not beaten"),
+        }
+    }
+    for (o, x) in cfg.objectives().iter().zip(&st.goals.means) {
+        println!(
+            "  {:<20} parents' mean {:>9.3}   (goal {})",
+            o.name, x, o.goal
+        );
+    }
+    Ok(())
+}
+
+fn pareto(a: ParetoArgs) -> Result<(), UserError> {
+    let text = crate::load::read_text(&a.file)?;
+    let out = crate::pareto::annotate(&a.file.display().to_string(), &text, a.minimize, a.select)?;
+    print!("{out}");
+    Ok(())
 }
 
 /// The bench's default network shape: 8 hidden nodes, 60 links, 10 recurrent.

@@ -5,5 +5,10 @@ pub mod cli;
 pub mod load;
 
 pub use mmevo_systems as world;
+pub mod config;
+pub mod evaluate;
+pub mod evolve;
 pub mod genome;
 pub mod nsga2;
+pub mod pareto;
+pub mod run;

@@ -1,0 +1,200 @@
+//! A run's configuration (RON): population, teams, selection, levels, mutation and the task.
+//! Unknown fields are rejected; every error names the file, the line or the field.
+
+use crate::genome::MutationRates;
+use crate::load::{UserError, parse_ron, read_text};
+use mmevo_systems::{BattleConfig, FieldError, ObjectiveSpec, Task, check_int, check_range};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// How teams are formed (evolution.md, "Teams").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Teams {
+    /// A genome fills all 4 slots (team-level selection).
+    Homogeneous,
+    /// The population is shuffled once per evaluation and cut into teams of 4.
+    Heterogeneous,
+}
+
+/// What an individual of a heterogeneous team is credited with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Credit {
+    /// The team's scores (the source's choice).
+    #[default]
+    Team,
+    /// Its own damage received and time alive; damage dealt stays the team's.
+    Own,
+}
+
+/// Survival selection.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Selection {
+    /// NSGA-II: non-dominated fronts, then crowding distance.
+    Nsga2,
+    /// Weighted sum of per-objective z-scores, one weight per objective (the source: 2.0, 1.0, 0.5).
+    ZScores { weights: Vec<f64> },
+}
+
+/// How children are made from the parents.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Children {
+    /// Every parent is cloned and mutated once (the source: no selection pressure here).
+    #[default]
+    CloneEach,
+    /// Binary tournament on (rank, crowding) for NSGA-II, on fitness for z-scores.
+    Tournament,
+}
+
+/// A run: everything that, with the seed, determines its result.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    /// Shown in reports.
+    #[serde(default)]
+    pub name: String,
+    #[serde(default)]
+    pub seed: u64,
+    /// The generation cap.
+    #[serde(default = "default_generations")]
+    pub generations: u32,
+    /// `mu = lambda`: parents kept and children made per generation.
+    #[serde(default = "default_population")]
+    pub population: usize,
+    pub teams: Teams,
+    #[serde(default)]
+    pub credit: Credit,
+    /// Evaluations (teams or trials) per individual.
+    #[serde(default = "default_evaluations")]
+    pub evaluations: usize,
+    pub selection: Selection,
+    #[serde(default)]
+    pub children: Children,
+    /// Re-evaluate the parents every generation instead of keeping their scores.
+    #[serde(default)]
+    pub reevaluate_parents: bool,
+    /// Tasks of one evaluation: `[fight]` is the Battle domain, `[fight, flight]` Fight or Flight.
+    #[serde(default = "default_tasks")]
+    pub tasks: Vec<Task>,
+    /// Opponent speeds of the incremental levels, as fractions of the monsters' speed.
+    #[serde(default = "default_levels")]
+    pub levels: Vec<f32>,
+    /// Weight of the newest generation in the recency-weighted averages.
+    #[serde(default = "default_alpha")]
+    pub alpha: f64,
+    #[serde(default)]
+    pub mutation: MutationRates,
+    #[serde(default)]
+    pub battle: BattleConfig,
+}
+
+fn default_generations() -> u32 {
+    1000
+}
+fn default_population() -> usize {
+    52
+}
+fn default_evaluations() -> usize {
+    3
+}
+fn default_tasks() -> Vec<Task> {
+    vec![Task::Fight]
+}
+fn default_levels() -> Vec<f32> {
+    vec![0.0, 0.4, 0.8, 0.9, 0.95, 1.0]
+}
+fn default_alpha() -> f64 {
+    0.15
+}
+
+impl RunConfig {
+    /// The objectives of one evaluation: each task's objectives in task order.
+    pub fn objectives(&self) -> Vec<ObjectiveSpec> {
+        self.tasks
+            .iter()
+            .flat_map(|t| t.objectives(&self.battle))
+            .collect()
+    }
+
+    pub fn validate(&self) -> Result<(), FieldError> {
+        self.battle
+            .validate()
+            .map_err(|e| FieldError::new(format!("battle.{}", e.field), e.message))?;
+        self.mutation
+            .validate()
+            .map_err(|e| FieldError::new(format!("mutation.{}", e.field), e.message))?;
+        check_int("generations", self.generations as i64, 0, 10_000_000)?;
+        check_int("population", self.population as i64, 1, 1_000_000)?;
+        check_int("evaluations", self.evaluations as i64, 1, 10_000)?;
+        if self.teams == Teams::Heterogeneous && self.population % 4 != 0 {
+            return Err(FieldError::new(
+                "population",
+                format!(
+                    "{} does not divide into teams of 4: heterogeneous teams need a multiple of 4",
+                    self.population
+                ),
+            ));
+        }
+        if self.tasks.is_empty() {
+            return Err(FieldError::new("tasks", "at least one task is needed"));
+        }
+        for (i, t) in self.tasks.iter().enumerate() {
+            if self.tasks[..i].contains(t) {
+                return Err(FieldError::new(
+                    format!("tasks[{i}]"),
+                    format!("`{}` is listed twice", t.name()),
+                ));
+            }
+        }
+        if self.levels.is_empty() {
+            return Err(FieldError::new("levels", "at least one level is needed"));
+        }
+        for (i, &l) in self.levels.iter().enumerate() {
+            check_range(&format!("levels[{i}]"), l, 0.0, 1.0)?;
+        }
+        if !(self.alpha > 0.0 && self.alpha <= 1.0) {
+            return Err(FieldError::new(
+                "alpha",
+                format!("{} is out of range: allowed (0, 1]", self.alpha),
+            ));
+        }
+        if let Selection::ZScores { weights } = &self.selection {
+            let n = self.objectives().len();
+            if weights.len() != n {
+                return Err(FieldError::new(
+                    "selection.weights",
+                    format!(
+                        "{} weights for {n} objectives: give one weight per objective",
+                        weights.len()
+                    ),
+                ));
+            }
+            for (i, w) in weights.iter().enumerate() {
+                if !w.is_finite() {
+                    return Err(FieldError::new(
+                        format!("selection.weights[{i}]"),
+                        format!("{w} is not a finite number"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Reads, parses and validates a run configuration.
+    pub fn load(path: &Path) -> Result<RunConfig, UserError> {
+        let text = read_text(path)?;
+        let cfg: RunConfig = parse_ron(path, &text)?;
+        cfg.validate().map_err(|e| UserError::field(path, &e))?;
+        Ok(cfg)
+    }
+
+    /// The configuration as RON, as written into a run's folder.
+    pub fn to_ron(&self) -> String {
+        ron::ser::to_string_pretty(self, ron::ser::PrettyConfig::default())
+            .expect("a run configuration serialises")
+    }
+}

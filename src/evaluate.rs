@@ -1,0 +1,167 @@
+//! The batch evaluator: a generation's genomes become teams, the teams become episodes, every
+//! episode of the generation plays in one world, and the outcomes come back as scores.
+
+use crate::config::{Credit, RunConfig, Teams};
+use crate::genome::Genome;
+use mmevo_systems::{
+    CompiledNetwork, EpisodeOutcome, EpisodeSpec, FieldError, N_INPUTS, Task, run_batch,
+};
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use std::sync::Arc;
+
+/// SplitMix64's finaliser: a good 64-bit mix.
+#[inline]
+pub fn mix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The seed of a generator derived from (run seed, generation, index) by a hash.
+#[inline]
+pub fn derive_seed(seed: u64, generation: u32, index: u64) -> u64 {
+    mix(mix(mix(seed) ^ generation as u64) ^ index)
+}
+
+/// Indices reserved for generators that are not episodes'.
+pub const SHUFFLE_STREAM: u64 = u64::MAX;
+pub const MUTATION_STREAM: u64 = u64::MAX - 1;
+pub const INIT_STREAM: u64 = u64::MAX - 2;
+
+/// A generation's evaluation.
+#[derive(Clone, Debug, Default)]
+pub struct Evaluation {
+    /// Per individual, the mean score of every objective.
+    pub scores: Vec<Vec<f64>>,
+    /// Per individual, how often each of its modes drove an agent (all team members, all trials).
+    pub mode_usage: Vec<Vec<u64>>,
+    /// Per individual, the number of trials it played in.
+    pub trials: Vec<u32>,
+    pub episodes: usize,
+    pub monster_steps: u64,
+    pub non_finite_outputs: u64,
+}
+
+struct Team {
+    members: [usize; 4],
+}
+
+/// Scores of one trial for the member in `slot` (the team's, or its own under [`Credit::Own`]).
+fn trial_scores(task: Task, credit: Credit, out: &EpisodeOutcome, slot: usize) -> Vec<f64> {
+    let mut v: Vec<f64> = out.objectives.iter().map(|&x| x as f64).collect();
+    if task == Task::Fight && credit == Credit::Own {
+        v[1] = -(out.damage_taken[slot] as f64);
+        v[2] = out.time_alive[slot] as f64;
+    }
+    v
+}
+
+/// Plays every team of every evaluation in one batch and averages each individual's scores.
+pub fn evaluate(
+    cfg: &RunConfig,
+    genomes: &[&Genome],
+    level_speed: f32,
+    generation: u32,
+    parallel: bool,
+) -> Result<Evaluation, FieldError> {
+    let n = genomes.len();
+    let nets: Vec<CompiledNetwork> = genomes
+        .iter()
+        .map(|g| g.to_desc().compile(N_INPUTS))
+        .collect::<Result<_, _>>()?;
+    let mut teams = Vec::new();
+    match cfg.teams {
+        Teams::Homogeneous => {
+            for i in 0..n {
+                for _ in 0..cfg.evaluations {
+                    teams.push(Team { members: [i; 4] });
+                }
+            }
+        }
+        Teams::Heterogeneous => {
+            let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(derive_seed(
+                cfg.seed,
+                generation,
+                SHUFFLE_STREAM,
+            ));
+            let mut order: Vec<usize> = (0..n).collect();
+            for _ in 0..cfg.evaluations {
+                order.shuffle(&mut rng);
+                for c in order.chunks(4) {
+                    teams.push(Team {
+                        members: [c[0], c[1], c[2], c[3]],
+                    });
+                }
+            }
+        }
+    }
+    let mut specs = Vec::with_capacity(teams.len() * cfg.tasks.len());
+    for team in &teams {
+        for &task in &cfg.tasks {
+            let index = specs.len() as u64;
+            specs.push(EpisodeSpec {
+                task,
+                level_speed,
+                networks: team.members.map(|m| m as u32),
+                seed: derive_seed(cfg.seed, generation, index),
+                trace: false,
+            });
+        }
+    }
+    let (outs, stats) = run_batch(&cfg.battle, Arc::new(nets), &specs, parallel)?;
+    let n_obj = cfg.objectives().len();
+    let mut sums = vec![vec![0.0f64; n_obj]; n];
+    let mut counts = vec![0u32; n];
+    let mut usage: Vec<Vec<u64>> = genomes.iter().map(|g| vec![0; g.modes.len()]).collect();
+    let mut non_finite = 0u64;
+    for (t, team) in teams.iter().enumerate() {
+        let trials = &outs[t * cfg.tasks.len()..(t + 1) * cfg.tasks.len()];
+        for (slot, &m) in team.members.iter().enumerate() {
+            // A homogeneous genome is scored once per trial, not once per slot.
+            if cfg.teams == Teams::Homogeneous && slot > 0 {
+                for out in trials {
+                    add_usage(&mut usage[m], &out.mode_usage[slot]);
+                }
+                continue;
+            }
+            let mut k = 0;
+            for (out, &task) in trials.iter().zip(&cfg.tasks) {
+                for v in trial_scores(task, cfg.credit, out, slot) {
+                    sums[m][k] += v;
+                    k += 1;
+                }
+                add_usage(&mut usage[m], &out.mode_usage[slot]);
+            }
+            counts[m] += 1;
+        }
+        non_finite += trials
+            .iter()
+            .map(|o| o.non_finite_outputs as u64)
+            .sum::<u64>();
+    }
+    let scores = sums
+        .iter()
+        .zip(&counts)
+        .map(|(s, &c)| {
+            s.iter()
+                .map(|v| if c > 0 { v / c as f64 } else { 0.0 })
+                .collect()
+        })
+        .collect();
+    Ok(Evaluation {
+        scores,
+        mode_usage: usage,
+        trials: counts,
+        episodes: specs.len(),
+        monster_steps: stats.monster_steps,
+        non_finite_outputs: non_finite,
+    })
+}
+
+fn add_usage(total: &mut [u64], add: &[u32]) {
+    for (t, a) in total.iter_mut().zip(add) {
+        *t += *a as u64;
+    }
+}

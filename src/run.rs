@@ -1,0 +1,391 @@
+//! A run on disk: its folder, the per-generation records, checkpoints, resume and final outputs.
+//!
+//! Crash safety: after every generation the row is appended to `generations.csv` (and synced),
+//! then the checkpoint is written atomically (temporary file, then rename). The checkpoint
+//! records how long `generations.csv` was, so a resume cuts off a row written after it.
+
+use crate::config::RunConfig;
+use crate::evolve::{GenerationReport, RunState};
+use crate::load::{UserError, write_atomic};
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+pub const CONFIG_FILE: &str = "config.ron";
+pub const CHECKPOINT_FILE: &str = "checkpoint.json";
+pub const GENERATIONS_FILE: &str = "generations.csv";
+pub const TIMING_FILE: &str = "timing.csv";
+pub const SUMMARY_FILE: &str = "summary.json";
+const CHECKPOINT_MAGIC: &str = "mmevo-checkpoint-v1";
+
+/// What a checkpoint holds besides the evolving state.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Checkpoint {
+    pub state: RunState,
+    /// Bytes of `generations.csv` and `timing.csv` that belong to the checkpointed generations.
+    pub generations_len: u64,
+    pub timing_len: u64,
+}
+
+/// FNV-1a, 64 bits: the checkpoint's checksum.
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+/// Writes a checkpoint: a first line with a magic word and the body's checksum, then the body.
+pub fn write_checkpoint(dir: &Path, cp: &Checkpoint) -> std::io::Result<()> {
+    let body = serde_json::to_vec(cp).map_err(std::io::Error::other)?;
+    let mut bytes =
+        format!("{CHECKPOINT_MAGIC} {:016x} {}\n", fnv1a(&body), body.len()).into_bytes();
+    bytes.extend_from_slice(&body);
+    write_atomic(&dir.join(CHECKPOINT_FILE), &bytes)
+}
+
+/// Reads a checkpoint, refusing a corrupt or truncated one.
+pub fn read_checkpoint(dir: &Path) -> Result<Checkpoint, UserError> {
+    let path = dir.join(CHECKPOINT_FILE);
+    let bytes = std::fs::read(&path)
+        .map_err(|e| UserError::in_file(&path, format!("cannot read the checkpoint: {e}")))?;
+    let corrupt = |why: &str| {
+        UserError::in_file(
+            &path,
+            format!("corrupt checkpoint ({why}); it was not used"),
+        )
+    };
+    let nl = bytes
+        .iter()
+        .position(|&b| b == b'\n')
+        .ok_or_else(|| corrupt("no header line"))?;
+    let header = std::str::from_utf8(&bytes[..nl]).map_err(|_| corrupt("header is not text"))?;
+    let mut parts = header.split(' ');
+    if parts.next() != Some(CHECKPOINT_MAGIC) {
+        return Err(corrupt("not an mmevo checkpoint"));
+    }
+    let sum = parts
+        .next()
+        .and_then(|s| u64::from_str_radix(s, 16).ok())
+        .ok_or_else(|| corrupt("bad checksum field"))?;
+    let len: usize = parts
+        .next()
+        .and_then(|s| s.parse().ok())
+        .ok_or_else(|| corrupt("bad length field"))?;
+    let body = &bytes[nl + 1..];
+    if body.len() != len {
+        return Err(corrupt(&format!(
+            "{} bytes of body, the header says {len}: truncated",
+            body.len()
+        )));
+    }
+    if fnv1a(body) != sum {
+        return Err(corrupt("checksum mismatch"));
+    }
+    serde_json::from_slice(body).map_err(|e| corrupt(&format!("cannot decode: {e}")))
+}
+
+/// The header of `generations.csv`.
+pub fn csv_header(cfg: &RunConfig) -> String {
+    let mut h = String::from("generation,level,level_speed");
+    for o in cfg.objectives() {
+        for f in ["mean", "min", "max", "avg", "achieved", "active"] {
+            let _ = write!(h, ",{}_{f}", o.name);
+        }
+    }
+    h.push_str(",nodes_mean,nodes_max,links_mean,links_max,modes_mean,modes_max,modes_used_mean,modes_used_max");
+    h.push_str(",episodes,monster_steps,non_finite_outputs\n");
+    h
+}
+
+/// One row of `generations.csv`: what experiments.md asks a run to record.
+pub fn csv_row(
+    cfg: &RunConfig,
+    st: &RunState,
+    rep: &GenerationReport,
+    level_played: usize,
+) -> String {
+    let p = &st.parents;
+    let n = p.len().max(1) as f64;
+    let mut r = format!(
+        "{},{},{}",
+        st.generation, level_played, cfg.levels[level_played]
+    );
+    for j in 0..st.active.len() {
+        let vals = p.iter().map(|i| i.scores[j]);
+        let min = vals.clone().fold(f64::INFINITY, f64::min);
+        let max = vals.clone().fold(f64::NEG_INFINITY, f64::max);
+        let _ = write!(
+            r,
+            ",{},{},{},{},{},{}",
+            st.goals.means[j],
+            min,
+            max,
+            st.goals.averages[j],
+            st.goals.achieved[j] as u8,
+            st.active[j] as u8
+        );
+    }
+    let stat = |f: &dyn Fn(&crate::evolve::Individual) -> usize| {
+        let v: Vec<usize> = p.iter().map(f).collect();
+        (
+            v.iter().sum::<usize>() as f64 / n,
+            v.iter().copied().max().unwrap_or(0),
+        )
+    };
+    let (nm, nx) = stat(&|i| i.genome.nodes.len());
+    let (lm, lx) = stat(&|i| i.genome.n_enabled_links());
+    let (mm, mx) = stat(&|i| i.genome.modes.len());
+    let (um, ux) = stat(&|i| i.mode_usage.iter().filter(|&&u| u > 0).count());
+    let _ = writeln!(
+        r,
+        ",{nm},{nx},{lm},{lx},{mm},{mx},{um},{ux},{},{},{}",
+        rep.episodes, rep.monster_steps, rep.non_finite_outputs
+    );
+    r
+}
+
+fn append(path: &Path, text: &str) -> std::io::Result<()> {
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)?;
+    f.write_all(text.as_bytes())?;
+    f.sync_data()
+}
+
+fn truncate_to(path: &Path, len: u64) -> std::io::Result<()> {
+    let f = std::fs::OpenOptions::new().write(true).open(path)?;
+    f.set_len(len)?;
+    f.sync_data()
+}
+
+fn file_len(path: &Path) -> u64 {
+    std::fs::metadata(path).map_or(0, |m| m.len())
+}
+
+/// How a run is driven.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    pub parallel: bool,
+    pub progress: bool,
+    /// Stop (resumably) after this many generations of this session.
+    pub stop_after: Option<u32>,
+}
+
+/// The result of driving a run.
+#[derive(Clone, Debug)]
+pub struct RunOutcome {
+    pub dir: PathBuf,
+    pub finished: bool,
+    pub state: RunState,
+}
+
+fn io_err(path: &Path, e: std::io::Error) -> UserError {
+    UserError::in_file(path, format!("cannot write: {e}"))
+}
+
+/// Starts a new run in `dir` (which must not hold one already).
+pub fn start(cfg: &RunConfig, dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
+    if dir.join(CHECKPOINT_FILE).exists() {
+        return Err(UserError(format!(
+            "{}: already holds a run; continue it with `mmevo run --resume {}` or choose another --out",
+            dir.display(),
+            dir.display()
+        )));
+    }
+    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+    let cfg_path = dir.join(CONFIG_FILE);
+    write_atomic(&cfg_path, cfg.to_ron().as_bytes()).map_err(|e| io_err(&cfg_path, e))?;
+    let gen_path = dir.join(GENERATIONS_FILE);
+    write_atomic(&gen_path, csv_header(cfg).as_bytes()).map_err(|e| io_err(&gen_path, e))?;
+    let timing_path = dir.join(TIMING_FILE);
+    write_atomic(&timing_path, b"generation,seconds\n").map_err(|e| io_err(&timing_path, e))?;
+    let t = Instant::now();
+    let (state, rep) =
+        RunState::initial(cfg, opts.parallel).map_err(|e| UserError(e.to_string()))?;
+    record(cfg, dir, &state, &rep, 0, t.elapsed().as_secs_f64())?;
+    drive(cfg, dir, state, opts)
+}
+
+/// Continues a stopped run from its checkpoint.
+pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
+    let cfg = RunConfig::load(&dir.join(CONFIG_FILE))?;
+    let cp = read_checkpoint(dir)?;
+    let gen_path = dir.join(GENERATIONS_FILE);
+    let timing_path = dir.join(TIMING_FILE);
+    if file_len(&gen_path) < cp.generations_len {
+        return Err(UserError::in_file(
+            &gen_path,
+            "shorter than the checkpoint records: the run folder was damaged",
+        ));
+    }
+    truncate_to(&gen_path, cp.generations_len).map_err(|e| io_err(&gen_path, e))?;
+    if file_len(&timing_path) >= cp.timing_len {
+        truncate_to(&timing_path, cp.timing_len).map_err(|e| io_err(&timing_path, e))?;
+    }
+    drive(&cfg, dir, cp.state, opts)
+}
+
+/// Appends the generation's rows, then checkpoints.
+fn record(
+    cfg: &RunConfig,
+    dir: &Path,
+    st: &RunState,
+    rep: &GenerationReport,
+    level: usize,
+    secs: f64,
+) -> Result<(), UserError> {
+    let gen_path = dir.join(GENERATIONS_FILE);
+    append(&gen_path, &csv_row(cfg, st, rep, level)).map_err(|e| io_err(&gen_path, e))?;
+    let timing_path = dir.join(TIMING_FILE);
+    append(&timing_path, &format!("{},{secs:.6}\n", st.generation))
+        .map_err(|e| io_err(&timing_path, e))?;
+    let cp = Checkpoint {
+        state: st.clone(),
+        generations_len: file_len(&gen_path),
+        timing_len: file_len(&timing_path),
+    };
+    write_checkpoint(dir, &cp).map_err(|e| io_err(&dir.join(CHECKPOINT_FILE), e))
+}
+
+fn progress_bar(cfg: &RunConfig, st: &RunState, show: bool) -> indicatif::ProgressBar {
+    if !show {
+        return indicatif::ProgressBar::hidden();
+    }
+    let pb = indicatif::ProgressBar::new(cfg.generations as u64);
+    pb.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] gen {pos}/{len} {msg}",
+        )
+        .expect("a valid template")
+        .progress_chars("=> "),
+    );
+    pb.set_position(st.generation as u64);
+    pb
+}
+
+fn progress_message(cfg: &RunConfig, st: &RunState, eps_per_s: f64) -> String {
+    let objs = cfg.objectives();
+    let mut m = format!(
+        "level {}/{} (speed {}) goals {}/{}",
+        st.goals.level + 1,
+        cfg.levels.len(),
+        cfg.levels[st.goals.level],
+        st.goals.achieved.iter().filter(|&&a| a).count(),
+        objs.len()
+    );
+    for (o, x) in objs.iter().zip(&st.goals.means) {
+        let _ = write!(m, " {}={:.1}", o.name, x);
+    }
+    let _ = write!(m, " {eps_per_s:.0} episodes/s");
+    m
+}
+
+fn drive(
+    cfg: &RunConfig,
+    dir: &Path,
+    mut st: RunState,
+    opts: &RunOptions,
+) -> Result<RunOutcome, UserError> {
+    let pb = progress_bar(cfg, &st, opts.progress);
+    let mut session = 0;
+    while !st.done(cfg) {
+        if opts.stop_after.is_some_and(|n| session >= n) {
+            pb.abandon_with_message(format!(
+                "stopped after generation {}; resume with --resume",
+                st.generation
+            ));
+            return Ok(RunOutcome {
+                dir: dir.to_path_buf(),
+                finished: false,
+                state: st,
+            });
+        }
+        let level = st.goals.level;
+        let t = Instant::now();
+        let rep = st
+            .step(cfg, opts.parallel)
+            .map_err(|e| UserError(e.to_string()))?;
+        let secs = t.elapsed().as_secs_f64();
+        record(cfg, dir, &st, &rep, level, secs)?;
+        session += 1;
+        pb.set_position(st.generation as u64);
+        pb.set_message(progress_message(
+            cfg,
+            &st,
+            rep.episodes as f64 / secs.max(1e-9),
+        ));
+    }
+    pb.finish_with_message(progress_message(cfg, &st, 0.0));
+    finish(cfg, dir, &st)?;
+    Ok(RunOutcome {
+        dir: dir.to_path_buf(),
+        finished: true,
+        state: st,
+    })
+}
+
+/// The final outputs: summary, parents and the best genome of each objective.
+fn finish(cfg: &RunConfig, dir: &Path, st: &RunState) -> Result<(), UserError> {
+    let objs = cfg.objectives();
+    let levels: Vec<serde_json::Value> = cfg
+        .levels
+        .iter()
+        .zip(&st.goals.beaten_at)
+        .map(|(s, b)| serde_json::json!({"speed": s, "beaten_at": b}))
+        .collect();
+    let summary = serde_json::json!({
+        "name": cfg.name,
+        "seed": cfg.seed,
+        "success": st.goals.success,
+        "generations_run": st.generation,
+        "final_level": st.goals.level,
+        "levels": levels,
+        "episodes": st.episodes_total,
+        "monster_steps": st.monster_steps_total,
+    });
+    let path = dir.join(SUMMARY_FILE);
+    let text = serde_json::to_string_pretty(&summary).expect("summary serialises") + "\n";
+    write_atomic(&path, text.as_bytes()).map_err(|e| io_err(&path, e))?;
+    let pdir = dir.join("parents");
+    std::fs::create_dir_all(&pdir).map_err(|e| io_err(&pdir, e))?;
+    let mut scores = String::from("parent");
+    for o in &objs {
+        let _ = write!(scores, ",{}", o.name);
+    }
+    scores.push('\n');
+    for (i, p) in st.parents.iter().enumerate() {
+        let path = pdir.join(format!("parent_{i:03}.ron"));
+        write_atomic(&path, genome_ron(&p.genome).as_bytes()).map_err(|e| io_err(&path, e))?;
+        let _ = write!(scores, "{i}");
+        for s in &p.scores {
+            let _ = write!(scores, ",{s}");
+        }
+        scores.push('\n');
+    }
+    let path = pdir.join("scores.csv");
+    write_atomic(&path, scores.as_bytes()).map_err(|e| io_err(&path, e))?;
+    for (j, o) in objs.iter().enumerate() {
+        let best = st
+            .parents
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.scores[j].total_cmp(&b.1.scores[j]).then(b.0.cmp(&a.0)))
+            .map(|(_, p)| p)
+            .expect("at least one parent");
+        let path = dir.join(format!("best_{}.ron", o.name));
+        write_atomic(&path, genome_ron(&best.genome).as_bytes()).map_err(|e| io_err(&path, e))?;
+    }
+    Ok(())
+}
+
+/// A genome as RON, as saved in a run folder.
+pub fn genome_ron(g: &crate::genome::Genome) -> String {
+    ron::ser::to_string_pretty(g, ron::ser::PrettyConfig::default()).expect("a genome serialises")
+        + "\n"
+}

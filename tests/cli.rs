@@ -1,0 +1,182 @@
+//! The binary as users meet it: bad input gives a clear message and exit code 2, never a panic.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn mmevo(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_mmevo"))
+        .args(args)
+        .output()
+        .expect("run mmevo");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn write(name: &str, text: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("mmevo-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// A valid network: 38 inputs, two outputs fed by the bias.
+fn net(extra_link: &str, inputs: usize) -> String {
+    let mut nodes: Vec<String> = (0..inputs)
+        .map(|i| format!("(id: {i}, kind: input)"))
+        .collect();
+    nodes.push("(id: 100, kind: output)".into());
+    nodes.push("(id: 101, kind: output)".into());
+    format!(
+        "(nodes: [{}], links: [(source: 0, target: 100, weight: 0.5), (source: 2, target: 101, weight: 1.0){extra_link}], modes: [(turn: 100, thrust: 101)])",
+        nodes.join(", ")
+    )
+}
+
+#[test]
+fn episode_plays_a_network_file_and_writes_a_trace() {
+    let p = write("ok.ron", &net("", 38));
+    let trace = p.with_extension("json");
+    let (code, out, err) = mmevo(&[
+        "episode",
+        "--network",
+        p.to_str().unwrap(),
+        "--task",
+        "fight",
+        "--level",
+        "0.9",
+        "--seed",
+        "7",
+        "--trace",
+        trace.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("damage_dealt"), "{out}");
+    let t: serde_json::Value = serde_json::from_slice(&std::fs::read(&trace).unwrap()).unwrap();
+    for k in [
+        "task",
+        "level_speed",
+        "seed",
+        "steps_run",
+        "end",
+        "frames",
+        "objectives",
+    ] {
+        assert!(t.get(k).is_some(), "trace lacks {k}");
+    }
+    let frames = t["frames"].as_array().unwrap();
+    assert_eq!(frames.len() as u64, t["steps_run"].as_u64().unwrap() + 1);
+    assert_eq!(
+        frames[0]["monsters"][0]["inputs"].as_array().unwrap().len(),
+        38
+    );
+}
+
+#[test]
+fn bad_network_files_name_the_field_and_exit_2() {
+    let cases = [
+        (
+            net(", (source: 0, target: 999, weight: 1.0)", 38),
+            "links[2].target",
+        ),
+        (net("", 37), "input nodes"),
+        (
+            net(", (source: 0, target: 100, weight: 1e30)", 38),
+            "links[2].weight",
+        ),
+        (
+            net("", 38).replace("weight: 0.5", "weight: \"heavy\""),
+            "weight",
+        ),
+        (
+            net("", 38).replace(
+                "(turn: 100, thrust: 101)",
+                "(turn: 100, thrust: 101, colour: 3)",
+            ),
+            "colour",
+        ),
+        ("(nodes: [".to_string(), "ok.ron"),
+        (String::new(), "Unexpected end"),
+    ];
+    for (i, (text, needle)) in cases.iter().enumerate() {
+        let p = write(&format!("bad{i}.ron"), text);
+        let (code, _, err) = mmevo(&["episode", "--network", p.to_str().unwrap()]);
+        assert_eq!(code, 2, "case {i}: {err}");
+        assert!(
+            err.contains("error:") && !err.contains("panicked"),
+            "case {i}: {err}"
+        );
+        if *needle != "ok.ron" {
+            assert!(
+                err.contains(needle),
+                "case {i}: expected `{needle}` in {err}"
+            );
+        }
+    }
+}
+
+#[test]
+fn bad_task_options_and_files_exit_2() {
+    let (code, _, err) = mmevo(&["episode", "--random-network", "1", "--level", "1.5"]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("level_speed") || err.contains("level"),
+        "{err}"
+    );
+    let (code, _, err) = mmevo(&["episode", "--random-network", "1", "--task", "dance"]);
+    assert_eq!(code, 2, "{err}");
+    let cfg = write("task.ron", "(radius: -10.0)");
+    let (code, _, err) = mmevo(&[
+        "episode",
+        "--random-network",
+        "1",
+        "--config",
+        cfg.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("radius"), "{err}");
+    let cfg = write("task2.ron", "(monster_speed: \"fast\")");
+    let (code, _, err) = mmevo(&[
+        "episode",
+        "--random-network",
+        "1",
+        "--config",
+        cfg.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("task2.ron:1:"), "{err}");
+    let (code, _, err) = mmevo(&["episode", "--network", "/nonexistent/net.ron"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("/nonexistent/net.ron"), "{err}");
+}
+
+#[test]
+fn bench_prints_the_json_fields() {
+    let (code, out, err) = mmevo(&[
+        "bench",
+        "--episodes",
+        "20",
+        "--steps",
+        "50",
+        "--json",
+        "--threads",
+        "2",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    for k in [
+        "episodes",
+        "steps",
+        "monster_steps",
+        "seconds",
+        "monster_steps_per_s",
+        "threads",
+    ] {
+        assert!(v.get(k).is_some(), "bench json lacks {k}: {out}");
+    }
+    assert_eq!(v["episodes"], 20);
+    assert_eq!(v["steps"], 50);
+}
