@@ -47,20 +47,40 @@ pub fn read_text(path: &Path) -> Result<String, UserError> {
     String::from_utf8(bytes).map_err(|e| UserError::in_file(path, format!("not UTF-8 text: {e}")))
 }
 
-/// Parses RON text; errors carry `line:column` and name the field when serde does.
+/// Parses RON text; errors carry `line:column` and the path of the field that was wrong.
 pub fn parse_ron<T: DeserializeOwned>(path: &Path, text: &str) -> Result<T, UserError> {
-    ron::Options::default()
-        .with_recursion_limit(64)
-        .from_str(text)
-        .map_err(|e| {
-            UserError(format!(
-                "{}:{}:{}: {}",
+    let at = |e: ron::error::SpannedError| {
+        UserError(format!(
+            "{}:{}:{}: {}",
+            path.display(),
+            e.position.line,
+            e.position.col,
+            e.code
+        ))
+    };
+    let opts = ron::Options::default().with_recursion_limit(64);
+    let mut de = ron::Deserializer::from_str_with_options(text, &opts).map_err(at)?;
+    let value = match serde_path_to_error::deserialize(&mut de) {
+        Ok(v) => v,
+        Err(e) => {
+            let field = e.path().to_string();
+            let spanned = de.span_error(e.into_inner());
+            let where_ = if field == "." || field.is_empty() {
+                String::new()
+            } else {
+                format!("field `{field}`: ")
+            };
+            return Err(UserError(format!(
+                "{}:{}:{}: {where_}{}",
                 path.display(),
-                e.position.line,
-                e.position.col,
-                e.code
-            ))
-        })
+                spanned.position.line,
+                spanned.position.col,
+                spanned.code
+            )));
+        }
+    };
+    de.end().map_err(|e| at(de.span_error(e)))?;
+    Ok(value)
 }
 
 /// Reads and parses a RON file.

@@ -125,6 +125,7 @@ pub fn non_dominated_sort(points: Points, active: &[bool]) -> Vec<u32> {
     if d == 0 || n == 0 {
         return vec![0; n];
     }
+    assert!(u32::try_from(n).is_ok(), "at most u32::MAX points");
 
     // Keys of the active objectives, row-major, then the lexicographic presort.
     let mut keys = Vec::with_capacity(n * d);

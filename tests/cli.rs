@@ -98,8 +98,8 @@ fn bad_network_files_name_the_field_and_exit_2() {
             ),
             "colour",
         ),
-        ("(nodes: [".to_string(), "ok.ron"),
-        (String::new(), "Unexpected end"),
+        ("(nodes: [".to_string(), "bad5.ron:1:"),
+        (String::new(), "bad6.ron:1:1"),
     ];
     for (i, (text, needle)) in cases.iter().enumerate() {
         let p = write(&format!("bad{i}.ron"), text);

@@ -5,6 +5,9 @@
 //! with hand-made networks whose behaviour is known in advance, and check the trace against
 //! expectations derived from the spec, not from the engine's own code paths.
 
+// Slot-indexed loops read closest to the spec's tables.
+#![allow(clippy::needless_range_loop)]
+
 use bevy_ecs::entity::Entity;
 use glam::Vec2;
 use mmevo_systems::geometry::{angle_of, bearing, segment_meets_disc, segments_meet, unit, wrap};
@@ -1549,7 +1552,7 @@ fn contact_candidates_exclude_knocked_back_and_bat_hit_monsters() {
         v(50.0, 0.0),
         Some((4, 5)),
     );
-    assert_eq!(ev.bat_hit[0], true);
+    assert!(ev.bat_hit[0]);
     assert_eq!(ev.contact, None);
     assert_eq!(hp.0, 50);
 }
