@@ -127,6 +127,10 @@ pub struct BenchArgs {
     /// Recurrent links among them.
     #[arg(long, default_value_t = 10)]
     pub recurrent: usize,
+    /// Distinct random networks, shared round-robin by the episodes (0: one per episode, the
+    /// memory-bound worst case). The default, 104, is what one generation holds (mu + lambda).
+    #[arg(long, default_value_t = 104)]
+    pub networks: usize,
     /// Seed of the random networks and episodes.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -355,7 +359,12 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
     cfg.validate()
         .map_err(|e| UserError(format!("--steps: {}", e.message)))?;
     let threads = init_threads(a.threads);
-    let nets: Vec<CompiledNetwork> = (0..a.episodes)
+    let n_nets = if a.networks == 0 {
+        a.episodes
+    } else {
+        a.networks.min(a.episodes)
+    };
+    let nets: Vec<CompiledNetwork> = (0..n_nets)
         .map(|i| {
             evolved_size_network(
                 a.seed.wrapping_mul(1_000_003).wrapping_add(i as u64),
@@ -371,7 +380,7 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
         .map(|i| EpisodeSpec {
             task: a.task,
             level_speed: a.level,
-            networks: [i as u32; 4],
+            networks: [(i % n_nets) as u32; 4],
             seed: a.seed ^ (i as u64) << 1,
             trace: false,
         })

@@ -1,15 +1,42 @@
 //! The think stage: every living monster's network is activated and a mode chosen.
 
 use crate::components::{Action, Brain, EpisodeId, Knockback, Monster, MonsterRecord, Senses};
-use crate::network::CompiledNetwork;
+use crate::network::{CompiledNetwork, NetCode};
 use crate::table::EpisodeTable;
 use crate::{Parallel, each_mut};
 use bevy_ecs::prelude::*;
 use std::sync::Arc;
 
-/// The compiled networks of the batch, shared by every agent that uses them.
+/// The compiled networks of the batch, shared by every agent that uses them. Their code is
+/// packed into one arena in index order, so agents that run in spawn order stream through it.
 #[derive(Resource, Clone)]
-pub struct Networks(pub Arc<Vec<CompiledNetwork>>);
+pub struct Networks {
+    pub nets: Arc<Vec<CompiledNetwork>>,
+    arena: Vec<u32>,
+    offsets: Vec<usize>,
+}
+
+impl Networks {
+    pub fn new(nets: Arc<Vec<CompiledNetwork>>) -> Self {
+        let mut arena = Vec::with_capacity(nets.iter().map(|n| n.code_words().len()).sum());
+        let mut offsets = Vec::with_capacity(nets.len());
+        for n in nets.iter() {
+            offsets.push(arena.len());
+            arena.extend_from_slice(n.code_words());
+        }
+        Networks {
+            nets,
+            arena,
+            offsets,
+        }
+    }
+
+    /// The code of network `i`.
+    #[inline]
+    pub fn code(&self, i: u32) -> NetCode<'_> {
+        NetCode(&self.arena[self.offsets[i as usize]..])
+    }
+}
 
 /// A non-finite output counts as 0; outputs are clamped to [-1, 1].
 #[inline]
@@ -24,7 +51,7 @@ pub fn sanitize(x: f32) -> (f32, bool) {
 /// One monster's think: activate, arbitrate, write the action. Returns the chosen mode.
 #[inline]
 pub fn think_one(
-    net: &CompiledNetwork,
+    net: NetCode<'_>,
     state: &mut [f32],
     inputs: &[f32],
     task_index: usize,
@@ -62,7 +89,7 @@ pub fn think(
     table: Res<EpisodeTable>,
     par: Res<Parallel>,
 ) {
-    let nets = &nets.0;
+    let nets = &*nets;
     let rows = &table.rows;
     each_mut!(q, par, |(
         ep,
@@ -73,7 +100,7 @@ pub fn think(
         kb,
     )| {
         let brain = &mut *brain;
-        let net = &nets[brain.net as usize];
+        let net = nets.code(brain.net);
         let (a, bad) = think_one(
             net,
             &mut brain.state,

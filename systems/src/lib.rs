@@ -24,7 +24,7 @@ pub use config::{
 pub use motion::move_body;
 pub use network::{
     Arbitration, CompiledMode, CompiledNetwork, LinkDesc, MAX_LINKS, MAX_NODES, MAX_WEIGHT,
-    ModeDesc, NetworkDesc, NodeDesc, NodeKind, random_network,
+    ModeDesc, NetCode, NetworkDesc, NodeDesc, NodeKind, random_network,
 };
 pub use opponents::{advance_swing, fighter_action, nearest_monster, prey_action, turn_towards};
 pub use table::{EndReason, EpisodeRow, EpisodeTable, MonsterView, OpponentView};
@@ -52,7 +52,9 @@ pub struct Parallel(pub bool);
 macro_rules! each_mut {
     ($q:ident, $par:ident, $f:expr) => {{
         if $par.0 {
-            $q.par_iter_mut().for_each($f)
+            $q.par_iter_mut()
+                .batching_strategy(bevy_ecs::batching::BatchingStrategy::fixed(1024))
+                .for_each($f)
         } else {
             $q.iter_mut().for_each($f)
         }
@@ -60,15 +62,16 @@ macro_rules! each_mut {
 }
 
 /// Sets up the compute task pool with `threads` threads (0: one per core) and returns the
-/// number it has. The pool is global to the process: once made, later calls return its size.
+/// number it has. The pool is global to the process: once made, later calls return the size it
+/// was made with. With one thread, batches iterate sequentially and never touch the pool.
 pub fn init_threads(threads: usize) -> usize {
     let n = if threads == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())
     } else {
         threads
     };
-    bevy_tasks::ComputeTaskPool::get_or_init(|| {
+    let pool = bevy_tasks::ComputeTaskPool::get_or_init(|| {
         bevy_tasks::TaskPoolBuilder::new().num_threads(n).build()
-    })
-    .thread_num()
+    });
+    pool.thread_num()
 }

@@ -85,9 +85,9 @@ pub struct CompiledNetwork {
     n_inputs: usize,
     n_nodes: usize,
     /// For non-input node `n_inputs + j`, its links are `link_start[j]..link_start[j + 1]`.
-    link_start: Vec<u32>,
-    link_source: Vec<u32>,
-    link_weight: Vec<f32>,
+    n_links: usize,
+    /// Everything one activation reads, in one allocation (see [`NetCode`]).
+    code: Vec<u32>,
     modes: Vec<CompiledMode>,
     arbitration: Arbitration,
     /// Output values reported in traces: per mode turn, thrust, then preference if any.
@@ -223,22 +223,25 @@ impl NetworkDesc {
             _ => {}
         }
         let mut link_start = Vec::with_capacity(per_target.len() + 1);
-        let mut link_source = Vec::with_capacity(self.links.len());
-        let mut link_weight = Vec::with_capacity(self.links.len());
+        let mut links: Vec<(u32, f32)> = Vec::with_capacity(self.links.len());
         link_start.push(0);
-        for links in &per_target {
-            for &(s, w) in links {
-                link_source.push(s);
-                link_weight.push(w);
-            }
-            link_start.push(link_source.len() as u32);
+        for l in &per_target {
+            links.extend_from_slice(l);
+            link_start.push(links.len() as u32);
         }
+        let code = NetCode::encode(
+            n_inputs,
+            n_nodes,
+            &link_start,
+            &links,
+            &modes,
+            self.arbitration,
+        );
         Ok(CompiledNetwork {
             n_inputs,
             n_nodes,
-            link_start,
-            link_source,
-            link_weight,
+            n_links: links.len(),
+            code,
             modes,
             arbitration: self.arbitration,
             reported,
@@ -255,7 +258,7 @@ impl CompiledNetwork {
         self.n_nodes
     }
     pub fn n_links(&self) -> usize {
-        self.link_source.len()
+        self.n_links
     }
     pub fn modes(&self) -> &[CompiledMode] {
         &self.modes
@@ -264,56 +267,145 @@ impl CompiledNetwork {
         self.arbitration
     }
 
+    /// The network's code, as the think stage reads it.
+    pub fn code(&self) -> NetCode<'_> {
+        NetCode(&self.code)
+    }
+
+    /// The code's words, for packing many networks into one arena.
+    pub fn code_words(&self) -> &[u32] {
+        &self.code
+    }
+
     /// One pass: inputs are copied into the state, then every other node in order.
     #[inline]
     pub fn activate(&self, state: &mut [f32], inputs: &[f32]) {
-        debug_assert_eq!(state.len(), self.n_nodes);
-        state[..self.n_inputs].copy_from_slice(&inputs[..self.n_inputs]);
-        for j in 0..self.n_nodes - self.n_inputs {
-            let lo = self.link_start[j] as usize;
-            let hi = self.link_start[j + 1] as usize;
-            let mut sum = 0.0f32;
-            for (&s, &w) in self.link_source[lo..hi]
-                .iter()
-                .zip(&self.link_weight[lo..hi])
-            {
-                sum += w * state[s as usize];
-            }
-            state[self.n_inputs + j] = crate::math::tanh(sum);
-        }
+        self.code().activate(state, inputs)
     }
 
     /// The mode that drives the agent this step, from the activated state.
     #[inline]
     pub fn choose_mode(&self, state: &[f32], task_index: usize) -> usize {
-        match self.arbitration {
-            Arbitration::Multitask => task_index.min(self.modes.len() - 1),
-            Arbitration::Preference => {
-                let mut best = 0;
-                let mut best_pref = f32::NEG_INFINITY;
-                for (m, mode) in self.modes.iter().enumerate() {
-                    let p = mode.preference.map_or(0.0, |p| state[p as usize]);
-                    // Strictly greater: ties go to the lower mode; NaN never wins.
-                    if p > best_pref || (m == 0 && !p.is_nan()) {
-                        best = m;
-                        best_pref = p;
-                    }
-                }
-                best
-            }
-        }
+        self.code().choose_mode(state, task_index)
     }
 
     /// `(turn, thrust)` of mode `m` from the activated state.
     #[inline]
     pub fn mode_outputs(&self, state: &[f32], m: usize) -> (f32, f32) {
-        let mode = &self.modes[m];
-        (state[mode.turn as usize], state[mode.thrust as usize])
+        self.code().mode_outputs(state, m)
     }
 
     /// Output values in trace order: per mode turn, thrust, and preference if any.
     pub fn reported_outputs(&self, state: &[f32]) -> Vec<f32> {
         self.reported.iter().map(|&i| state[i as usize]).collect()
+    }
+}
+
+const HEADER: usize = 6;
+const NO_PREFERENCE: u32 = u32::MAX;
+
+/// A compiled network's code: one flat run of words holding everything an activation reads, so
+/// a batch can pack all its networks into one arena, in the order agents use them.
+///
+/// Layout: `[n_inputs, n_nodes, n_modes, arbitration, links_at, modes_at]`, then for every
+/// non-input node the start of its links (and one end marker), then the links as
+/// `(source index, weight bits)` pairs, then per mode `(turn, thrust, preference or u32::MAX)`.
+#[derive(Clone, Copy, Debug)]
+pub struct NetCode<'a>(pub &'a [u32]);
+
+impl<'a> NetCode<'a> {
+    fn encode(
+        n_inputs: usize,
+        n_nodes: usize,
+        link_start: &[u32],
+        links: &[(u32, f32)],
+        modes: &[CompiledMode],
+        arbitration: Arbitration,
+    ) -> Vec<u32> {
+        let links_at = HEADER + link_start.len();
+        let modes_at = links_at + 2 * links.len();
+        let mut code = Vec::with_capacity(modes_at + 3 * modes.len());
+        let arb = match arbitration {
+            Arbitration::Preference => 0,
+            Arbitration::Multitask => 1,
+        };
+        code.extend([
+            n_inputs as u32,
+            n_nodes as u32,
+            modes.len() as u32,
+            arb,
+            links_at as u32,
+            modes_at as u32,
+        ]);
+        code.extend_from_slice(link_start);
+        for &(s, w) in links {
+            code.push(s);
+            code.push(w.to_bits());
+        }
+        for m in modes {
+            code.extend([m.turn, m.thrust, m.preference.unwrap_or(NO_PREFERENCE)]);
+        }
+        code
+    }
+
+    /// One pass: inputs are copied into the state, then every other node in order computes
+    /// `tanh(sum of weight * source value)`, links summed in description order.
+    #[inline]
+    pub fn activate(self, state: &mut [f32], inputs: &[f32]) {
+        let c = self.0;
+        let n_inputs = c[0] as usize;
+        let n_nodes = c[1] as usize;
+        let links_at = c[4] as usize;
+        let modes_at = c[5] as usize;
+        debug_assert_eq!(state.len(), n_nodes);
+        state[..n_inputs].copy_from_slice(&inputs[..n_inputs]);
+        let starts = &c[HEADER..links_at];
+        let links = &c[links_at..modes_at];
+        for (j, range) in starts.windows(2).enumerate() {
+            let mut sum = 0.0f32;
+            for pair in links[2 * range[0] as usize..2 * range[1] as usize].chunks_exact(2) {
+                sum += f32::from_bits(pair[1]) * state[pair[0] as usize];
+            }
+            state[n_inputs + j] = crate::math::tanh(sum);
+        }
+    }
+
+    #[inline]
+    fn mode(self, m: usize) -> (usize, usize, Option<usize>) {
+        let at = self.0[5] as usize + 3 * m;
+        let p = self.0[at + 2];
+        (
+            self.0[at] as usize,
+            self.0[at + 1] as usize,
+            (p != NO_PREFERENCE).then_some(p as usize),
+        )
+    }
+
+    /// The mode that drives the agent this step: the highest preference (ties: the lower mode;
+    /// NaN never wins), or the task's mode for multitask networks.
+    #[inline]
+    pub fn choose_mode(self, state: &[f32], task_index: usize) -> usize {
+        let n_modes = self.0[2] as usize;
+        if self.0[3] == 1 {
+            return task_index.min(n_modes - 1);
+        }
+        let mut best = 0;
+        let mut best_pref = f32::NEG_INFINITY;
+        for m in 0..n_modes {
+            let p = self.mode(m).2.map_or(0.0, |p| state[p]);
+            if p > best_pref {
+                best = m;
+                best_pref = p;
+            }
+        }
+        best
+    }
+
+    /// `(turn, thrust)` of mode `m` from the activated state.
+    #[inline]
+    pub fn mode_outputs(self, state: &[f32], m: usize) -> (f32, f32) {
+        let (t, th, _) = self.mode(m);
+        (state[t], state[th])
     }
 }
 

@@ -1,5 +1,7 @@
-//! The 38 sensors. Each sensor is a system that writes a declared slice of every living
-//! monster's input vector from its own body and its episode's row (start-of-step state).
+//! The 38 sensors. Each sensor is a function that writes a declared slice of a living monster's
+//! input vector from its own body and its episode's row (the start-of-step state). The sense
+//! stage runs every declared sensor of the task for each monster in one parallel pass: the
+//! stage is bound by memory traffic, and one pass over the monsters costs a quarter of four.
 
 use crate::components::{Body, EpisodeId, Monster, Senses, TeamSlot};
 use crate::config::BattleConfig;
@@ -13,29 +15,43 @@ use glam::Vec2;
 use std::f32::consts::{FRAC_PI_2, PI};
 use std::ops::Range;
 
-/// A sensor's name and the input indices it writes.
+/// What a sensor sees: the task configuration, the episode's row, the monster.
+pub struct SenseContext<'a> {
+    pub cfg: &'a BattleConfig,
+    pub rays: &'a [Vec2; 5],
+    pub row: &'a EpisodeRow,
+    pub slot: usize,
+    pub me: &'a Body,
+}
+
+/// A sensor: its name, the input indices it writes, and the function that writes them.
 pub struct SensorDecl {
     pub name: &'static str,
     pub ranges: &'static [Range<usize>],
+    pub sense: fn(&SenseContext, &mut [f32]),
 }
 
-/// The Battle sensors in schedule order; together they write every index 0..38 exactly once.
+/// The Battle sensors in order; together they write every index 0..38 exactly once.
 pub const BATTLE_SENSORS: [SensorDecl; 4] = [
     SensorDecl {
-        name: "sense_opponent",
+        name: "opponent",
         ranges: &[0..3, 7..11],
+        sense: |c, out| opponent_inputs(c.cfg, c.row, c.me, out),
     },
     SensorDecl {
-        name: "sense_flags",
+        name: "flags",
         ranges: &[3..7, 19..23],
+        sense: |c, out| flag_inputs(c.row, c.slot, out),
     },
     SensorDecl {
-        name: "sense_teammates",
+        name: "teammates",
         ranges: &[11..19],
+        sense: |c, out| teammate_inputs(c.row, c.slot, c.me, out),
     },
     SensorDecl {
-        name: "sense_rays",
+        name: "rays",
         ranges: &[23..38],
+        sense: |c, out| ray_inputs(c.cfg, c.rays, c.row, c.slot, c.me, out),
     },
 ];
 
@@ -143,7 +159,7 @@ pub fn ray_rotations(cfg: &BattleConfig) -> [Vec2; 5] {
     cfg.ray_angles().map(rotation)
 }
 
-/// All 38 inputs of one monster at once (used by the reference and by tests).
+/// All 38 inputs of one monster at once.
 pub fn all_inputs(
     cfg: &BattleConfig,
     row: &EpisodeRow,
@@ -151,41 +167,22 @@ pub fn all_inputs(
     me: &Body,
 ) -> [f32; crate::N_INPUTS] {
     let mut out = [0.0; crate::N_INPUTS];
-    opponent_inputs(cfg, row, me, &mut out);
-    flag_inputs(row, slot, &mut out);
-    teammate_inputs(row, slot, me, &mut out);
-    ray_inputs(cfg, &ray_rotations(cfg), row, slot, me, &mut out);
+    let rays = ray_rotations(cfg);
+    let ctx = SenseContext {
+        cfg,
+        rays: &rays,
+        row,
+        slot,
+        me,
+    };
+    for sensor in &BATTLE_SENSORS {
+        (sensor.sense)(&ctx, &mut out);
+    }
     out
 }
 
-pub fn sense_opponent(
-    mut q: SenseQuery,
-    table: Res<EpisodeTable>,
-    cfg: Res<crate::Config>,
-    par: Res<Parallel>,
-) {
-    let rows = &table.rows;
-    let cfg = &cfg.0;
-    each_mut!(q, par, |(ep, _slot, body, mut senses)| {
-        opponent_inputs(cfg, &rows[ep.0 as usize], body, &mut senses.0);
-    });
-}
-
-pub fn sense_flags(mut q: SenseQuery, table: Res<EpisodeTable>, par: Res<Parallel>) {
-    let rows = &table.rows;
-    each_mut!(q, par, |(ep, slot, _body, mut senses)| {
-        flag_inputs(&rows[ep.0 as usize], slot.0 as usize, &mut senses.0);
-    });
-}
-
-pub fn sense_teammates(mut q: SenseQuery, table: Res<EpisodeTable>, par: Res<Parallel>) {
-    let rows = &table.rows;
-    each_mut!(q, par, |(ep, slot, body, mut senses)| {
-        teammate_inputs(&rows[ep.0 as usize], slot.0 as usize, body, &mut senses.0);
-    });
-}
-
-pub fn sense_rays(
+/// The sense stage: every declared sensor, for every living monster.
+pub fn sense(
     mut q: SenseQuery,
     table: Res<EpisodeTable>,
     cfg: Res<crate::Config>,
@@ -195,13 +192,15 @@ pub fn sense_rays(
     let cfg = &cfg.0;
     let rays = &ray_rotations(cfg);
     each_mut!(q, par, |(ep, slot, body, mut senses)| {
-        ray_inputs(
+        let ctx = SenseContext {
             cfg,
             rays,
-            &rows[ep.0 as usize],
-            slot.0 as usize,
-            body,
-            &mut senses.0,
-        );
+            row: &rows[ep.0 as usize],
+            slot: slot.0 as usize,
+            me: body,
+        };
+        for sensor in &BATTLE_SENSORS {
+            (sensor.sense)(&ctx, &mut senses.0);
+        }
     });
 }

@@ -99,16 +99,7 @@ fn step_stages() -> Vec<Stage> {
     use crate::{brain, combat, motion, opponents, sensors};
     vec![
         // 1. Sense, from the start-of-step state in the table.
-        stage(
-            "sense",
-            (
-                sensors::sense_opponent,
-                sensors::sense_flags,
-                sensors::sense_teammates,
-                sensors::sense_rays,
-            )
-                .chain(),
-        ),
+        stage("sense", sensors::sense),
         // 2. Think.
         stage("think", brain::think),
         stage("trace_inputs", trace_inputs),
@@ -426,7 +417,7 @@ fn trace_inputs(
         let f = tr.frames.last_mut().expect("frame pushed above");
         let m = &mut f.monsters[slot.0 as usize];
         m.inputs = Some(senses.0.to_vec());
-        m.outputs = Some(nets.0[brain.net as usize].reported_outputs(&brain.state));
+        m.outputs = Some(nets.nets[brain.net as usize].reported_outputs(&brain.state));
         m.mode = Some(action.mode);
     }
 }
@@ -593,7 +584,7 @@ impl Batch {
             monster_steps: 0,
         });
         world.insert_resource(Config(cfg.clone()));
-        world.insert_resource(Networks(networks));
+        world.insert_resource(Networks::new(networks));
         world.insert_resource(Parallel(parallel));
         Ok(Batch {
             world,
@@ -669,7 +660,7 @@ impl Batch {
             + size_of::<EpisodeRng>()
             + size_of::<Swing>()
             + size_of::<Entity>();
-        let nets = &self.world.resource::<Networks>().0;
+        let nets = &self.world.resource::<Networks>().nets;
         let mean_state = if nets.is_empty() {
             0
         } else {
