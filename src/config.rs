@@ -129,7 +129,7 @@ impl RunConfig {
         check_int("generations", self.generations as i64, 0, 10_000_000)?;
         check_int("population", self.population as i64, 1, 1_000_000)?;
         check_int("evaluations", self.evaluations as i64, 1, 10_000)?;
-        if self.teams == Teams::Heterogeneous && self.population % 4 != 0 {
+        if self.teams == Teams::Heterogeneous && !self.population.is_multiple_of(4) {
             return Err(FieldError::new(
                 "population",
                 format!(

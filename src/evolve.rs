@@ -53,9 +53,9 @@ impl GoalState {
     /// `x >= goal` and `r >= goal`; all achieved raises the level and resets every `r` to its
     /// minimum; all achieved at the last level is success. Returns whether the level was beaten.
     pub fn update(&mut self, x: &[f64], alpha: f64, generation: u32) -> bool {
-        for j in 0..x.len() {
-            self.averages[j] += alpha * (x[j] - self.averages[j]);
-            self.achieved[j] = x[j] >= self.goals[j] && self.averages[j] >= self.goals[j];
+        for (j, &xj) in x.iter().enumerate() {
+            self.averages[j] += alpha * (xj - self.averages[j]);
+            self.achieved[j] = xj >= self.goals[j] && self.averages[j] >= self.goals[j];
         }
         self.means = x.to_vec();
         if self.success || !self.achieved.iter().all(|&a| a) {

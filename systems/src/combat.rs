@@ -89,11 +89,11 @@ pub fn strike_one(
     hp.0 -= cfg.damage;
     kb.counter = cfg.knockback_steps as u8;
     body.heading = angle_of(row.monsters[j].pos - body.pos);
-    let swing = swing.map(|s| {
+    let mut swing = swing;
+    if let Some(s) = swing.as_deref_mut() {
         s.phase = 0;
         s.sweep = None;
-        s
-    });
+    }
     if hp.0 <= 0 {
         ev.respawn = true;
         hp.0 = cfg.health;

@@ -1,6 +1,10 @@
 //! mmevo's world: the Battle domain (Fight and Flight) as bevy_ecs components and systems,
 //! batched so thousands of episodes play at once in one `World`. Knows nothing about evolution.
 
+// A system's `Query` types are its signature: the whole truth about what it reads and writes.
+// Hiding them behind aliases would hide that, so the lint that asks for it is off.
+#![allow(clippy::type_complexity)]
+
 mod brain;
 mod combat;
 mod components;

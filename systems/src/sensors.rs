@@ -32,6 +32,7 @@ pub struct SensorDecl {
 }
 
 /// The Battle sensors in order; together they write every index 0..38 exactly once.
+#[allow(clippy::single_range_in_vec_init)] // a sensor's slice is a list of ranges; some have one
 pub const BATTLE_SENSORS: [SensorDecl; 4] = [
     SensorDecl {
         name: "opponent",
@@ -142,13 +143,10 @@ pub fn ray_inputs(
     for (k, r) in rays.iter().enumerate() {
         let end = me.pos + rotate(facing, *r) * cfg.ray_length;
         out[23 + k] = flag(opp_near && segment_meets_disc(me.pos, end, opp.pos, cfg.radius));
-        let mut mate = false;
-        for j in 0..4 {
-            if mates[j] && segment_meets_disc(me.pos, end, row.monsters[j].pos, cfg.radius) {
-                mate = true;
-                break;
-            }
-        }
+        let mate = mates
+            .iter()
+            .zip(&row.monsters)
+            .any(|(&near, m)| near && segment_meets_disc(me.pos, end, m.pos, cfg.radius));
         out[28 + k] = flag(mate);
         out[33 + k] = flag(bat_near && segments_meet(me.pos, end, opp.pos, bat_tip));
     }
