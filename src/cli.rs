@@ -264,10 +264,21 @@ fn print_outcome(o: &crate::run::RunOutcome) -> Result<(), UserError> {
             None => println!("  speed {speed:<5} not beaten"),
         }
     }
-    for (o, x) in cfg.objectives().iter().zip(&st.goals.means) {
+    if st.goals.raises > 0 {
+        println!(
+            "  goals raised {} times after the last level (open-ended TUG)",
+            st.goals.raises
+        );
+    }
+    for ((o, x), goal) in cfg
+        .objectives()
+        .iter()
+        .zip(&st.goals.means)
+        .zip(&st.goals.goals)
+    {
         println!(
             "  {:<20} parents' mean {:>9.3}   (goal {})",
-            o.name, x, o.goal
+            o.name, x, goal
         );
     }
     Ok(())
@@ -295,14 +306,18 @@ fn episode(a: EpisodeArgs) -> Result<(), UserError> {
     let cfg = load_config(a.config.as_deref())?;
     mmevo_systems::check_level_speed(a.level)
         .map_err(|e| UserError(format!("--level: {}", e.message)))?;
-    let net = match (&a.network, a.random_network) {
-        (Some(p), _) => load_network(p)?,
-        (None, Some(seed)) => evolved_size_network(seed, 8, 60, 10)
+    let net = match (&a.network, &a.genome, a.random_network) {
+        (Some(p), _, _) => load_network(p)?,
+        (None, Some(p), _) => load_genome(p)?
+            .to_desc()
+            .compile(N_INPUTS)
+            .map_err(|e| UserError::field(p, &e))?,
+        (None, None, Some(seed)) => evolved_size_network(seed, 8, 60, 10)
             .compile(N_INPUTS)
             .map_err(|e| UserError(e.to_string()))?,
-        (None, None) => {
+        _ => {
             return Err(UserError(
-                "give --network FILE or --random-network SEED".into(),
+                "give --network FILE, --genome FILE or --random-network SEED".into(),
             ));
         }
     };

@@ -15,6 +15,10 @@ pub enum Teams {
     Homogeneous,
     /// The population is shuffled once per evaluation and cut into teams of 4.
     Heterogeneous,
+    /// One subpopulation per team slot (population / 4 members each, parents ordered by
+    /// subpopulation): a team takes one member of each, every member plays `evaluations` teams
+    /// with random partners, and each subpopulation is selected on its own members' scores.
+    Subpopulations,
 }
 
 /// What an individual of a heterogeneous team is credited with.
@@ -48,6 +52,93 @@ pub enum Children {
     /// Binary tournament on (rank, crowding) for NSGA-II, on fitness for z-scores.
     Tournament,
 }
+
+/// Objective management (evolution.md, "TUG"): which objectives count in selection, and what
+/// all goals achieved at the last level does.
+///
+/// Under TUG the mask of active objectives is updated once per generation, right after that
+/// generation's goal update, and is used by the *next* generation's selection (and its
+/// tournament, if any): an objective is active while its goal is not achieved. A generation in
+/// which every goal is achieved (reached together or one after another) raises the level, the
+/// goals (open-ended, last level) or ends the run, and makes every objective active again, so
+/// the mask is never empty. The behavioural-diversity objective has no goal and is always active.
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Tug {
+    /// Every objective is always active; all goals achieved at the last level ends the run.
+    #[default]
+    Off,
+    /// TUG: objectives whose goals are achieved leave dominance, crowding and z-scores.
+    On,
+    /// TUG, and at the last level all goals achieved raises every goal instead of ending the
+    /// run: the averages reset and evolution goes on until the generation cap.
+    OpenEnded {
+        #[serde(default)]
+        raise: GoalRaise,
+    },
+}
+
+impl Tug {
+    /// Whether objectives are switched off when their goals are achieved.
+    pub fn targets_unachieved(&self) -> bool {
+        !matches!(self, Tug::Off)
+    }
+
+    /// How goals rise at the last level, when the run is open-ended.
+    pub fn raise(&self) -> Option<&GoalRaise> {
+        match self {
+            Tug::OpenEnded { raise } => Some(raise),
+            _ => None,
+        }
+    }
+}
+
+/// How open-ended TUG raises the goals once all are achieved at the last level.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GoalRaise {
+    /// Each goal rises by `fraction * (best score among the parents - goal)` (spec: 0.3).
+    TowardBest { fraction: f64 },
+    /// Each goal rises by a fixed increment, one per task objective.
+    Fixed { increments: Vec<f64> },
+}
+
+impl Default for GoalRaise {
+    fn default() -> Self {
+        GoalRaise::TowardBest { fraction: 0.3 }
+    }
+}
+
+/// The behavioural-diversity objective (evolution.md, "Behavioural diversity").
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Diversity {
+    /// No diversity objective.
+    #[default]
+    Off,
+    /// An extra objective `diversity`, appended after the task objectives: the distance of a
+    /// genome's behaviour on a random syllabus of `syllabus` input vectors to the others'.
+    Behaviour {
+        #[serde(default = "default_syllabus")]
+        syllabus: usize,
+        #[serde(default)]
+        distance: DiversityDistance,
+    },
+}
+
+/// Which distance to the other behaviour vectors is a genome's diversity score.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DiversityDistance {
+    /// The mean Euclidean distance to every other genome among parents and children.
+    #[default]
+    Mean,
+    /// The Euclidean distance to the nearest other genome.
+    Nearest,
+}
+
+/// The name of the diversity objective in records.
+pub const DIVERSITY_OBJECTIVE: &str = "diversity";
 
 /// A run: everything that, with the seed, determines its result.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -85,6 +176,12 @@ pub struct RunConfig {
     /// Weight of the newest generation in the recency-weighted averages.
     #[serde(default = "default_alpha")]
     pub alpha: f64,
+    /// Objective management: off, TUG or open-ended TUG.
+    #[serde(default)]
+    pub tug: Tug,
+    /// The optional behavioural-diversity objective.
+    #[serde(default)]
+    pub diversity: Diversity,
     #[serde(default)]
     pub mutation: MutationRates,
     #[serde(default)]
@@ -109,6 +206,9 @@ fn default_levels() -> Vec<f32> {
 fn default_alpha() -> f64 {
     0.15
 }
+fn default_syllabus() -> usize {
+    10
+}
 
 impl RunConfig {
     /// The objectives of one evaluation: each task's objectives in task order.
@@ -117,6 +217,16 @@ impl RunConfig {
             .iter()
             .flat_map(|t| t.objectives(&self.battle))
             .collect()
+    }
+
+    /// The names of every objective selection sees: the task objectives, then `diversity` if
+    /// it is on (it has no goal).
+    pub fn objective_names(&self) -> Vec<String> {
+        let mut names: Vec<String> = self.objectives().into_iter().map(|o| o.name).collect();
+        if self.diversity != Diversity::Off {
+            names.push(DIVERSITY_OBJECTIVE.to_string());
+        }
+        names
     }
 
     pub fn validate(&self) -> Result<(), FieldError> {
@@ -129,12 +239,17 @@ impl RunConfig {
         check_int("generations", self.generations as i64, 0, 10_000_000)?;
         check_int("population", self.population as i64, 1, 1_000_000)?;
         check_int("evaluations", self.evaluations as i64, 1, 10_000)?;
-        if self.teams == Teams::Heterogeneous && !self.population.is_multiple_of(4) {
+        if self.teams != Teams::Homogeneous && !self.population.is_multiple_of(4) {
             return Err(FieldError::new(
                 "population",
                 format!(
-                    "{} does not divide into teams of 4: heterogeneous teams need a multiple of 4",
-                    self.population
+                    "{} does not divide into teams of 4: {} teams need a multiple of 4",
+                    self.population,
+                    if self.teams == Teams::Heterogeneous {
+                        "heterogeneous"
+                    } else {
+                        "subpopulation"
+                    }
                 ),
             ));
         }
@@ -161,8 +276,9 @@ impl RunConfig {
                 format!("{} is out of range: allowed (0, 1]", self.alpha),
             ));
         }
+        self.validate_objective_management()?;
         if let Selection::ZScores { weights } = &self.selection {
-            let n = self.objectives().len();
+            let n = self.objective_names().len();
             if weights.len() != n {
                 return Err(FieldError::new(
                     "selection.weights",
@@ -180,6 +296,45 @@ impl RunConfig {
                     ));
                 }
             }
+        }
+        Ok(())
+    }
+
+    /// The `tug` and `diversity` fields.
+    fn validate_objective_management(&self) -> Result<(), FieldError> {
+        match self.tug.raise() {
+            Some(GoalRaise::TowardBest { fraction }) => {
+                if !(*fraction > 0.0 && *fraction <= 1.0) {
+                    return Err(FieldError::new(
+                        "tug.raise.fraction",
+                        format!("{fraction} is out of range: allowed (0, 1]"),
+                    ));
+                }
+            }
+            Some(GoalRaise::Fixed { increments }) => {
+                let n = self.objectives().len();
+                if increments.len() != n {
+                    return Err(FieldError::new(
+                        "tug.raise.increments",
+                        format!(
+                            "{} increments for {n} task objectives: give one increment per task objective",
+                            increments.len()
+                        ),
+                    ));
+                }
+                for (i, v) in increments.iter().enumerate() {
+                    if !(v.is_finite() && *v >= 0.0) {
+                        return Err(FieldError::new(
+                            format!("tug.raise.increments[{i}]"),
+                            format!("{v} is not allowed: an increment is a finite number >= 0"),
+                        ));
+                    }
+                }
+            }
+            None => {}
+        }
+        if let Diversity::Behaviour { syllabus, .. } = &self.diversity {
+            check_int("diversity.syllabus", *syllabus as i64, 1, 10_000)?;
         }
         Ok(())
     }

@@ -29,6 +29,8 @@ pub fn derive_seed(seed: u64, generation: u32, index: u64) -> u64 {
 pub const SHUFFLE_STREAM: u64 = u64::MAX;
 pub const MUTATION_STREAM: u64 = u64::MAX - 1;
 pub const INIT_STREAM: u64 = u64::MAX - 2;
+/// The behavioural-diversity syllabus (see `diversity`).
+pub const DIVERSITY_STREAM: u64 = u64::MAX - 3;
 
 /// A generation's evaluation.
 #[derive(Clone, Debug, Default)]
@@ -44,8 +46,62 @@ pub struct Evaluation {
     pub non_finite_outputs: u64,
 }
 
-struct Team {
-    members: [usize; 4],
+/// The teams of one evaluation, as indices into the genomes, slot by slot.
+///
+/// - Homogeneous: each genome fills all 4 slots, `evaluations` times.
+/// - Heterogeneous: per evaluation the genomes are shuffled and cut into teams of 4.
+/// - Subpopulations: genome `i` belongs to subpopulation `i / (n / 4)` (blocks in order) and
+///   plays in slot equal to its subpopulation; per evaluation each subpopulation is shuffled
+///   independently (subpopulation 0 first) and team `t` takes the `t`-th member of each.
+///
+/// Shuffles come from the generation's `SHUFFLE_STREAM` generator. Heterogeneous teams and
+/// subpopulations need `n` to divide by 4.
+pub fn make_teams(
+    cfg: &RunConfig,
+    n: usize,
+    generation: u32,
+) -> Result<Vec<[usize; 4]>, FieldError> {
+    let mut teams = Vec::new();
+    if cfg.teams != Teams::Homogeneous && !n.is_multiple_of(4) {
+        return Err(FieldError::new(
+            "population",
+            format!("{n} genomes do not divide into teams of 4"),
+        ));
+    }
+    let mut rng =
+        rand_pcg::Pcg64Mcg::seed_from_u64(derive_seed(cfg.seed, generation, SHUFFLE_STREAM));
+    match cfg.teams {
+        Teams::Homogeneous => {
+            for i in 0..n {
+                for _ in 0..cfg.evaluations {
+                    teams.push([i; 4]);
+                }
+            }
+        }
+        Teams::Heterogeneous => {
+            let mut order: Vec<usize> = (0..n).collect();
+            for _ in 0..cfg.evaluations {
+                order.shuffle(&mut rng);
+                for c in order.chunks(4) {
+                    teams.push([c[0], c[1], c[2], c[3]]);
+                }
+            }
+        }
+        Teams::Subpopulations => {
+            let q = n / 4;
+            let mut subs: Vec<Vec<usize>> =
+                (0..4).map(|s| (s * q..(s + 1) * q).collect()).collect();
+            for _ in 0..cfg.evaluations {
+                for sub in subs.iter_mut() {
+                    sub.shuffle(&mut rng);
+                }
+                for t in 0..q {
+                    teams.push([subs[0][t], subs[1][t], subs[2][t], subs[3][t]]);
+                }
+            }
+        }
+    }
+    Ok(teams)
 }
 
 /// Scores of one trial for the member in `slot` (the team's, or its own under [`Credit::Own`]).
@@ -71,32 +127,7 @@ pub fn evaluate(
         .iter()
         .map(|g| g.to_desc().compile(N_INPUTS))
         .collect::<Result<_, _>>()?;
-    let mut teams = Vec::new();
-    match cfg.teams {
-        Teams::Homogeneous => {
-            for i in 0..n {
-                for _ in 0..cfg.evaluations {
-                    teams.push(Team { members: [i; 4] });
-                }
-            }
-        }
-        Teams::Heterogeneous => {
-            let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(derive_seed(
-                cfg.seed,
-                generation,
-                SHUFFLE_STREAM,
-            ));
-            let mut order: Vec<usize> = (0..n).collect();
-            for _ in 0..cfg.evaluations {
-                order.shuffle(&mut rng);
-                for c in order.chunks(4) {
-                    teams.push(Team {
-                        members: [c[0], c[1], c[2], c[3]],
-                    });
-                }
-            }
-        }
-    }
+    let teams = make_teams(cfg, n, generation)?;
     let mut specs = Vec::with_capacity(teams.len() * cfg.tasks.len());
     for team in &teams {
         for &task in &cfg.tasks {
@@ -104,7 +135,7 @@ pub fn evaluate(
             specs.push(EpisodeSpec {
                 task,
                 level_speed,
-                networks: team.members.map(|m| m as u32),
+                networks: team.map(|m| m as u32),
                 seed: derive_seed(cfg.seed, generation, index),
                 trace: false,
             });
@@ -118,7 +149,7 @@ pub fn evaluate(
     let mut non_finite = 0u64;
     for (t, team) in teams.iter().enumerate() {
         let trials = &outs[t * cfg.tasks.len()..(t + 1) * cfg.tasks.len()];
-        for (slot, &m) in team.members.iter().enumerate() {
+        for (slot, &m) in team.iter().enumerate() {
             // A homogeneous genome is scored once per trial, not once per slot.
             if cfg.teams == Teams::Homogeneous && slot > 0 {
                 for out in trials {

@@ -1,7 +1,8 @@
 //! One generation of multiobjective neuroevolution: children, evaluation, survival (NSGA-II or
 //! z-scores), goals and levels (incremental evolution).
 
-use crate::config::{Children, RunConfig, Selection};
+use crate::config::{Children, GoalRaise, RunConfig, Selection, Teams};
+use crate::diversity::pool_diversity;
 use crate::evaluate::{INIT_STREAM, MUTATION_STREAM, derive_seed, evaluate};
 use crate::genome::{Genome, Innovations};
 use crate::nsga2::{self, Points};
@@ -31,7 +32,29 @@ pub struct GoalState {
     pub level: usize,
     /// The generation at which each level was beaten.
     pub beaten_at: Vec<Option<u32>>,
+    /// Every level was beaten (open-ended TUG goes on after it).
     pub success: bool,
+    /// How many times open-ended TUG raised the goals.
+    #[serde(default)]
+    pub raises: u32,
+}
+
+/// A goal raised by open-ended TUG (one row of `goals.csv`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct GoalChange {
+    pub objective: usize,
+    pub old: f64,
+    pub new: f64,
+}
+
+/// What one goal update did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct GoalUpdate {
+    /// A level was beaten for the first time (the last level too).
+    pub level_beaten: bool,
+    /// Goals raised by open-ended TUG, in objective order (every task objective, also those
+    /// whose raise is 0).
+    pub raised: Vec<GoalChange>,
 }
 
 impl GoalState {
@@ -46,6 +69,7 @@ impl GoalState {
             level: 0,
             beaten_at: vec![None; levels],
             success: false,
+            raises: 0,
         }
     }
 
@@ -53,23 +77,97 @@ impl GoalState {
     /// `x >= goal` and `r >= goal`; all achieved raises the level and resets every `r` to its
     /// minimum; all achieved at the last level is success. Returns whether the level was beaten.
     pub fn update(&mut self, x: &[f64], alpha: f64, generation: u32) -> bool {
+        self.advance(x, &[], None, alpha, generation).level_beaten
+    }
+
+    /// [`GoalState::update`] with open-ended TUG: when `raise` is given, all goals achieved at
+    /// the last level beats it (the first time) and raises every goal instead of ending the
+    /// run: by `fraction * (best[j] - goal[j])`, `best` being the best score of each objective
+    /// among the parents, or by `increments[j]`. The averages then reset to the minimums, as at
+    /// a level rise. After a rise (of level or goals) `achieved` stays all true for this
+    /// generation's record; the next update judges the new level or goals.
+    pub fn advance(
+        &mut self,
+        x: &[f64],
+        best: &[f64],
+        raise: Option<&GoalRaise>,
+        alpha: f64,
+        generation: u32,
+    ) -> GoalUpdate {
         for (j, &xj) in x.iter().enumerate() {
             self.averages[j] += alpha * (xj - self.averages[j]);
             self.achieved[j] = xj >= self.goals[j] && self.averages[j] >= self.goals[j];
         }
         self.means = x.to_vec();
-        if self.success || !self.achieved.iter().all(|&a| a) {
-            return false;
+        let mut up = GoalUpdate::default();
+        if (self.success && raise.is_none()) || !self.achieved.iter().all(|&a| a) {
+            return up;
         }
-        self.beaten_at[self.level] = Some(generation);
-        if self.level + 1 == self.beaten_at.len() {
-            self.success = true;
-        } else {
+        if self.beaten_at[self.level].is_none() {
+            self.beaten_at[self.level] = Some(generation);
+            up.level_beaten = true;
+        }
+        if self.level + 1 < self.beaten_at.len() {
             self.level += 1;
             self.averages = self.minimums.clone();
+            return up;
         }
-        true
+        self.success = true;
+        if let Some(raise) = raise {
+            for j in 0..self.goals.len() {
+                let old = self.goals[j];
+                let new = match raise {
+                    GoalRaise::TowardBest { fraction } => old + fraction * (best[j] - old),
+                    GoalRaise::Fixed { increments } => old + increments[j],
+                };
+                self.goals[j] = new;
+                up.raised.push(GoalChange {
+                    objective: j,
+                    old,
+                    new,
+                });
+            }
+            self.raises += 1;
+            self.averages = self.minimums.clone();
+        }
+        up
     }
+
+    /// The TUG mask over the task objectives for the next selection: an objective is active
+    /// while its goal is not achieved; when every goal is achieved (the level or the goals just
+    /// rose, or the run ended) every objective is active again, so the mask is never empty.
+    pub fn unachieved_mask(&self) -> Vec<bool> {
+        if self.achieved.iter().all(|&a| a) {
+            vec![true; self.achieved.len()]
+        } else {
+            self.achieved.iter().map(|&a| !a).collect()
+        }
+    }
+}
+
+/// The active mask for the next generation's selection, over every objective (task objectives,
+/// then diversity, which is always active): all active without TUG, else
+/// [`GoalState::unachieved_mask`].
+pub fn next_active(cfg: &RunConfig, goals: &GoalState) -> Vec<bool> {
+    let n_all = cfg.objective_names().len();
+    let mut mask = if cfg.tug.targets_unachieved() {
+        goals.unachieved_mask()
+    } else {
+        vec![true; goals.goals.len()]
+    };
+    mask.resize(n_all, true);
+    mask
+}
+
+/// The best score of each of the first `n_obj` objectives among `inds`.
+pub fn best_scores(inds: &[Individual], n_obj: usize) -> Vec<f64> {
+    (0..n_obj)
+        .map(|j| {
+            inds.iter()
+                .map(|i| i.scores[j])
+                .fold(f64::NEG_INFINITY, f64::max)
+        })
+        .collect()
 }
 
 /// Mean of each objective over a set of individuals.
@@ -141,8 +239,66 @@ pub fn survive(sel: &Selection, scores: &[Vec<f64>], active: &[bool], k: usize) 
     }
 }
 
-/// The parent each child is made from.
+/// The groups selection works on, as ranges of a pool of `n` ordered by subpopulation: four
+/// equal blocks under [`Teams::Subpopulations`], else the whole pool.
+pub fn selection_groups(cfg: &RunConfig, n: usize) -> Vec<std::ops::Range<usize>> {
+    if cfg.teams == Teams::Subpopulations {
+        let b = n / 4;
+        (0..4).map(|s| s * b..(s + 1) * b).collect()
+    } else {
+        vec![0..n]
+    }
+}
+
+/// Survival of the whole pool: [`survive`] on each selection group separately (each
+/// subpopulation keeps `k / 4` of its own members, judged on its own members' scores), kept
+/// indices in group order.
+pub fn select(cfg: &RunConfig, scores: &[Vec<f64>], active: &[bool], k: usize) -> Vec<usize> {
+    let groups = selection_groups(cfg, scores.len());
+    let per_group = k / groups.len();
+    groups
+        .into_iter()
+        .flat_map(|g| {
+            survive(&cfg.selection, &scores[g.clone()], active, per_group)
+                .into_iter()
+                .map(move |i| g.start + i)
+        })
+        .collect()
+}
+
+/// Where each pool member comes from, as an index into `parents ++ children` (`n` each): the
+/// same order, or under subpopulations `[parents of 0, children of 0, parents of 1, ...]`.
+fn pool_order(cfg: &RunConfig, n: usize) -> Vec<usize> {
+    if cfg.teams != Teams::Subpopulations {
+        return (0..2 * n).collect();
+    }
+    selection_groups(cfg, n)
+        .into_iter()
+        .flat_map(|g| g.clone().chain(g.start + n..g.end + n))
+        .collect()
+}
+
+/// The parent each child is made from; under subpopulations child `i` comes from a parent of
+/// the same subpopulation (block `i / (n / 4)`).
 fn child_parents(
+    cfg: &RunConfig,
+    parents: &[Individual],
+    active: &[bool],
+    rng: &mut impl Rng,
+) -> Vec<usize> {
+    let mut from = Vec::with_capacity(parents.len());
+    for g in selection_groups(cfg, parents.len()) {
+        let start = g.start;
+        from.extend(
+            group_child_parents(cfg, &parents[g], active, rng)
+                .into_iter()
+                .map(|i| start + i),
+        );
+    }
+    from
+}
+
+fn group_child_parents(
     cfg: &RunConfig,
     parents: &[Individual],
     active: &[bool],
@@ -187,6 +343,24 @@ fn child_parents(
     }
 }
 
+/// Sets every individual's diversity score (objective `n_task`, after the task objectives)
+/// relative to the whole pool, when the run has a diversity objective.
+fn set_diversity(
+    cfg: &RunConfig,
+    pool: &mut [Individual],
+    n_task: usize,
+    generation: u32,
+) -> Result<(), FieldError> {
+    let genomes: Vec<&Genome> = pool.iter().map(|i| &i.genome).collect();
+    if let Some(d) = pool_diversity(cfg, &genomes, generation)? {
+        for (ind, v) in pool.iter_mut().zip(d) {
+            ind.scores.truncate(n_task);
+            ind.scores.push(v);
+        }
+    }
+    Ok(())
+}
+
 /// What a generation did, for the records.
 #[derive(Clone, Debug, Default)]
 pub struct GenerationReport {
@@ -194,6 +368,13 @@ pub struct GenerationReport {
     pub monster_steps: u64,
     pub non_finite_outputs: u64,
     pub level_beaten: bool,
+    /// The active mask this generation's selection used (generation 0, which selects nothing,
+    /// reports every objective active).
+    pub active: Vec<bool>,
+    /// The goals this generation's scores were judged against (before any raise).
+    pub goals: Vec<f64>,
+    /// Goals raised by open-ended TUG at the end of this generation.
+    pub goal_changes: Vec<GoalChange>,
 }
 
 /// The whole evolving state of a run after some generation: what a checkpoint holds.
@@ -204,7 +385,8 @@ pub struct RunState {
     pub parents: Vec<Individual>,
     pub innovations: Innovations,
     pub goals: GoalState,
-    /// Which objectives count in selection this generation.
+    /// Which objectives count in the next generation's selection (task objectives, then
+    /// diversity): set after this generation's goal update (see [`next_active`]).
     pub active: Vec<bool>,
     pub episodes_total: u64,
     pub monster_steps_total: u64,
@@ -233,7 +415,7 @@ impl RunState {
             .collect();
         let refs: Vec<&Genome> = genomes.iter().collect();
         let ev = evaluate(cfg, &refs, cfg.levels[0], 0, parallel)?;
-        let parents: Vec<Individual> = genomes
+        let mut parents: Vec<Individual> = genomes
             .into_iter()
             .zip(ev.scores)
             .zip(ev.mode_usage)
@@ -243,29 +425,41 @@ impl RunState {
                 mode_usage,
             })
             .collect();
+        set_diversity(cfg, &mut parents, objectives.len(), 0)?;
         let mut goals = GoalState::new(&objectives, cfg.levels.len());
-        let beaten = goals.update(&mean_scores(&parents, objectives.len()), cfg.alpha, 0);
+        let judged = goals.goals.clone();
+        let up = goals.advance(
+            &mean_scores(&parents, objectives.len()),
+            &best_scores(&parents, objectives.len()),
+            cfg.tug.raise(),
+            cfg.alpha,
+            0,
+        );
+        let active = next_active(cfg, &goals);
+        let report = GenerationReport {
+            episodes: ev.episodes,
+            monster_steps: ev.monster_steps,
+            non_finite_outputs: ev.non_finite_outputs,
+            level_beaten: up.level_beaten,
+            active: vec![true; active.len()],
+            goals: judged,
+            goal_changes: up.raised,
+        };
         let state = RunState {
             generation: 0,
             parents,
             innovations,
             goals,
-            active: vec![true; objectives.len()],
+            active,
             episodes_total: ev.episodes as u64,
             monster_steps_total: ev.monster_steps,
-        };
-        let report = GenerationReport {
-            episodes: ev.episodes,
-            monster_steps: ev.monster_steps,
-            non_finite_outputs: ev.non_finite_outputs,
-            level_beaten: beaten,
         };
         Ok((state, report))
     }
 
-    /// Whether the run has ended: success, or the generation cap.
+    /// Whether the run has ended: success (unless open-ended), or the generation cap.
     pub fn done(&self, cfg: &RunConfig) -> bool {
-        self.goals.success || self.generation >= cfg.generations
+        (self.goals.success && cfg.tug.raise().is_none()) || self.generation >= cfg.generations
     }
 
     /// The opponent speed of the current level.
@@ -280,7 +474,8 @@ impl RunState {
         parallel: bool,
     ) -> Result<GenerationReport, FieldError> {
         let g = self.generation + 1;
-        let n_obj = self.active.len();
+        let n_obj = self.goals.goals.len();
+        let n = self.parents.len();
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(derive_seed(cfg.seed, g, MUTATION_STREAM));
         let from = child_parents(cfg, &self.parents, &self.active, &mut rng);
         let mut children: Vec<Genome> = Vec::with_capacity(from.len());
@@ -292,13 +487,15 @@ impl RunState {
         let speed = self.level_speed(cfg);
         let mut pool: Vec<Individual>;
         let report;
+        let order = pool_order(cfg, n);
         if cfg.reevaluate_parents {
-            let all: Vec<&Genome> = self
+            let both: Vec<&Genome> = self
                 .parents
                 .iter()
                 .map(|p| &p.genome)
                 .chain(children.iter())
                 .collect();
+            let all: Vec<&Genome> = order.iter().map(|&i| both[i]).collect();
             let ev = evaluate(cfg, &all, speed, g, parallel)?;
             report = (ev.episodes, ev.monster_steps, ev.non_finite_outputs);
             pool = all
@@ -324,17 +521,32 @@ impl RunState {
                     mode_usage,
                 },
             ));
+            if cfg.teams == Teams::Subpopulations {
+                let mut slots: Vec<Option<Individual>> = pool.into_iter().map(Some).collect();
+                pool = order
+                    .iter()
+                    .map(|&i| slots[i].take().expect("placed once"))
+                    .collect();
+            }
         }
+        set_diversity(cfg, &mut pool, n_obj, g)?;
         let scores: Vec<Vec<f64>> = pool.iter().map(|i| i.scores.clone()).collect();
-        let keep = survive(&cfg.selection, &scores, &self.active, cfg.population);
+        let active = std::mem::take(&mut self.active);
+        let keep = select(cfg, &scores, &active, cfg.population);
         let mut slots: Vec<Option<Individual>> = pool.into_iter().map(Some).collect();
         self.parents = keep
             .iter()
             .map(|&i| slots[i].take().expect("kept once"))
             .collect();
-        let beaten = self
-            .goals
-            .update(&mean_scores(&self.parents, n_obj), cfg.alpha, g);
+        let judged = self.goals.goals.clone();
+        let up = self.goals.advance(
+            &mean_scores(&self.parents, n_obj),
+            &best_scores(&self.parents, n_obj),
+            cfg.tug.raise(),
+            cfg.alpha,
+            g,
+        );
+        self.active = next_active(cfg, &self.goals);
         self.generation = g;
         self.episodes_total += report.0 as u64;
         self.monster_steps_total += report.1;
@@ -342,7 +554,10 @@ impl RunState {
             episodes: report.0,
             monster_steps: report.1,
             non_finite_outputs: report.2,
-            level_beaten: beaten,
+            level_beaten: up.level_beaten,
+            active,
+            goals: judged,
+            goal_changes: up.raised,
         })
     }
 }

@@ -6,6 +6,7 @@ pub mod load;
 
 pub use mmevo_systems as world;
 pub mod config;
+pub mod diversity;
 pub mod evaluate;
 pub mod evolve;
 pub mod genome;

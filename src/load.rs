@@ -65,7 +65,8 @@ pub fn parse_ron<T: DeserializeOwned>(path: &Path, text: &str) -> Result<T, User
         Err(e) => {
             let field = e.path().to_string();
             let spanned = de.span_error(e.into_inner());
-            let where_ = if field == "." || field.is_empty() {
+            // `.` is the root and `?` an unknown place: neither names a field.
+            let where_ = if field == "." || field.is_empty() || field.starts_with('?') {
                 String::new()
             } else {
                 format!("field `{field}`: ")

@@ -3,6 +3,8 @@
 //! Crash safety: after every generation the row is appended to `generations.csv` (and synced),
 //! then the checkpoint is written atomically (temporary file, then rename). The checkpoint
 //! records how long `generations.csv` was, so a resume cuts off a row written after it.
+//! `goals.csv` (goal raises of open-ended TUG: generation, objective, old goal, new goal) is
+//! appended and cut the same way.
 
 use crate::config::RunConfig;
 use crate::evolve::{GenerationReport, RunState};
@@ -16,6 +18,8 @@ use std::time::Instant;
 pub const CONFIG_FILE: &str = "config.ron";
 pub const CHECKPOINT_FILE: &str = "checkpoint.json";
 pub const GENERATIONS_FILE: &str = "generations.csv";
+pub const GOALS_FILE: &str = "goals.csv";
+const GOALS_HEADER: &str = "generation,objective,old_goal,new_goal\n";
 pub const TIMING_FILE: &str = "timing.csv";
 pub const SUMMARY_FILE: &str = "summary.json";
 const CHECKPOINT_MAGIC: &str = "mmevo-checkpoint-v1";
@@ -27,6 +31,9 @@ pub struct Checkpoint {
     /// Bytes of `generations.csv` and `timing.csv` that belong to the checkpointed generations.
     pub generations_len: u64,
     pub timing_len: u64,
+    /// Bytes of `goals.csv` that belong to the checkpointed generations (0: none recorded).
+    #[serde(default)]
+    pub goals_len: u64,
 }
 
 /// FNV-1a, 64 bits: the checkpoint's checksum.
@@ -89,12 +96,16 @@ pub fn read_checkpoint(dir: &Path) -> Result<Checkpoint, UserError> {
     serde_json::from_slice(body).map_err(|e| corrupt(&format!("cannot decode: {e}")))
 }
 
-/// The header of `generations.csv`.
+/// The header of `generations.csv`. Per objective (the task objectives, then `diversity`):
+/// the parents' mean, minimum and maximum, the recency-weighted average, whether the goal is
+/// achieved, whether the objective was active in this generation's selection, and the goal
+/// the generation was judged against. Diversity has no goal: its `avg`, `achieved` and `goal`
+/// cells are empty.
 pub fn csv_header(cfg: &RunConfig) -> String {
     let mut h = String::from("generation,level,level_speed");
-    for o in cfg.objectives() {
-        for f in ["mean", "min", "max", "avg", "achieved", "active"] {
-            let _ = write!(h, ",{}_{f}", o.name);
+    for name in cfg.objective_names() {
+        for f in ["mean", "min", "max", "avg", "achieved", "active", "goal"] {
+            let _ = write!(h, ",{name}_{f}");
         }
     }
     h.push_str(",nodes_mean,nodes_max,links_mean,links_max,modes_mean,modes_max,modes_used_mean,modes_used_max");
@@ -119,16 +130,20 @@ pub fn csv_row(
         let vals = p.iter().map(|i| i.scores[j]);
         let min = vals.clone().fold(f64::INFINITY, f64::min);
         let max = vals.clone().fold(f64::NEG_INFINITY, f64::max);
-        let _ = write!(
-            r,
-            ",{},{},{},{},{},{}",
-            st.goals.means[j],
-            min,
-            max,
-            st.goals.averages[j],
-            st.goals.achieved[j] as u8,
-            st.active[j] as u8
-        );
+        let active = rep.active.get(j).copied().unwrap_or(true) as u8;
+        if j < st.goals.goals.len() {
+            let _ = write!(
+                r,
+                ",{},{min},{max},{},{},{active},{}",
+                st.goals.means[j],
+                st.goals.averages[j],
+                st.goals.achieved[j] as u8,
+                rep.goals.get(j).copied().unwrap_or(st.goals.goals[j])
+            );
+        } else {
+            let mean = vals.sum::<f64>() / n;
+            let _ = write!(r, ",{mean},{min},{max},,,{active},");
+        }
     }
     let stat = |f: &dyn Fn(&crate::evolve::Individual) -> usize| {
         let v: Vec<usize> = p.iter().map(f).collect();
@@ -189,8 +204,26 @@ fn io_err(path: &Path, e: std::io::Error) -> UserError {
     UserError::in_file(path, format!("cannot write: {e}"))
 }
 
+/// Removes temporary files that an interrupted atomic write left behind.
+fn remove_stale_temporaries(dir: &Path) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.starts_with('.') && name.contains(".tmp") {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+    let parents = dir.join("parents");
+    if parents.is_dir() && parents != dir {
+        remove_stale_temporaries(&parents);
+    }
+}
+
 /// Starts a new run in `dir` (which must not hold one already).
 pub fn start(cfg: &RunConfig, dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
+    remove_stale_temporaries(dir);
     if dir.join(CHECKPOINT_FILE).exists() {
         return Err(UserError(format!(
             "{}: already holds a run; continue it with `mmevo run --resume {}` or choose another --out",
@@ -204,7 +237,10 @@ pub fn start(cfg: &RunConfig, dir: &Path, opts: &RunOptions) -> Result<RunOutcom
     let gen_path = dir.join(GENERATIONS_FILE);
     write_atomic(&gen_path, csv_header(cfg).as_bytes()).map_err(|e| io_err(&gen_path, e))?;
     let timing_path = dir.join(TIMING_FILE);
-    write_atomic(&timing_path, b"generation,seconds\n").map_err(|e| io_err(&timing_path, e))?;
+    write_atomic(&timing_path, b"generation,seconds,peak_rss_kb\n")
+        .map_err(|e| io_err(&timing_path, e))?;
+    let goals_path = dir.join(GOALS_FILE);
+    write_atomic(&goals_path, GOALS_HEADER.as_bytes()).map_err(|e| io_err(&goals_path, e))?;
     let t = Instant::now();
     let (state, rep) =
         RunState::initial(cfg, opts.parallel).map_err(|e| UserError(e.to_string()))?;
@@ -212,9 +248,14 @@ pub fn start(cfg: &RunConfig, dir: &Path, opts: &RunOptions) -> Result<RunOutcom
     drive(cfg, dir, state, opts)
 }
 
-/// Continues a stopped run from its checkpoint.
+/// Continues a stopped run from its checkpoint. A run stopped before its first checkpoint (in
+/// generation 0) starts again from the start: nothing of it was recorded yet.
 pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
     let cfg = RunConfig::load(&dir.join(CONFIG_FILE))?;
+    remove_stale_temporaries(dir);
+    if !dir.join(CHECKPOINT_FILE).exists() {
+        return start(&cfg, dir, opts);
+    }
     let cp = read_checkpoint(dir)?;
     let gen_path = dir.join(GENERATIONS_FILE);
     let timing_path = dir.join(TIMING_FILE);
@@ -227,6 +268,19 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
     truncate_to(&gen_path, cp.generations_len).map_err(|e| io_err(&gen_path, e))?;
     if file_len(&timing_path) >= cp.timing_len {
         truncate_to(&timing_path, cp.timing_len).map_err(|e| io_err(&timing_path, e))?;
+    }
+    let goals_path = dir.join(GOALS_FILE);
+    if !goals_path.exists() {
+        // A run from before goals.csv existed.
+        write_atomic(&goals_path, GOALS_HEADER.as_bytes()).map_err(|e| io_err(&goals_path, e))?;
+    } else if cp.goals_len > 0 {
+        if file_len(&goals_path) < cp.goals_len {
+            return Err(UserError::in_file(
+                &goals_path,
+                "shorter than the checkpoint records: the run folder was damaged",
+            ));
+        }
+        truncate_to(&goals_path, cp.goals_len).map_err(|e| io_err(&goals_path, e))?;
     }
     drive(&cfg, dir, cp.state, opts)
 }
@@ -245,10 +299,24 @@ fn record(
     let timing_path = dir.join(TIMING_FILE);
     append(&timing_path, &format!("{},{secs:.6}\n", st.generation))
         .map_err(|e| io_err(&timing_path, e))?;
+    let goals_path = dir.join(GOALS_FILE);
+    if !rep.goal_changes.is_empty() {
+        let mut rows = String::new();
+        let objs = cfg.objectives();
+        for c in &rep.goal_changes {
+            let _ = writeln!(
+                rows,
+                "{},{},{},{}",
+                st.generation, objs[c.objective].name, c.old, c.new
+            );
+        }
+        append(&goals_path, &rows).map_err(|e| io_err(&goals_path, e))?;
+    }
     let cp = Checkpoint {
         state: st.clone(),
         generations_len: file_len(&gen_path),
         timing_len: file_len(&timing_path),
+        goals_len: file_len(&goals_path),
     };
     write_checkpoint(dir, &cp).map_err(|e| io_err(&dir.join(CHECKPOINT_FILE), e))
 }
@@ -332,7 +400,7 @@ fn drive(
 
 /// The final outputs: summary, parents and the best genome of each objective.
 fn finish(cfg: &RunConfig, dir: &Path, st: &RunState) -> Result<(), UserError> {
-    let objs = cfg.objectives();
+    let objs = cfg.objective_names();
     let levels: Vec<serde_json::Value> = cfg
         .levels
         .iter()
@@ -346,6 +414,8 @@ fn finish(cfg: &RunConfig, dir: &Path, st: &RunState) -> Result<(), UserError> {
         "generations_run": st.generation,
         "final_level": st.goals.level,
         "levels": levels,
+        "goal_raises": st.goals.raises,
+        "final_goals": st.goals.goals,
         "episodes": st.episodes_total,
         "monster_steps": st.monster_steps_total,
     });
@@ -355,8 +425,8 @@ fn finish(cfg: &RunConfig, dir: &Path, st: &RunState) -> Result<(), UserError> {
     let pdir = dir.join("parents");
     std::fs::create_dir_all(&pdir).map_err(|e| io_err(&pdir, e))?;
     let mut scores = String::from("parent");
-    for o in &objs {
-        let _ = write!(scores, ",{}", o.name);
+    for name in &objs {
+        let _ = write!(scores, ",{name}");
     }
     scores.push('\n');
     for (i, p) in st.parents.iter().enumerate() {
@@ -370,7 +440,7 @@ fn finish(cfg: &RunConfig, dir: &Path, st: &RunState) -> Result<(), UserError> {
     }
     let path = pdir.join("scores.csv");
     write_atomic(&path, scores.as_bytes()).map_err(|e| io_err(&path, e))?;
-    for (j, o) in objs.iter().enumerate() {
+    for (j, name) in objs.iter().enumerate() {
         let best = st
             .parents
             .iter()
@@ -378,7 +448,7 @@ fn finish(cfg: &RunConfig, dir: &Path, st: &RunState) -> Result<(), UserError> {
             .max_by(|a, b| a.1.scores[j].total_cmp(&b.1.scores[j]).then(b.0.cmp(&a.0)))
             .map(|(_, p)| p)
             .expect("at least one parent");
-        let path = dir.join(format!("best_{}.ron", o.name));
+        let path = dir.join(format!("best_{name}.ron"));
         write_atomic(&path, genome_ron(&best.genome).as_bytes()).map_err(|e| io_err(&path, e))?;
     }
     Ok(())

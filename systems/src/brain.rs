@@ -1,6 +1,8 @@
 //! The think stage: every living monster's network is activated and a mode chosen.
 
-use crate::components::{Action, Brain, EpisodeId, Knockback, Monster, MonsterRecord, Senses};
+use crate::components::{
+    Action, Brain, EpisodeId, Knockback, Monster, MonsterRecord, MonsterRng, Senses,
+};
 use crate::network::{CompiledNetwork, NetCode};
 use crate::table::EpisodeTable;
 use crate::{Parallel, each_mut};
@@ -48,16 +50,19 @@ pub fn sanitize(x: f32) -> (f32, bool) {
     }
 }
 
-/// One monster's think: activate, arbitrate, write the action. Returns the chosen mode.
+/// One monster's think: activate, arbitrate (drawing from the monster's generator under softmax
+/// arbitration), write the action. Returns the action, with the mode that produced it, and the
+/// number of non-finite outputs it replaced by 0.
 #[inline]
 pub fn think_one(
     net: NetCode<'_>,
     state: &mut [f32],
     inputs: &[f32],
     task_index: usize,
+    rng: &mut impl rand::Rng,
 ) -> (Action, u32) {
     net.activate(state, inputs);
-    let mode = net.choose_mode(state, task_index);
+    let mode = net.draw_mode(state, task_index, rng);
     let (turn, thrust) = net.mode_outputs(state, mode);
     let (turn, bad_turn) = sanitize(turn);
     let (thrust, bad_thrust) = sanitize(thrust);
@@ -82,6 +87,7 @@ pub fn think(
             &mut Action,
             &mut MonsterRecord,
             &Knockback,
+            &mut MonsterRng,
         ),
         With<Monster>,
     >,
@@ -98,6 +104,7 @@ pub fn think(
         mut action,
         mut record,
         kb,
+        mut rng,
     )| {
         let brain = &mut *brain;
         let net = nets.code(brain.net);
@@ -106,6 +113,7 @@ pub fn think(
             &mut brain.state,
             &senses.0,
             rows[ep.0 as usize].task.index(),
+            &mut rng.0,
         );
         *action = a;
         if kb.counter == 0 {

@@ -111,6 +111,31 @@ pub struct StepEvents {
 #[derive(Component, Clone, Debug)]
 pub struct EpisodeRng(pub rand_pcg::Pcg64Mcg);
 
+/// A monster's own generator, for probabilistic (softmax) arbitration: seeded from the
+/// episode's seed and the monster's slot ([`monster_seed`]), so its draws depend on nothing
+/// else (not the batch, not the thread count). It keeps running across respawns.
+#[derive(Component, Clone, Debug)]
+pub struct MonsterRng(pub rand_pcg::Pcg64Mcg);
+
+impl MonsterRng {
+    pub fn new(episode_seed: u64, slot: usize) -> Self {
+        use rand::SeedableRng;
+        MonsterRng(rand_pcg::Pcg64Mcg::seed_from_u64(monster_seed(
+            episode_seed,
+            slot,
+        )))
+    }
+}
+
+/// The seed of the generator of the monster in `slot` of the episode seeded `episode_seed`:
+/// SplitMix64's finaliser over the episode seed and the slot, so the four monsters' streams
+/// and the episode's own are unrelated.
+pub fn monster_seed(episode_seed: u64, slot: usize) -> u64 {
+    use crate::math::mix64;
+    // The constant keeps slot seeds away from seeds an evaluator may derive the same way.
+    mix64(mix64(episode_seed ^ 0x6D6F_6E73_7465_7221) ^ slot as u64)
+}
+
 /// Marks the agents of an episode whose trace is recorded.
 #[derive(Component, Clone, Copy, Debug, Default)]
 pub struct Traced;

@@ -1,4 +1,4 @@
-//! Fast, deterministic replacements for libm functions on the hot path. Pure f32 arithmetic
+//! Fast, deterministic replacements for libm functions on the hot path, and a seed mixer. Pure f32 arithmetic
 //! (no lookup tables, no platform intrinsics), so results are the same on every thread.
 
 /// `tanh` by the [9/8] Padé approximant of Lambert's continued fraction, saturated to ±1 for
@@ -56,9 +56,92 @@ pub fn atan2(y: f32, x: f32) -> f32 {
 /// Maximum absolute error of [`atan2`] promised above.
 pub const ATAN2_MAX_ERROR: f64 = 1e-6;
 
+/// `exp(x)` in f64 by Cody-Waite reduction `x = k ln 2 + r`, `|r| <= ln 2 / 2`, a degree-13
+/// Taylor polynomial for `exp(r)` and an exact scaling by `2^k`. Pure arithmetic, so the same
+/// on every platform (probabilistic arbitration draws with it). Maximum relative error: below
+/// 1e-14 (tested). Below -745 it is 0, above 709.78 infinity; NaN stays NaN.
+#[inline]
+pub fn exp(x: f64) -> f64 {
+    if x.is_nan() {
+        return x;
+    }
+    if x > 709.78 {
+        return f64::INFINITY;
+    }
+    if x < -745.0 {
+        return 0.0;
+    }
+    const LN2_HI: f64 = 6.931_471_803_691_238_2e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    let k = (x * std::f64::consts::LOG2_E).round();
+    let r = (x - k * LN2_HI) - k * LN2_LO;
+    let mut p = 1.0 / 6_227_020_800.0;
+    for d in [
+        479_001_600.0,
+        39_916_800.0,
+        3_628_800.0,
+        362_880.0,
+        40_320.0,
+        5_040.0,
+        720.0,
+        120.0,
+        24.0,
+        6.0,
+        2.0,
+        1.0,
+        1.0,
+    ] {
+        p = p * r + 1.0 / d;
+    }
+    // 2^k as one or two exact powers of two (two when 2^k alone would be subnormal).
+    let k = k as i64;
+    let pow2 = |e: i64| f64::from_bits(((e + 1023) as u64) << 52);
+    if k < -1022 {
+        p * pow2(k + 600) * pow2(-600)
+    } else if k > 1023 {
+        p * pow2(k - 600) * pow2(600)
+    } else {
+        p * pow2(k)
+    }
+}
+
+/// SplitMix64's finaliser: a good 64-bit mix, for deriving seeds.
+#[inline]
+pub fn mix64(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Maximum relative error of [`exp`] promised above.
+pub const EXP_MAX_RELATIVE_ERROR: f64 = 1e-14;
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fast_exp_stays_within_its_stated_relative_error() {
+        let mut worst = 0.0f64;
+        for i in -700_000..=700_000 {
+            let x = i as f64 * 1e-3;
+            let e = x.exp();
+            worst = worst.max(((exp(x) - e) / e).abs());
+        }
+        assert!(worst < EXP_MAX_RELATIVE_ERROR, "worst {worst}");
+        assert_eq!(exp(0.0), 1.0);
+        assert_eq!(exp(-800.0), 0.0);
+        assert_eq!(exp(f64::NEG_INFINITY), 0.0);
+        assert_eq!(exp(800.0), f64::INFINITY);
+        assert!(exp(f64::NAN).is_nan());
+        // Deep in the subnormal range the scaling still works.
+        let x = -740.0f64;
+        assert!(((exp(x) - x.exp()) / x.exp()).abs() < 1e-6);
+        // And near the top of the range, where 2^k alone would overflow.
+        let x = 709.7f64;
+        assert!(((exp(x) - x.exp()) / x.exp()).abs() < EXP_MAX_RELATIVE_ERROR);
+    }
 
     #[test]
     fn fast_tanh_stays_within_its_stated_error_and_is_odd_monotone_and_bounded() {

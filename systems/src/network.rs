@@ -52,6 +52,48 @@ pub enum Arbitration {
     Preference,
     /// The task picks the mode (Fight = 0, Flight = 1).
     Multitask,
+    /// Probabilistic arbitration: mode `m` with probability proportional to
+    /// `exp(pref_m / temperature)`, drawn from the agent's own generator (see
+    /// [`NetCode::draw_mode`]). One mode: always it, with no draw.
+    Softmax {
+        #[serde(default = "default_temperature")]
+        temperature: f32,
+    },
+}
+
+/// The spec's temperature of probabilistic arbitration.
+pub const DEFAULT_TEMPERATURE: f32 = 0.25;
+
+fn default_temperature() -> f32 {
+    DEFAULT_TEMPERATURE
+}
+
+impl Arbitration {
+    /// Softmax arbitration at the spec's temperature, 0.25.
+    pub fn softmax() -> Self {
+        Arbitration::Softmax {
+            temperature: DEFAULT_TEMPERATURE,
+        }
+    }
+
+    /// Whether the mode is chosen from preference outputs (so every mode of a network with
+    /// more than one needs one).
+    pub fn reads_preferences(self) -> bool {
+        !matches!(self, Arbitration::Multitask)
+    }
+
+    /// Checks the arbitration's own parameters; the field is relative to the arbitration.
+    pub fn validate(self) -> Result<(), FieldError> {
+        if let Arbitration::Softmax { temperature } = self
+            && !(temperature.is_finite() && temperature > 0.0)
+        {
+            return Err(FieldError::new(
+                "temperature",
+                format!("{temperature} is not a temperature: it must be finite and > 0"),
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// A network as data: nodes in activation order (inputs first), links, modes.
@@ -205,22 +247,21 @@ impl NetworkDesc {
             reported.extend(cm.preference);
             modes.push(cm);
         }
-        match self.arbitration {
-            Arbitration::Preference if modes.len() > 1 => {
-                if let Some(m) = modes.iter().position(|m| m.preference.is_none()) {
-                    return Err(FieldError::new(
-                        format!("modes[{m}].preference"),
-                        "with more than one mode and preference arbitration every mode needs a preference output",
-                    ));
-                }
-            }
-            Arbitration::Multitask if modes.len() < 2 => {
+        self.arbitration
+            .validate()
+            .map_err(|e| FieldError::new(format!("arbitration.{}", e.field), e.message))?;
+        if self.arbitration.reads_preferences() && modes.len() > 1 {
+            if let Some(m) = modes.iter().position(|m| m.preference.is_none()) {
                 return Err(FieldError::new(
-                    "modes",
-                    "multitask arbitration needs one mode per task (Fight = 0, Flight = 1): at least 2",
+                    format!("modes[{m}].preference"),
+                    "with more than one mode and preference or softmax arbitration every mode needs a preference output",
                 ));
             }
-            _ => {}
+        } else if self.arbitration == Arbitration::Multitask && modes.len() < 2 {
+            return Err(FieldError::new(
+                "modes",
+                "multitask arbitration needs one mode per task (Fight = 0, Flight = 1): at least 2",
+            ));
         }
         let mut link_start = Vec::with_capacity(per_target.len() + 1);
         let mut links: Vec<(u32, f32)> = Vec::with_capacity(self.links.len());
@@ -283,10 +324,18 @@ impl CompiledNetwork {
         self.code().activate(state, inputs)
     }
 
-    /// The mode that drives the agent this step, from the activated state.
+    /// The mode that drives the agent this step, from the activated state, without a draw:
+    /// under softmax arbitration, the most probable mode (see [`NetCode::choose_mode`]).
     #[inline]
     pub fn choose_mode(&self, state: &[f32], task_index: usize) -> usize {
         self.code().choose_mode(state, task_index)
+    }
+
+    /// The mode that drives the agent this step, drawing from the agent's generator under
+    /// softmax arbitration (see [`NetCode::draw_mode`]).
+    #[inline]
+    pub fn draw_mode(&self, state: &[f32], task_index: usize, rng: &mut impl rand::Rng) -> usize {
+        self.code().draw_mode(state, task_index, rng)
     }
 
     /// `(turn, thrust)` of mode `m` from the activated state.
@@ -301,14 +350,18 @@ impl CompiledNetwork {
     }
 }
 
-const HEADER: usize = 6;
+const HEADER: usize = 7;
 const NO_PREFERENCE: u32 = u32::MAX;
+const ARB_PREFERENCE: u32 = 0;
+const ARB_MULTITASK: u32 = 1;
+const ARB_SOFTMAX: u32 = 2;
 
 /// A compiled network's code: one flat run of words holding everything an activation reads, so
 /// a batch can pack all its networks into one arena, in the order agents use them.
 ///
-/// Layout: `[n_inputs, n_nodes, n_modes, arbitration, links_at, modes_at]`, then for every
-/// non-input node the start of its links (and one end marker), then the links as
+/// Layout: `[n_inputs, n_nodes, n_modes, arbitration, links_at, modes_at, temperature bits]`
+/// (arbitration 0 preference, 1 multitask, 2 softmax; the temperature word is 0 unless softmax),
+/// then for every non-input node the start of its links (and one end marker), then the links as
 /// `(source index, weight bits)` pairs, then per mode `(turn, thrust, preference or u32::MAX)`.
 #[derive(Clone, Copy, Debug)]
 pub struct NetCode<'a>(pub &'a [u32]);
@@ -325,9 +378,10 @@ impl<'a> NetCode<'a> {
         let links_at = HEADER + link_start.len();
         let modes_at = links_at + 2 * links.len();
         let mut code = Vec::with_capacity(modes_at + 3 * modes.len());
-        let arb = match arbitration {
-            Arbitration::Preference => 0,
-            Arbitration::Multitask => 1,
+        let (arb, temperature) = match arbitration {
+            Arbitration::Preference => (ARB_PREFERENCE, 0),
+            Arbitration::Multitask => (ARB_MULTITASK, 0),
+            Arbitration::Softmax { temperature } => (ARB_SOFTMAX, temperature.to_bits()),
         };
         code.extend([
             n_inputs as u32,
@@ -336,6 +390,7 @@ impl<'a> NetCode<'a> {
             arb,
             links_at as u32,
             modes_at as u32,
+            temperature,
         ]);
         code.extend_from_slice(link_start);
         for &(s, w) in links {
@@ -381,24 +436,98 @@ impl<'a> NetCode<'a> {
         )
     }
 
-    /// The mode that drives the agent this step: the highest preference (ties: the lower mode;
-    /// NaN never wins), or the task's mode for multitask networks.
     #[inline]
-    pub fn choose_mode(self, state: &[f32], task_index: usize) -> usize {
+    fn preference(self, state: &[f32], m: usize) -> f32 {
+        self.mode(m).2.map_or(0.0, |p| state[p])
+    }
+
+    /// The mode with the highest preference (ties: the lower mode; NaN never wins).
+    #[inline]
+    fn best_mode(self, state: &[f32]) -> usize {
         let n_modes = self.0[2] as usize;
-        if self.0[3] == 1 {
-            return task_index.min(n_modes - 1);
-        }
         let mut best = 0;
         let mut best_pref = f32::NEG_INFINITY;
         for m in 0..n_modes {
-            let p = self.mode(m).2.map_or(0.0, |p| state[p]);
+            let p = self.preference(state, m);
             if p > best_pref {
                 best = m;
                 best_pref = p;
             }
         }
         best
+    }
+
+    /// The mode that drives the agent this step, without a draw: the task's mode for multitask
+    /// networks, otherwise the highest preference (ties: the lower mode; NaN never wins). Under
+    /// softmax arbitration this is the most probable mode, what [`NetCode::draw_mode`] picks
+    /// most often; the world always draws.
+    #[inline]
+    pub fn choose_mode(self, state: &[f32], task_index: usize) -> usize {
+        if self.0[3] == ARB_MULTITASK {
+            return task_index.min(self.0[2] as usize - 1);
+        }
+        self.best_mode(state)
+    }
+
+    /// The mode that drives the agent this step, as the think stage picks it: like
+    /// [`NetCode::choose_mode`] for preference and multitask arbitration (no draw), and for
+    /// softmax arbitration a draw from `rng`:
+    ///
+    /// - one mode: mode 0, nothing drawn;
+    /// - otherwise exactly one `f64` uniform in [0, 1) is drawn, `u`. With `max` the largest
+    ///   preference that is not NaN, every mode gets the weight
+    ///   `w_m = exp((pref_m - max) / temperature)` (in f64; proportional to
+    ///   `exp(pref_m / temperature)`; a NaN preference weighs 0), and the mode is the first whose
+    ///   running sum of weights exceeds `u * sum(w)`; rounding past the end picks the last mode
+    ///   with a positive weight. Every preference NaN: mode 0.
+    ///
+    /// `exp` is [`crate::math::exp`], pure arithmetic, so a draw is the same on every platform.
+    #[inline]
+    pub fn draw_mode(self, state: &[f32], task_index: usize, rng: &mut impl rand::Rng) -> usize {
+        match self.0[3] {
+            ARB_MULTITASK => task_index.min(self.0[2] as usize - 1),
+            ARB_SOFTMAX => self.softmax_mode(state, rng),
+            _ => self.best_mode(state),
+        }
+    }
+
+    fn softmax_mode(self, state: &[f32], rng: &mut impl rand::Rng) -> usize {
+        let n_modes = self.0[2] as usize;
+        if n_modes == 1 {
+            return 0;
+        }
+        let u: f64 = rng.random();
+        let temperature = f32::from_bits(self.0[6]) as f64;
+        let mut max = f32::NEG_INFINITY;
+        for m in 0..n_modes {
+            max = max.max(self.preference(state, m));
+        }
+        if max.is_nan() || max == f32::NEG_INFINITY {
+            return 0;
+        }
+        let weight = |m: usize| {
+            let p = self.preference(state, m);
+            if p.is_nan() {
+                0.0
+            } else {
+                crate::math::exp((p as f64 - max as f64) / temperature)
+            }
+        };
+        let total: f64 = (0..n_modes).map(weight).sum();
+        let r = u * total;
+        let mut running = 0.0;
+        let mut last = 0;
+        for m in 0..n_modes {
+            let w = weight(m);
+            if w > 0.0 {
+                running += w;
+                last = m;
+                if r < running {
+                    return m;
+                }
+            }
+        }
+        last
     }
 
     /// `(turn, thrust)` of mode `m` from the activated state.
@@ -600,5 +729,166 @@ mod tests {
         assert_eq!(net.choose_mode(&s, 0), 1);
         assert_eq!(net.mode_outputs(&s, 1), (0.2, 0.1));
         assert_eq!(net.reported_outputs(&s).len(), 6);
+    }
+
+    /// `tiny()` with three modes over outputs 3 and 4, preference outputs 5, 6, 7.
+    fn three_modes(arbitration: Arbitration) -> CompiledNetwork {
+        let mut d = tiny();
+        for id in 5..8 {
+            d.nodes.push(NodeDesc {
+                id,
+                kind: NodeKind::Output,
+            });
+        }
+        d.modes = (0..3)
+            .map(|m| ModeDesc {
+                turn: 3 + (m % 2),
+                thrust: 4 - (m % 2),
+                preference: Some(5 + m),
+            })
+            .collect();
+        d.arbitration = arbitration;
+        d.compile(2).unwrap()
+    }
+
+    fn rng(seed: u64) -> rand_pcg::Pcg64Mcg {
+        use rand::SeedableRng;
+        rand_pcg::Pcg64Mcg::seed_from_u64(seed)
+    }
+
+    #[test]
+    fn argmax_arbitration_draws_nothing_and_agrees_with_choose_mode() {
+        let net = three_modes(Arbitration::Preference);
+        let mut r = rng(1);
+        let before = r.clone();
+        for prefs in [
+            [0.1, 0.5, 0.2],
+            [0.9, 0.5, 0.2],
+            [0.1, 0.5, 0.7],
+            [0.3, 0.3, 0.3],
+        ] {
+            let s = [0.0, 0.0, 0.0, 0.0, 0.0, prefs[0], prefs[1], prefs[2]];
+            let best = (0..3).fold(0, |b, m| if prefs[m] > prefs[b] { m } else { b });
+            assert_eq!(net.draw_mode(&s, 0, &mut r), best);
+            assert_eq!(net.choose_mode(&s, 1), best);
+        }
+        assert_eq!(format!("{r:?}"), format!("{before:?}"));
+    }
+
+    #[test]
+    fn multitask_arbitration_picks_the_mode_of_the_task() {
+        let net = three_modes(Arbitration::Multitask);
+        let mut r = rng(2);
+        let s = [0.0, 0.0, 0.0, 0.0, 0.0, 0.9, -0.9, 0.0];
+        for (task, mode) in [(0, 0), (1, 1)] {
+            assert_eq!(net.choose_mode(&s, task), mode);
+            assert_eq!(net.draw_mode(&s, task, &mut r), mode);
+        }
+        // A multitask network needs a mode for each task.
+        let mut d = tiny();
+        d.arbitration = Arbitration::Multitask;
+        assert_eq!(d.compile(2).unwrap_err().field, "modes");
+    }
+
+    #[test]
+    fn softmax_arbitration_draws_modes_with_probability_proportional_to_exp_pref_over_temperature()
+    {
+        for (temperature, prefs) in [
+            (0.25f32, [0.1f32, 0.3, -0.2]),
+            (0.25, [0.0, 0.0, 0.0]),
+            (1.0, [0.9, -0.9, 0.5]),
+            (0.05, [0.1, 0.2, 0.15]),
+        ] {
+            let net = three_modes(Arbitration::Softmax { temperature });
+            let s = [0.0, 0.0, 0.0, 0.0, 0.0, prefs[0], prefs[1], prefs[2]];
+            let e: Vec<f64> = prefs
+                .iter()
+                .map(|&p| (p as f64 / temperature as f64).exp())
+                .collect();
+            let sum: f64 = e.iter().sum();
+            let mut r = rng(3);
+            let n = 200_000;
+            let mut count = [0usize; 3];
+            for _ in 0..n {
+                count[net.draw_mode(&s, 0, &mut r)] += 1;
+            }
+            for m in 0..3 {
+                let p = e[m] / sum;
+                let f = count[m] as f64 / n as f64;
+                // Four standard errors.
+                let tol = 4.0 * (p * (1.0 - p) / n as f64).sqrt() + 1e-9;
+                assert!(
+                    (f - p).abs() <= tol,
+                    "T {temperature} {prefs:?}: mode {m} {f} vs {p}"
+                );
+            }
+            // Without a draw, the most probable mode.
+            let best = (0..3).fold(0, |b, m| if e[m] > e[b] { m } else { b });
+            assert_eq!(net.choose_mode(&s, 0), best);
+        }
+    }
+
+    #[test]
+    fn softmax_arbitration_draws_one_number_per_choice_and_none_for_one_mode() {
+        use rand::Rng;
+        let net = three_modes(Arbitration::softmax());
+        let s = [0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.2, 0.3];
+        let (mut a, mut b) = (rng(4), rng(4));
+        net.draw_mode(&s, 0, &mut a);
+        let _: f64 = b.random();
+        assert_eq!(format!("{a:?}"), format!("{b:?}"));
+        // A NaN preference never wins; all NaN is mode 0.
+        let s = [0.0, 0.0, 0.0, 0.0, 0.0, f32::NAN, 0.2, f32::NAN];
+        for _ in 0..100 {
+            assert_eq!(net.draw_mode(&s, 0, &mut a), 1);
+        }
+        let s = [0.0, 0.0, 0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN];
+        assert_eq!(net.draw_mode(&s, 0, &mut a), 0);
+        // One mode: always it, nothing drawn.
+        let mut d = tiny();
+        d.arbitration = Arbitration::softmax();
+        let one = d.compile(2).unwrap();
+        let before = a.clone();
+        assert_eq!(one.draw_mode(&[0.0; 5], 0, &mut a), 0);
+        assert_eq!(format!("{a:?}"), format!("{before:?}"));
+    }
+
+    #[test]
+    fn softmax_needs_preferences_and_a_positive_finite_temperature() {
+        let mut d = tiny();
+        d.nodes.push(NodeDesc {
+            id: 5,
+            kind: NodeKind::Output,
+        });
+        d.modes.push(ModeDesc {
+            turn: 4,
+            thrust: 3,
+            preference: Some(5),
+        });
+        d.arbitration = Arbitration::softmax();
+        assert_eq!(d.compile(2).unwrap_err().field, "modes[0].preference");
+        d.modes[0].preference = Some(5);
+        d.compile(2).unwrap();
+        for t in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+            d.arbitration = Arbitration::Softmax { temperature: t };
+            assert_eq!(d.compile(2).unwrap_err().field, "arbitration.temperature");
+        }
+    }
+
+    #[test]
+    fn arbitration_reads_from_ron_with_the_default_temperature() {
+        let a: Arbitration = ron::from_str("softmax(temperature: 0.5)").unwrap();
+        assert_eq!(a, Arbitration::Softmax { temperature: 0.5 });
+        let a: Arbitration = ron::from_str("softmax()").unwrap();
+        assert_eq!(a, Arbitration::softmax());
+        assert_eq!(
+            ron::from_str::<Arbitration>("multitask").unwrap(),
+            Arbitration::Multitask
+        );
+        let text = ron::to_string(&Arbitration::softmax()).unwrap();
+        assert_eq!(
+            ron::from_str::<Arbitration>(&text).unwrap(),
+            Arbitration::softmax()
+        );
     }
 }

@@ -527,6 +527,7 @@ impl Batch {
                         mode_usage: vec![0; net.modes().len()],
                         ..Default::default()
                     },
+                    MonsterRng::new(spec.seed, s),
                 ));
                 if spec.trace {
                     m.insert(Traced);
@@ -649,6 +650,7 @@ impl Batch {
             + size_of::<Senses>()
             + size_of::<Brain>()
             + size_of::<MonsterRecord>()
+            + size_of::<MonsterRng>()
             + size_of::<Entity>();
         let opponent = size_of::<EpisodeId>()
             + size_of::<Body>()

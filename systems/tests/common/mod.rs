@@ -56,9 +56,56 @@ impl RefNet {
     fn value(&self, id: u32) -> f32 {
         self.cur[self.pos(id)]
     }
-    pub fn mode(&self, task: Task) -> usize {
-        if self.desc.arbitration == Arbitration::Multitask {
-            return task.index().min(self.desc.modes.len() - 1);
+    /// The driving mode: the task's under multitask arbitration; under softmax arbitration a
+    /// draw of one uniform `u` in [0, 1) from the monster's generator (more than one mode only),
+    /// weights `exp((pref - max) / temperature)` and the first mode whose running sum passes
+    /// `u * total`; otherwise the highest preference.
+    pub fn mode(&self, task: Task, rng: &mut impl Rng) -> usize {
+        let modes = &self.desc.modes;
+        match self.desc.arbitration {
+            Arbitration::Multitask => return task.index().min(modes.len() - 1),
+            Arbitration::Softmax { temperature } => {
+                if modes.len() == 1 {
+                    return 0;
+                }
+                let u: f64 = rng.random();
+                let prefs: Vec<f32> = modes
+                    .iter()
+                    .map(|m| self.value(m.preference.unwrap()))
+                    .collect();
+                if prefs.iter().all(|p| p.is_nan()) {
+                    return 0;
+                }
+                let max = prefs
+                    .iter()
+                    .filter(|p| !p.is_nan())
+                    .fold(f32::NEG_INFINITY, |a, &b| if b > a { b } else { a });
+                let w: Vec<f64> = prefs
+                    .iter()
+                    .map(|&p| {
+                        if p.is_nan() {
+                            0.0
+                        } else {
+                            mmevo_systems::math::exp((p as f64 - max as f64) / temperature as f64)
+                        }
+                    })
+                    .collect();
+                let total: f64 = w.iter().sum();
+                let r = u * total;
+                let mut running = 0.0;
+                let mut chosen = None;
+                for (m, &wm) in w.iter().enumerate() {
+                    if wm > 0.0 {
+                        running += wm;
+                        if r < running {
+                            return m;
+                        }
+                        chosen = Some(m);
+                    }
+                }
+                return chosen.unwrap();
+            }
+            Arbitration::Preference => {}
         }
         let mut best = 0;
         for m in 1..self.desc.modes.len() {
@@ -182,6 +229,10 @@ pub fn play(
     let w = cfg.turn_rate;
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
     let mut brains: Vec<RefNet> = nets.iter().map(|d| RefNet::new(d)).collect();
+    // Each monster's own generator, seeded from the episode seed and its slot.
+    let mut monster_rngs: Vec<rand_pcg::Pcg64Mcg> = (0..4)
+        .map(|s| rand_pcg::Pcg64Mcg::seed_from_u64(monster_seed(seed, s)))
+        .collect();
     let start = |s: usize| {
         let a = s as f32 * FRAC_PI_2;
         let p = Vec2::new(a.cos(), a.sin()) * cfg.spawn_distance;
@@ -269,7 +320,7 @@ pub fn play(
                 continue;
             }
             brains[s].activate(&inputs[s]);
-            let m = brains[s].mode(task);
+            let m = brains[s].mode(task, &mut monster_rngs[s]);
             acts[s] = brains[s].action(m);
             if ms[s].kb == 0 {
                 usage[s][m] += 1;
@@ -498,7 +549,9 @@ pub fn play(
 
 /// A random network of random size: 0-12 hidden nodes, up to 80 links (some recurrent),
 /// 1-3 modes with preference neurons; half of them charge at the opponent, so episodes see
-/// contacts, deaths and respawns.
+/// contacts, deaths and respawns. Arbitration: with several modes multitask (1 in 5), softmax
+/// (2 in 5, at 0.25 or a random temperature) or preference; a single mode is sometimes softmax
+/// too (no draw).
 pub fn random_desc(rng: &mut impl Rng) -> NetworkDesc {
     let hidden = rng.random_range(0..13usize);
     let modes = rng.random_range(1..4usize);
@@ -561,10 +614,13 @@ pub fn random_desc(rng: &mut impl Rng) -> NetworkDesc {
         nodes,
         links,
         modes: mode_descs,
-        arbitration: if modes > 1 && rng.random_bool(0.2) {
-            Arbitration::Multitask
-        } else {
-            Arbitration::Preference
+        arbitration: match rng.random_range(0..5) {
+            0 if modes > 1 => Arbitration::Multitask,
+            1 => Arbitration::softmax(),
+            2 => Arbitration::Softmax {
+                temperature: rng.random_range(0.01..2.0),
+            },
+            _ => Arbitration::Preference,
         },
     }
 }

@@ -1,0 +1,96 @@
+//! Hostile input: a corpus of broken configurations and genomes (tests/bad/, expectations in
+//! tests/bad/EXPECT), each of which must give a clear message naming what is wrong and exit
+//! code 2, never a panic; plus generated monsters (huge networks, huge files).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn mmevo(args: &[&str]) -> (i32, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_mmevo"))
+        .args(args)
+        .output()
+        .expect("run mmevo");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn corpus() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/bad")
+}
+
+fn check(kind: &str, file: &Path) -> (i32, String) {
+    let f = file.to_str().unwrap();
+    let out = std::env::temp_dir().join(format!("mmevo-hostile-{}", std::process::id()));
+    match kind {
+        "config" => mmevo(&[
+            "run",
+            f,
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--generations",
+            "0",
+        ]),
+        "genome" => mmevo(&["episode", "--genome", f]),
+        "network" => mmevo(&["episode", "--network", f]),
+        other => panic!("unknown kind {other}"),
+    }
+}
+
+#[test]
+fn every_file_of_the_hostile_corpus_is_refused_with_a_message_naming_the_problem_and_exit_2() {
+    let expect = std::fs::read_to_string(corpus().join("EXPECT")).unwrap();
+    let mut listed = 0;
+    for line in expect.lines().filter(|l| !l.trim().is_empty()) {
+        let mut parts = line.splitn(3, '\t');
+        let (name, kind, needle) = (
+            parts.next().unwrap(),
+            parts.next().unwrap(),
+            parts.next().unwrap(),
+        );
+        let (code, err) = check(kind, &corpus().join(name));
+        assert_eq!(code, 2, "{name}: exit {code}: {err}");
+        assert!(!err.contains("panicked"), "{name} panicked: {err}");
+        assert!(err.starts_with("error: "), "{name}: {err}");
+        assert!(
+            err.contains(needle),
+            "{name}: expected `{needle}` in: {err}"
+        );
+        listed += 1;
+    }
+    // Every file of the corpus is listed.
+    let files = std::fs::read_dir(corpus())
+        .unwrap()
+        .filter(|e| e.as_ref().unwrap().file_name() != "EXPECT")
+        .count();
+    assert_eq!(files, listed, "a file of tests/bad has no line in EXPECT");
+}
+
+#[test]
+fn a_genome_of_millions_of_nodes_is_refused() {
+    let dir = std::env::temp_dir().join(format!("mmevo-hostile-big-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut text = String::from("(nodes: [");
+    for i in 0..38 {
+        text.push_str(&format!("(id: {i}, kind: input), "));
+    }
+    for i in 0..1_200_000u32 {
+        text.push_str(&format!("(id: {}, kind: hidden), ", 1000 + i));
+    }
+    text.push_str("(id: 100, kind: output), (id: 101, kind: output)], links: [], modes: [(turn: 100, thrust: 101)])");
+    let p = dir.join("huge.ron");
+    std::fs::write(&p, text).unwrap();
+    let (code, err) = check("genome", &p);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("nodes") && err.contains("at most"), "{err}");
+    // A file larger than mmevo reads at all (sparse: it costs no disk).
+    let big = dir.join("big.ron");
+    let f = std::fs::File::create(&big).unwrap();
+    f.set_len(mmevo::load::MAX_FILE_BYTES + 1).unwrap();
+    let (code, err) = check("config", &big);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("at most"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
