@@ -52,14 +52,29 @@ fn traces_match_the_reference_bit_for_bit() {
     for parallel in [false, true] {
         let (outs, _) = run_batch(&cfg, nets.clone(), &specs, parallel).unwrap();
         let mut kinds = std::collections::BTreeMap::new();
+        // Steps where softmax arbitration drew a mode other than the most preferred one.
+        let mut softmax_not_argmax = 0;
         for (spec, out) in specs.iter().zip(&outs) {
             check(&cfg, &descs, spec, out);
             for f in &out.trace.as_ref().unwrap().frames {
                 for e in &f.events {
                     *kinds.entry(e.kind.clone()).or_insert(0) += 1;
                 }
+                for m in &f.monsters {
+                    let d = &descs[spec.networks[m.slot as usize] as usize];
+                    let (Some(outputs), Some(mode)) = (&m.outputs, m.mode) else {
+                        continue;
+                    };
+                    if matches!(d.arbitration, Arbitration::Softmax { .. }) && d.modes.len() > 1 {
+                        let prefs: Vec<f32> = outputs.chunks(3).map(|c| c[2]).collect();
+                        let best = (0..prefs.len())
+                            .fold(0, |b, i| if prefs[i] > prefs[b] { i } else { b });
+                        softmax_not_argmax += (mode as usize != best) as usize;
+                    }
+                }
             }
         }
+        assert!(softmax_not_argmax > 0, "softmax draws were never exercised");
         // The comparison means something only if the episodes exercise every rule.
         for k in [
             "bat_hit",
@@ -111,4 +126,30 @@ fn thousand_episodes_match_the_reference_alone_and_in_a_batch_of_ten_thousand() 
             }
         }
     }
+}
+
+#[test]
+fn outcomes_do_not_depend_on_how_a_batch_is_cut_into_worlds() {
+    init_threads(2);
+    let cfg = BattleConfig {
+        steps: 200,
+        ..BattleConfig::default()
+    };
+    let (descs, nets) = setup(40, 31);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(32);
+    let specs: Vec<EpisodeSpec> = (0..300)
+        .map(|_| random_spec(&mut rng, descs.len(), false))
+        .collect();
+    let (whole, _) = run_batch_in_worlds(&cfg, nets.clone(), &specs, true, 300).unwrap();
+    for size in [1, 7, 64] {
+        let (cut, stats) =
+            run_batch_in_worlds(&cfg, nets.clone(), &specs, size % 2 == 0, size).unwrap();
+        assert_eq!(cut, whole, "worlds of {size} episodes");
+        assert_eq!(stats.episodes, 300);
+    }
+    // A bad episode is reported with its index in the whole batch, before anything is played.
+    let mut bad = specs.clone();
+    bad[250].level_speed = 2.0;
+    let err = run_batch_in_worlds(&cfg, nets, &bad, true, 64).unwrap_err();
+    assert_eq!(err.field, "episodes[250].level_speed");
 }

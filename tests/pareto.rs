@@ -1,0 +1,72 @@
+//! `mmevo pareto` on hand-made points: ranks, crowding distances, survival, minimisation, errors.
+
+use std::process::Command;
+
+fn pareto(text: &str, args: &[&str]) -> (i32, String, String) {
+    let p = std::env::temp_dir().join(format!(
+        "mmevo-pareto-{}-{}.csv",
+        std::process::id(),
+        args.join("_")
+    ));
+    std::fs::write(&p, text).unwrap();
+    let mut all = vec!["pareto", p.to_str().unwrap()];
+    all.extend_from_slice(args);
+    let out = Command::new(env!("CARGO_BIN_EXE_mmevo"))
+        .args(&all)
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap(),
+        String::from_utf8(out.stdout).unwrap(),
+        String::from_utf8(out.stderr).unwrap(),
+    )
+}
+
+const POINTS: &str = "a,b\n1,5\n2,4\n3,3\n1,1\n2,2\n0,0\n";
+
+#[test]
+fn pareto_ranks_fronts_and_crowding_of_maximised_points() {
+    let (code, out, err) = pareto(POINTS, &[]);
+    assert_eq!(code, 0, "{err}");
+    let rows: Vec<Vec<String>> = out
+        .lines()
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    assert_eq!(rows[0], ["a", "b", "rank", "crowding"]);
+    // Front 1: (1,5), (2,4), (3,3); front 2: (2,2); front 3: (1,1); front 4: (0,0).
+    let ranks: Vec<&str> = rows[1..].iter().map(|r| r[2].as_str()).collect();
+    assert_eq!(ranks, ["1", "1", "1", "3", "2", "4"]);
+    // Crowding of the middle point of front 1: (3-1)/(3-1) + (5-3)/(5-3) = 2; ends are infinite.
+    assert_eq!(rows[1][3], "inf");
+    assert_eq!(rows[2][3], "2");
+    assert_eq!(rows[3][3], "inf");
+}
+
+#[test]
+fn pareto_minimize_reverses_the_fronts_and_select_marks_survivors() {
+    let (code, out, _) = pareto(POINTS, &["--minimize", "--select", "2"]);
+    assert_eq!(code, 0);
+    let rows: Vec<Vec<&str>> = out.lines().map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows[0], ["a", "b", "rank", "crowding", "selected"]);
+    // Minimising, (0,0) dominates everything; then (1,1).
+    assert_eq!(rows[6][2], "1");
+    assert_eq!(rows[4][2], "2");
+    let selected: Vec<&str> = rows[1..].iter().map(|r| r[4]).collect();
+    assert_eq!(selected, ["0", "0", "0", "1", "0", "1"]);
+}
+
+#[test]
+fn pareto_rejects_bad_csv_naming_the_line_and_column() {
+    let (code, _, err) = pareto("a,b\n1,2\n3,x\n", &[]);
+    assert_eq!(code, 2);
+    assert!(err.contains(":3:") && err.contains("`b`"), "{err}");
+    let (code, _, err) = pareto("a,b\n1,2,3\n", &[]);
+    assert_eq!(code, 2);
+    assert!(err.contains(":2:"), "{err}");
+    let (code, _, err) = pareto("a,b\n1,2\n", &["--select", "5"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("--select"), "{err}");
+    let (code, _, err) = pareto("", &[]);
+    assert_eq!(code, 2);
+    assert!(err.contains("empty"), "{err}");
+}
