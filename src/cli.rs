@@ -34,6 +34,82 @@ pub enum Command {
     Episode(EpisodeArgs),
     /// Measure the world's throughput on a batch of random evolved-size networks.
     Bench(BenchArgs),
+    /// Run configurations times seeds 1..=runs as independent runs, in parallel, resumably.
+    Experiment(ExperimentArgs),
+    /// Build a report (Markdown, SVG and PNG figures) from an experiment's run folders.
+    Report(ReportArgs),
+    /// Picture an episode of a genome: an HTML player, a trajectory image or a GIF.
+    Replay(ReplayArgs),
+    /// Summarise a genome, or draw its network as a Graphviz DOT graph.
+    Inspect(InspectArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct ReplayArgs {
+    /// A saved genome (RON).
+    #[arg(long, group = "source", required_unless_present = "run")]
+    pub genome: Option<PathBuf>,
+    /// A finished run's folder: its best genome of --objective is played, with its task settings.
+    #[arg(long, group = "source")]
+    pub run: Option<PathBuf>,
+    /// With --run: whose best genome (default: the run's first objective).
+    #[arg(long, requires = "run")]
+    pub objective: Option<String>,
+    /// fight or flight.
+    #[arg(long, default_value = "fight")]
+    pub task: Task,
+    /// The opponent's speed as a fraction of the monsters' (0 to 1).
+    #[arg(long, default_value_t = 1.0)]
+    pub level: f32,
+    /// The episode's seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// The picture: .html (a player), .png or .svg (trajectories), .gif (an animation).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(Args, Debug)]
+pub struct InspectArgs {
+    /// A saved genome (RON), for example a run's best_damage_dealt.ron.
+    pub genome: PathBuf,
+    /// Print a Graphviz DOT graph instead of the summary.
+    #[arg(long)]
+    pub dot: bool,
+    /// With --dot: draw every input, also those no link reads.
+    #[arg(long, requires = "dot")]
+    pub all_inputs: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct ExperimentArgs {
+    /// The configurations (RON), one condition each.
+    #[arg(required = true)]
+    pub configs: Vec<PathBuf>,
+    /// Runs per configuration: seeds 1..=runs.
+    #[arg(long)]
+    pub runs: u32,
+    /// The experiment's folder: runs go to OUT/<config file stem>/seed-<k>.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Runs played at once, each on one thread (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
+    /// Override every configuration's generation cap.
+    #[arg(long)]
+    pub generations: Option<u32>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct ReportArgs {
+    /// The experiment's folder (made by `mmevo experiment`).
+    pub dir: PathBuf,
+    /// Where the report goes (default: DIR/report).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -154,6 +230,10 @@ pub fn main() -> i32 {
         Command::Pareto(a) => pareto(a),
         Command::Episode(a) => episode(a),
         Command::Bench(a) => bench(a),
+        Command::Experiment(a) => experiment(a),
+        Command::Report(a) => report(a),
+        Command::Replay(a) => replay(a),
+        Command::Inspect(a) => inspect(a),
     };
     match result {
         Ok(()) => 0,
@@ -445,6 +525,107 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
                 100.0 * s / stats.run_seconds.max(1e-12)
             );
         }
+    }
+    Ok(())
+}
+
+fn experiment(a: ExperimentArgs) -> Result<(), UserError> {
+    use crate::experiment::{ExperimentOptions, RunStatus, run_experiment};
+    let opts = ExperimentOptions {
+        runs: a.runs,
+        jobs: a.jobs,
+        generations: a.generations,
+        progress: !a.quiet,
+    };
+    let o = run_experiment(&a.configs, &a.out, &opts)?;
+    println!(
+        "{} runs in {:.1} s with {} jobs; experiment folder {}",
+        o.runs.len(),
+        o.seconds,
+        o.jobs,
+        a.out.display()
+    );
+    println!(
+        "  {:<24} {:>5} {:>9} {:>8} {:>8} {:>7}",
+        "condition", "runs", "successes", "skipped", "resumed", "failed"
+    );
+    let mut failures = Vec::new();
+    for (i, c) in o.conditions.iter().enumerate() {
+        let runs: Vec<_> = o.runs.iter().filter(|r| r.condition == i).collect();
+        let count = |f: &dyn Fn(&RunStatus) -> bool| runs.iter().filter(|r| f(&r.status)).count();
+        println!(
+            "  {:<24} {:>5} {:>9} {:>8} {:>8} {:>7}",
+            c.name,
+            runs.len(),
+            runs.iter().filter(|r| r.success == Some(true)).count(),
+            count(&|s| *s == RunStatus::Skipped),
+            count(&|s| *s == RunStatus::Resumed),
+            count(&|s| matches!(s, RunStatus::Failed(_)))
+        );
+        for r in &runs {
+            if let RunStatus::Failed(why) = &r.status {
+                failures.push(format!("{}: {why}", r.dir.display()));
+            }
+        }
+    }
+    if !failures.is_empty() {
+        return Err(UserError(format!(
+            "{} runs failed:\n  {}",
+            failures.len(),
+            failures.join("\n  ")
+        )));
+    }
+    println!("report: mmevo report {}", a.out.display());
+    Ok(())
+}
+
+fn report(a: ReportArgs) -> Result<(), UserError> {
+    let an = crate::report::analyse(&a.dir)?;
+    let out = a.out.clone().unwrap_or_else(|| a.dir.join("report"));
+    let files = crate::report::write_report(&an, &out)?;
+    println!("report: {}", files.markdown.display());
+    for f in &files.figures {
+        println!("  {}", f.display());
+    }
+    Ok(())
+}
+
+fn replay(a: ReplayArgs) -> Result<(), UserError> {
+    let (path, format, trace) = crate::replay::replay(
+        a.genome.as_deref(),
+        a.run.as_deref(),
+        a.objective.as_deref(),
+        a.task,
+        a.level,
+        a.seed,
+        &a.out,
+    )?;
+    let objs: Vec<String> = trace
+        .objectives
+        .iter()
+        .map(|(k, v)| format!("{k} {v}"))
+        .collect();
+    println!(
+        "{}: {:?} of a {} episode at speed {}, seed {} ({} steps, end {}; {})",
+        path.display(),
+        format,
+        trace.task,
+        trace.level_speed,
+        trace.seed,
+        trace.steps_run,
+        trace.end,
+        objs.join(", ")
+    );
+    Ok(())
+}
+
+fn inspect(a: InspectArgs) -> Result<(), UserError> {
+    let g = load_genome(&a.genome)?;
+    if a.dot {
+        print!("{}", crate::inspect::dot(&g, a.all_inputs));
+    } else {
+        println!("{}", a.genome.display());
+        print!("{}", crate::inspect::summary(&g));
     }
     Ok(())
 }

@@ -1,7 +1,7 @@
 //! A run's configuration (RON): population, teams, selection, levels, mutation and the task.
 //! Unknown fields are rejected; every error names the file, the line or the field.
 
-use crate::genome::MutationRates;
+use crate::genome::{MutationRates, NetworkConfig};
 use crate::load::{UserError, parse_ron, read_text};
 use mmevo_systems::{BattleConfig, FieldError, ObjectiveSpec, Task, check_int, check_range};
 use serde::{Deserialize, Serialize};
@@ -184,6 +184,9 @@ pub struct RunConfig {
     pub diversity: Diversity,
     #[serde(default)]
     pub mutation: MutationRates,
+    /// How genomes start: modes, arbitration, preference outputs (default: one mode).
+    #[serde(default)]
+    pub network: NetworkConfig,
     #[serde(default)]
     pub battle: BattleConfig,
 }
@@ -236,6 +239,7 @@ impl RunConfig {
         self.mutation
             .validate()
             .map_err(|e| FieldError::new(format!("mutation.{}", e.field), e.message))?;
+        self.network.validate(&self.mutation)?;
         check_int("generations", self.generations as i64, 0, 10_000_000)?;
         check_int("population", self.population as i64, 1, 1_000_000)?;
         check_int("evaluations", self.evaluations as i64, 1, 10_000)?;
@@ -303,13 +307,11 @@ impl RunConfig {
     /// The `tug` and `diversity` fields.
     fn validate_objective_management(&self) -> Result<(), FieldError> {
         match self.tug.raise() {
-            Some(GoalRaise::TowardBest { fraction }) => {
-                if !(*fraction > 0.0 && *fraction <= 1.0) {
-                    return Err(FieldError::new(
-                        "tug.raise.fraction",
-                        format!("{fraction} is out of range: allowed (0, 1]"),
-                    ));
-                }
+            Some(GoalRaise::TowardBest { fraction }) if !(*fraction > 0.0 && *fraction <= 1.0) => {
+                return Err(FieldError::new(
+                    "tug.raise.fraction",
+                    format!("{fraction} is out of range: allowed (0, 1]"),
+                ));
             }
             Some(GoalRaise::Fixed { increments }) => {
                 let n = self.objectives().len();
@@ -331,7 +333,7 @@ impl RunConfig {
                     }
                 }
             }
-            None => {}
+            _ => {}
         }
         if let Diversity::Behaviour { syllabus, .. } = &self.diversity {
             check_int("diversity.syllabus", *syllabus as i64, 1, 10_000)?;

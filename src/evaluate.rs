@@ -95,9 +95,7 @@ pub fn make_teams(
                 for sub in subs.iter_mut() {
                     sub.shuffle(&mut rng);
                 }
-                for t in 0..q {
-                    teams.push([subs[0][t], subs[1][t], subs[2][t], subs[3][t]]);
-                }
+                teams.extend((0..q).map(|t| [subs[0][t], subs[1][t], subs[2][t], subs[3][t]]));
             }
         }
     }

@@ -246,7 +246,7 @@ pub fn selection_groups(cfg: &RunConfig, n: usize) -> Vec<std::ops::Range<usize>
         let b = n / 4;
         (0..4).map(|s| s * b..(s + 1) * b).collect()
     } else {
-        vec![0..n]
+        std::iter::once(0..n).collect()
     }
 }
 
@@ -405,9 +405,9 @@ impl RunState {
             .map(|_| {
                 Genome::feature_selective(
                     N_INPUTS,
-                    1,
-                    false,
-                    Default::default(),
+                    cfg.network.modes,
+                    cfg.network.preference,
+                    cfg.network.arbitration,
                     &mut rng,
                     &mut innovations,
                 )
@@ -481,7 +481,9 @@ impl RunState {
         let mut children: Vec<Genome> = Vec::with_capacity(from.len());
         for &p in &from {
             let mut child = self.parents[p].genome.clone();
-            child.mutate(&cfg.mutation, &mut rng, &mut self.innovations);
+            // The parent's mode usage from its evaluation drives the restriction and deletion.
+            let usage = &self.parents[p].mode_usage;
+            child.mutate(&cfg.mutation, usage, &mut rng, &mut self.innovations);
             children.push(child);
         }
         let speed = self.level_speed(cfg);

@@ -10,8 +10,8 @@
 //! gives the same genomes.
 
 use mmevo_systems::{
-    Arbitration, FieldError, LinkDesc, MAX_LINKS, MAX_NODES, MAX_WEIGHT, ModeDesc, NetworkDesc,
-    NodeDesc, NodeKind,
+    Arbitration, FieldError, LinkDesc, MAX_LINKS, MAX_MODES, MAX_NODES, MAX_WEIGHT, ModeDesc,
+    NetworkDesc, NodeDesc, NodeKind,
 };
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
@@ -89,7 +89,8 @@ impl Innovations {
     }
 }
 
-/// Mutation rates (evolution.md, "Mutations"). Every field has the spec's default.
+/// Mutation rates (evolution.md, "Mutations" and "Output modes"). Every field has the spec's
+/// default; the mode mutations are off (rate 0) unless a configuration turns them on.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MutationRates {
@@ -103,6 +104,19 @@ pub struct MutationRates {
     pub add_link: f64,
     /// Probability of splicing a hidden node into a link.
     pub splice: f64,
+    /// Probability of MM(P): a new mode whose outputs each read the same output of the last mode.
+    pub new_mode_previous: f64,
+    /// Probability of MM(R): a new mode whose outputs each read a random non-output node.
+    pub new_mode_random: f64,
+    /// Probability of MM(D): a new mode that duplicates the incoming links of a random mode.
+    pub new_mode_duplicate: f64,
+    /// The restriction: a new mode only while the least-used mode drove at least
+    /// `1 / (10 * modes)` of the steps of the genome's evaluation.
+    pub restrict_new_mode: bool,
+    /// The cap: no new mode once a genome has this many.
+    pub max_modes: usize,
+    /// Probability of deleting the least-used mode (only when a genome has more than one).
+    pub delete_mode: f64,
 }
 
 impl Default for MutationRates {
@@ -113,18 +127,37 @@ impl Default for MutationRates {
             weight_sigma: 0.5,
             add_link: 0.6,
             splice: 0.3,
+            new_mode_previous: 0.0,
+            new_mode_random: 0.0,
+            new_mode_duplicate: 0.0,
+            restrict_new_mode: false,
+            max_modes: MAX_MODES,
+            delete_mode: 0.0,
         }
     }
 }
 
 impl MutationRates {
-    /// Probabilities must lie in [0, 1] and sigma be finite and >= 0; errors name the field.
+    /// Whether any mutation may add or delete a mode.
+    pub fn changes_modes(&self) -> bool {
+        self.new_mode_previous > 0.0
+            || self.new_mode_random > 0.0
+            || self.new_mode_duplicate > 0.0
+            || self.delete_mode > 0.0
+    }
+
+    /// Probabilities must lie in [0, 1], sigma be finite and >= 0, the cap in
+    /// `1..=MAX_MODES`; errors name the field.
     pub fn validate(&self) -> Result<(), FieldError> {
         for (field, p) in [
             ("weight", self.weight),
             ("weight_link_probability", self.weight_link_probability),
             ("add_link", self.add_link),
             ("splice", self.splice),
+            ("new_mode_previous", self.new_mode_previous),
+            ("new_mode_random", self.new_mode_random),
+            ("new_mode_duplicate", self.new_mode_duplicate),
+            ("delete_mode", self.delete_mode),
         ] {
             if !(0.0..=1.0).contains(&p) {
                 return Err(FieldError::new(
@@ -140,8 +173,135 @@ impl MutationRates {
                 format!("{s} is not a standard deviation: it must be finite and >= 0"),
             ));
         }
+        if !(1..=MAX_MODES).contains(&self.max_modes) {
+            return Err(FieldError::new(
+                "max_modes",
+                format!(
+                    "{} is out of range: allowed 1 to {MAX_MODES}",
+                    self.max_modes
+                ),
+            ));
+        }
         Ok(())
     }
+}
+
+/// How a run's genomes start (a run configuration's `network` section): the Feature Selective
+/// start with `modes` modes under `arbitration`, with a preference output in every mode when
+/// `preference` is true or when several modes are arbitrated by preference.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NetworkConfig {
+    /// Modes each genome starts with: 1 for a single mode, 2 for multitask (Fight, Flight).
+    pub modes: usize,
+    /// `preference` (highest preference output wins), `multitask` (the task picks the mode) or
+    /// `softmax(temperature: 0.25)` (probabilistic arbitration).
+    pub arbitration: Arbitration,
+    /// Give even a single starting mode a preference output.
+    pub preference: bool,
+}
+
+impl Default for NetworkConfig {
+    fn default() -> Self {
+        NetworkConfig {
+            modes: 1,
+            arbitration: Arbitration::Preference,
+            preference: false,
+        }
+    }
+}
+
+impl NetworkConfig {
+    /// Checks the start against the mutation rates. Errors name the field from the run
+    /// configuration's root (`network.modes`, `mutation.max_modes`, ...).
+    pub fn validate(&self, rates: &MutationRates) -> Result<(), FieldError> {
+        if !(1..=MAX_MODES).contains(&self.modes) {
+            return Err(FieldError::new(
+                "network.modes",
+                format!("{} is out of range: allowed 1 to {MAX_MODES}", self.modes),
+            ));
+        }
+        self.arbitration
+            .validate()
+            .map_err(|e| FieldError::new(format!("network.arbitration.{}", e.field), e.message))?;
+        if self.arbitration == Arbitration::Multitask {
+            if self.modes != 2 {
+                return Err(FieldError::new(
+                    "network.modes",
+                    format!(
+                        "{}: multitask arbitration needs one mode per task (Fight = 0, Flight = 1), so 2",
+                        self.modes
+                    ),
+                ));
+            }
+            for (field, rate) in [
+                ("new_mode_previous", rates.new_mode_previous),
+                ("new_mode_random", rates.new_mode_random),
+                ("new_mode_duplicate", rates.new_mode_duplicate),
+                ("delete_mode", rates.delete_mode),
+            ] {
+                if rate > 0.0 {
+                    return Err(FieldError::new(
+                        format!("mutation.{field}"),
+                        "must be 0 with multitask arbitration: the task, not a preference, picks the mode, so modes cannot be added or deleted",
+                    ));
+                }
+            }
+        }
+        if rates.max_modes < self.modes {
+            return Err(FieldError::new(
+                "mutation.max_modes",
+                format!(
+                    "{} is below network.modes ({}): genomes would start above the cap",
+                    rates.max_modes, self.modes
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The three ways the new-mode mutation wires a new mode (evolution.md, "Output modes").
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NewMode {
+    /// MM(P): new output k reads output k of the last existing mode, weight uniform in [-2, 2].
+    Previous,
+    /// MM(R): new output k reads a random non-output node, weight uniform in [-2, 2].
+    Random,
+    /// MM(D): the new outputs copy every enabled incoming link of a random existing mode's
+    /// outputs, with the same weights.
+    Duplicate,
+}
+
+impl NewMode {
+    pub const ALL: [NewMode; 3] = [NewMode::Previous, NewMode::Random, NewMode::Duplicate];
+
+    fn rate(self, rates: &MutationRates) -> f64 {
+        match self {
+            NewMode::Previous => rates.new_mode_previous,
+            NewMode::Random => rates.new_mode_random,
+            NewMode::Duplicate => rates.new_mode_duplicate,
+        }
+    }
+}
+
+/// The restriction on new-mode mutation: the least-used mode drove at least `1 / (10 * modes)`
+/// of the steps, with `modes = usage.len()`; exactly, in integers:
+/// `10 * modes * min(usage) >= sum(usage)`. A genome that drove no step at all (or has no
+/// usage) does not pass.
+pub fn least_used_share_allows_new_mode(usage: &[u64]) -> bool {
+    let total: u128 = usage.iter().map(|&u| u as u128).sum();
+    let Some(&min) = usage.iter().min() else {
+        return false;
+    };
+    total > 0 && 10 * usage.len() as u128 * min as u128 >= total
+}
+
+/// The least-used mode by a genome's usage (ties: the last, the newest of them); `None` for no
+/// usage.
+pub fn least_used_mode(usage: &[u64]) -> Option<usize> {
+    let min = *usage.iter().min()?;
+    usage.iter().rposition(|&u| u == min)
 }
 
 /// Which mutations changed the genome in one call of [`Genome::mutate`].
@@ -153,6 +313,17 @@ pub struct Mutations {
     pub add_link: bool,
     /// A hidden node was spliced into a link.
     pub splice: bool,
+    /// MM(P) added a mode.
+    pub new_mode_previous: bool,
+    /// MM(R) added a mode.
+    pub new_mode_random: bool,
+    /// MM(D) added a mode.
+    pub new_mode_duplicate: bool,
+    /// A new-mode mutation fired but the restriction or the cap (or multitask arbitration)
+    /// blocked it.
+    pub new_mode_blocked: bool,
+    /// The mode deleted (its index before the deletion).
+    pub deleted_mode: Option<usize>,
 }
 
 impl Mutations {
@@ -174,7 +345,8 @@ impl Genome {
     /// The Feature Selective start: inputs (ids `0..n_inputs`), no hidden nodes, and for each of
     /// `modes` modes the outputs turn, thrust and, when the mode needs one, preference. A mode
     /// gets a preference output when `preference` is true or when there is more than one mode
-    /// under preference arbitration (multitask arbitration does not read preferences). Each
+    /// under preference or softmax arbitration (multitask arbitration does not read
+    /// preferences). Each
     /// output gets one link from one input chosen uniformly at random, weight uniform in
     /// [-1, 1]. Output ids and innovations come from `innov`.
     ///
@@ -191,7 +363,7 @@ impl Genome {
         assert!(modes > 0, "a genome needs at least one mode");
         // Input ids are 0..n_inputs; new ids must come after them.
         innov.next_node = innov.next_node.max(n_inputs as u32);
-        let with_preference = preference || (modes > 1 && arbitration == Arbitration::Preference);
+        let with_preference = preference || (modes > 1 && arbitration.reads_preferences());
         let per_mode = if with_preference { 3 } else { 2 };
         let mut nodes: Vec<NodeGene> = (0..n_inputs)
             .map(|i| NodeGene {
@@ -240,7 +412,10 @@ impl Genome {
     }
 
     /// Applies the mutations independently, each at its rate, in this order: weight
-    /// perturbation, add link, splice. Returns what changed.
+    /// perturbation, add link, splice, MM(P), MM(R), MM(D), mode deletion. Returns what changed.
+    /// `usage` is the genome's mode usage from its evaluation (one count per mode: the steps in
+    /// which each mode drove an agent, over all team members and trials); the restriction and
+    /// mode deletion read it.
     ///
     /// - Weights: each link (enabled or not), with probability `weight_link_probability`, gets
     ///   `+ N(0, weight_sigma)`, clamped to `[-MAX_WEIGHT, MAX_WEIGHT]`.
@@ -253,20 +428,41 @@ impl Genome {
     ///   the old source and a link with the old weight to the old target (appended in that
     ///   order). No enabled link: nothing.
     ///
+    /// - New mode, MM(P), MM(R) and MM(D) each at its own rate (see [`Genome::add_mode`]): only
+    ///   under preference or softmax arbitration, only while the genome has fewer than
+    ///   `max_modes` modes and, with `restrict_new_mode`, only while the least-used mode of the
+    ///   evaluation drove at least `1 / (10 * modes)` of its steps
+    ///   ([`least_used_share_allows_new_mode`], on `usage`, so on the modes as evaluated). A
+    ///   blocked mutation sets `new_mode_blocked` and changes nothing.
+    /// - Mode deletion: the least-used mode of the evaluation ([`least_used_mode`]; ties: the
+    ///   newest) is deleted ([`Genome::delete_mode`]) when the evaluated genome had at least two
+    ///   modes and arbitration is not multitask. Modes added in the same call are never deleted
+    ///   (they have no usage yet).
+    ///
     /// Random draws, in order: the weight rate, one per link if it fired, and one normal per
     /// perturbed link; the add-link rate, then one pair index and a weight if it fired and a pair
-    /// exists; the splice rate, then one link index if it fired and an enabled link exists.
+    /// exists; the splice rate, then one link index if it fired and an enabled link exists; then
+    /// for MM(P), MM(R), MM(D) and deletion in turn, the rate (only when it is above 0, so runs
+    /// without mode mutations draw exactly as before) and, when it fired and is allowed, the
+    /// draws of [`Genome::add_mode`].
     ///
-    /// Panics if `rates` fails [`MutationRates::validate`].
+    /// Panics if `rates` fails [`MutationRates::validate`] or `usage` does not have one count
+    /// per mode.
     pub fn mutate(
         &mut self,
         rates: &MutationRates,
+        usage: &[u64],
         rng: &mut impl Rng,
         innov: &mut Innovations,
     ) -> Mutations {
         if let Err(e) = rates.validate() {
             panic!("invalid mutation rates: {e}");
         }
+        assert_eq!(
+            usage.len(),
+            self.modes.len(),
+            "mode usage must have one count per mode"
+        );
         let mut fired = Mutations::default();
         if rng.random_bool(rates.weight) {
             fired.weights = self.perturb_weights(rates, rng);
@@ -277,7 +473,183 @@ impl Genome {
         if rng.random_bool(rates.splice) {
             fired.splice = self.splice(rng, innov);
         }
+        let share_ok = !rates.restrict_new_mode || least_used_share_allows_new_mode(usage);
+        for kind in NewMode::ALL {
+            let rate = kind.rate(rates);
+            if !(rate > 0.0 && rng.random_bool(rate)) {
+                continue;
+            }
+            let allowed = share_ok
+                && self.modes.len() < rates.max_modes
+                && self.arbitration.reads_preferences();
+            if !allowed {
+                fired.new_mode_blocked = true;
+                continue;
+            }
+            self.add_mode(kind, rng, innov);
+            match kind {
+                NewMode::Previous => fired.new_mode_previous = true,
+                NewMode::Random => fired.new_mode_random = true,
+                NewMode::Duplicate => fired.new_mode_duplicate = true,
+            }
+        }
+        if rates.delete_mode > 0.0
+            && rng.random_bool(rates.delete_mode)
+            && usage.len() >= 2
+            && self.arbitration.reads_preferences()
+        {
+            let m = least_used_mode(usage).expect("at least two modes");
+            self.delete_mode(m);
+            fired.deleted_mode = Some(m);
+        }
         fired
+    }
+
+    /// The nodes that are not outputs (inputs and hidden nodes): the first ones in node order.
+    fn n_non_output(&self) -> usize {
+        self.nodes
+            .iter()
+            .position(|n| n.kind == NodeKind::Output)
+            .unwrap_or(self.nodes.len())
+    }
+
+    /// A new output node at the end of the node order.
+    fn push_output(&mut self, innov: &mut Innovations) -> u32 {
+        let id = innov.node();
+        self.nodes.push(NodeGene {
+            id,
+            kind: NodeKind::Output,
+        });
+        id
+    }
+
+    fn push_link(&mut self, innov: &mut Innovations, source: u32, target: u32, weight: f32) {
+        self.links.push(LinkGene {
+            innovation: innov.link(),
+            source,
+            target,
+            weight,
+            enabled: true,
+        });
+    }
+
+    /// A link into `target` from a uniformly random non-output node (input or hidden), weight
+    /// uniform in `[-range, range]`. Draws the node, then the weight.
+    fn link_from_random_non_output(
+        &mut self,
+        target: u32,
+        range: f32,
+        rng: &mut impl Rng,
+        innov: &mut Innovations,
+    ) {
+        let n = self.n_non_output();
+        let source = self.nodes[rng.random_range(0..n)].id;
+        let weight = rng.random_range(-range..=range);
+        self.push_link(innov, source, target, weight);
+    }
+
+    /// Adds one mode (evolution.md, "Output modes"): three new output nodes, turn, thrust and
+    /// preference, appended in that order at the end of the node order, wired by `kind`:
+    ///
+    /// - [`NewMode::Previous`]: the new turn gets one link from the last mode's turn, the new
+    ///   thrust one from the last mode's thrust, each weight uniform in [-2, 2];
+    /// - [`NewMode::Random`]: each new output (turn, then thrust) gets one link from a uniformly
+    ///   random non-output node, weight uniform in [-2, 2];
+    /// - [`NewMode::Duplicate`]: a uniformly random existing mode is copied: every enabled link
+    ///   into its turn (thrust), in genome order, is copied into the new turn (thrust) with the
+    ///   same weight. A copied link whose source is the copied mode's own turn or thrust reads
+    ///   the new mode's turn or thrust instead, so the copy's self- and cross-links (its memory)
+    ///   are its own, like the original's.
+    ///
+    /// Then the new preference output gets one link from a uniformly random non-output node,
+    /// weight uniform in [-1, 1].
+    ///
+    /// A mode without a preference output (a single-mode genome started without one) cannot
+    /// take part in preference or softmax arbitration among several modes, so first every such
+    /// mode gets one: a new output node, appended before the new mode's, wired like the new
+    /// preference output (one link from a random non-output node, weight in [-1, 1]).
+    ///
+    /// Innovations and node ids come from `innov` in the order the genes are created. Random
+    /// draws, in order: per retrofitted preference, its source and weight; MM(P): two weights;
+    /// MM(R): turn's source and weight, thrust's source and weight; MM(D): the mode index; then
+    /// the preference's source and weight. The arbitration is left as it is (the caller checks
+    /// that it reads preferences).
+    pub fn add_mode(&mut self, kind: NewMode, rng: &mut impl Rng, innov: &mut Innovations) {
+        for m in 0..self.modes.len() {
+            if self.modes[m].preference.is_none() {
+                let p = self.push_output(innov);
+                self.modes[m].preference = Some(p);
+                self.link_from_random_non_output(p, 1.0, rng, innov);
+            }
+        }
+        let last = self.modes.last().expect("a genome has a mode").clone();
+        let turn = self.push_output(innov);
+        let thrust = self.push_output(innov);
+        let preference = self.push_output(innov);
+        match kind {
+            NewMode::Previous => {
+                for (from, to) in [(last.turn, turn), (last.thrust, thrust)] {
+                    let weight = rng.random_range(-2.0f32..=2.0);
+                    self.push_link(innov, from, to, weight);
+                }
+            }
+            NewMode::Random => {
+                self.link_from_random_non_output(turn, 2.0, rng, innov);
+                self.link_from_random_non_output(thrust, 2.0, rng, innov);
+            }
+            NewMode::Duplicate => {
+                let copied = self.modes[rng.random_range(0..self.modes.len())].clone();
+                let own = |id: u32| {
+                    if id == copied.turn {
+                        turn
+                    } else if id == copied.thrust {
+                        thrust
+                    } else {
+                        id
+                    }
+                };
+                for (from, to) in [(copied.turn, turn), (copied.thrust, thrust)] {
+                    let incoming: Vec<(u32, f32)> = self
+                        .links
+                        .iter()
+                        .filter(|l| l.enabled && l.target == from)
+                        .map(|l| (own(l.source), l.weight))
+                        .collect();
+                    for (source, weight) in incoming {
+                        self.push_link(innov, source, to, weight);
+                    }
+                }
+            }
+        }
+        self.link_from_random_non_output(preference, 1.0, rng, innov);
+        self.modes.push(ModeDesc {
+            turn,
+            thrust,
+            preference: Some(preference),
+        });
+    }
+
+    /// Deletes mode `m`: the mode, its output nodes (those no remaining mode also uses) and
+    /// every link into them. Links out of them go too, since their source no longer exists.
+    /// Nothing else changes, so the genome stays valid. Panics if `m` is out of range or the
+    /// genome has a single mode.
+    pub fn delete_mode(&mut self, m: usize) {
+        assert!(self.modes.len() > 1, "the last mode cannot be deleted");
+        let gone = self.modes.remove(m);
+        let still_used: HashSet<u32> = self
+            .modes
+            .iter()
+            .flat_map(|md| [Some(md.turn), Some(md.thrust), md.preference])
+            .flatten()
+            .collect();
+        let removed: HashSet<u32> = [Some(gone.turn), Some(gone.thrust), gone.preference]
+            .into_iter()
+            .flatten()
+            .filter(|id| !still_used.contains(id))
+            .collect();
+        self.nodes.retain(|n| !removed.contains(&n.id));
+        self.links
+            .retain(|l| !removed.contains(&l.target) && !removed.contains(&l.source));
     }
 
     fn perturb_weights(&mut self, rates: &MutationRates, rng: &mut impl Rng) -> usize {
@@ -581,6 +953,11 @@ mod tests {
         Pcg64Mcg::seed_from_u64(seed)
     }
 
+    /// Some usage for every mode, as if each drove agents in 100 steps.
+    fn used(g: &Genome) -> Vec<u64> {
+        vec![100; g.modes.len()]
+    }
+
     fn only(weight: f64, add_link: f64, splice: f64) -> MutationRates {
         MutationRates {
             weight,
@@ -704,7 +1081,7 @@ mod tests {
         g.links[0].enabled = false;
         let rates = only(0.0, 1.0, 0.0);
         for added in 0..6 {
-            let m = g.mutate(&rates, &mut r, &mut innov);
+            let m = g.mutate(&rates, &used(&g), &mut r, &mut innov);
             assert!(m.add_link, "pair {added} should have been possible");
             g.validate(2).unwrap();
         }
@@ -712,7 +1089,7 @@ mod tests {
         assert_eq!(pairs.len(), 8);
         assert_eq!(g.links.len(), 8);
         let before = g.clone();
-        let m = g.mutate(&rates, &mut r, &mut innov);
+        let m = g.mutate(&rates, &used(&g), &mut r, &mut innov);
         assert!(!m.add_link);
         assert_eq!(g, before);
 
@@ -721,7 +1098,7 @@ mod tests {
         let mut g =
             Genome::feature_selective(5, 2, false, Arbitration::Preference, &mut r, &mut innov);
         for _ in 0..200 {
-            g.mutate(&only(0.0, 1.0, 0.3), &mut r, &mut innov);
+            g.mutate(&only(0.0, 1.0, 0.3), &used(&g), &mut r, &mut innov);
             let pairs: HashSet<(u32, u32)> = g.links.iter().map(|l| (l.source, l.target)).collect();
             assert_eq!(pairs.len(), g.links.len());
             g.validate(5).unwrap();
@@ -734,10 +1111,13 @@ mod tests {
         let mut r = rng(5);
         let mut g =
             Genome::feature_selective(3, 1, false, Arbitration::Preference, &mut r, &mut innov);
-        g.mutate(&only(0.0, 0.0, 1.0), &mut r, &mut innov);
+        g.mutate(&only(0.0, 0.0, 1.0), &used(&g), &mut r, &mut innov);
         let (mut recurrent, mut self_links) = (0, 0);
         for _ in 0..15 {
-            if !g.mutate(&only(0.0, 1.0, 0.0), &mut r, &mut innov).add_link {
+            if !g
+                .mutate(&only(0.0, 1.0, 0.0), &used(&g), &mut r, &mut innov)
+                .add_link
+            {
                 break;
             }
             let l = g.links.last().unwrap();
@@ -765,7 +1145,7 @@ mod tests {
         let mut g =
             Genome::feature_selective(1, 1, false, Arbitration::Preference, &mut r, &mut innov);
         let before = g.clone();
-        let m = g.mutate(&only(0.0, 0.0, 1.0), &mut r, &mut innov);
+        let m = g.mutate(&only(0.0, 0.0, 1.0), &used(&g), &mut r, &mut innov);
         assert!(m.splice && !m.add_link && m.weights == 0);
         g.validate(1).unwrap();
         assert_eq!(g.n_hidden(), 1);
@@ -817,7 +1197,7 @@ mod tests {
         let mut created = Vec::new();
         for _ in 0..30 {
             let id = innov.next_node;
-            let m = g.mutate(&only(0.0, 0.5, 1.0), &mut r, &mut innov);
+            let m = g.mutate(&only(0.0, 0.5, 1.0), &used(&g), &mut r, &mut innov);
             assert!(m.splice);
             created.push(id);
             check_order(&g, 4);
@@ -845,7 +1225,7 @@ mod tests {
         let mut deltas = Vec::new();
         for _ in 0..200 {
             let mut g = base.clone();
-            let m = g.mutate(&rates, &mut r, &mut innov);
+            let m = g.mutate(&rates, &used(&g), &mut r, &mut innov);
             let mut c = 0;
             for (a, b) in base.links.iter().zip(&g.links) {
                 if a.weight != b.weight {
@@ -879,7 +1259,7 @@ mod tests {
         let (mut w, mut a, mut s) = (0, 0, 0);
         for _ in 0..trials {
             let mut g = base.clone();
-            let m = g.mutate(&rates, &mut r, &mut innov);
+            let m = g.mutate(&rates, &used(&g), &mut r, &mut innov);
             w += m.weights_fired() as usize;
             a += m.add_link as usize;
             s += m.splice as usize;
@@ -899,7 +1279,7 @@ mod tests {
         for _ in 0..50 {
             let before = g.clone();
             assert_eq!(
-                g.mutate(&only(0.0, 0.0, 0.0), &mut r, &mut innov),
+                g.mutate(&only(0.0, 0.0, 0.0), &used(&g), &mut r, &mut innov),
                 Mutations::default()
             );
             assert_eq!(g, before);
@@ -909,7 +1289,7 @@ mod tests {
                 weight_link_probability: 1.0,
                 ..only(1.0, 1.0, 1.0)
             };
-            let m = g.mutate(&rates, &mut r, &mut innov);
+            let m = g.mutate(&rates, &used(&g), &mut r, &mut innov);
             assert!(m.add_link && m.splice);
             assert_eq!(m.weights, g.links.len() - 3);
         }
@@ -976,7 +1356,7 @@ mod tests {
         let mut g =
             Genome::feature_selective(38, 2, false, Arbitration::Preference, &mut r, &mut innov);
         for _ in 0..30 {
-            g.mutate(&MutationRates::default(), &mut r, &mut innov);
+            g.mutate(&MutationRates::default(), &used(&g), &mut r, &mut innov);
         }
         assert!(g.links.iter().any(|l| !l.enabled));
         let text = ron::to_string(&g).unwrap();
@@ -1035,7 +1415,7 @@ mod tests {
         let mut good =
             Genome::feature_selective(3, 2, false, Arbitration::Preference, &mut r, &mut innov);
         for _ in 0..5 {
-            good.mutate(&only(0.5, 1.0, 1.0), &mut r, &mut innov);
+            good.mutate(&only(0.5, 1.0, 1.0), &used(&good), &mut r, &mut innov);
         }
         good.validate(3).unwrap();
         // 3 inputs, 5 hidden nodes, 6 outputs; 6 + 5 + 10 links.
@@ -1130,7 +1510,7 @@ mod tests {
             );
             let mut fired = Vec::new();
             for _ in 0..100 {
-                fired.push(g.mutate(&MutationRates::default(), &mut r, &mut innov));
+                fired.push(g.mutate(&MutationRates::default(), &used(&g), &mut r, &mut innov));
             }
             (g, innov, fired)
         };
@@ -1147,7 +1527,7 @@ mod tests {
         let mut ids: HashSet<u32> = g.nodes.iter().map(|n| n.id).collect();
         for _ in 0..200 {
             let mut child = g.clone();
-            child.mutate(&MutationRates::default(), &mut r, &mut innov);
+            child.mutate(&MutationRates::default(), &used(&child), &mut r, &mut innov);
             child.validate(38).unwrap();
             check_order(&child, 38);
             g = child;
@@ -1179,10 +1559,550 @@ mod tests {
         let mut g =
             Genome::feature_selective(3, 1, false, Arbitration::Preference, &mut r, &mut innov);
         for _ in 0..10 {
-            g.mutate(&MutationRates::default(), &mut r, &mut innov);
+            g.mutate(&MutationRates::default(), &used(&g), &mut r, &mut innov);
         }
         let mut fresh = Innovations::new(3);
         fresh.observe(&g);
         assert_eq!(fresh, innov);
+    }
+
+    // ---- Output modes: new-mode mutation, restriction, cap, deletion ----
+
+    /// A grown genome with `modes` modes (preference outputs), hidden nodes, recurrent links
+    /// and links between outputs.
+    fn grown(modes: usize, seed: u64) -> (Genome, Innovations, Pcg64Mcg) {
+        let mut innov = Innovations::new(6);
+        let mut r = rng(seed);
+        let mut g =
+            Genome::feature_selective(6, modes, false, Arbitration::Preference, &mut r, &mut innov);
+        for _ in 0..25 {
+            g.mutate(&only(0.5, 1.0, 0.4), &used(&g), &mut r, &mut innov);
+        }
+        assert!(g.n_hidden() > 3);
+        g.validate(6).unwrap();
+        (g, innov, r)
+    }
+
+    fn no_mutations() -> MutationRates {
+        only(0.0, 0.0, 0.0)
+    }
+
+    /// What `add_mode` added: the new nodes and links (it only appends).
+    fn added(before: &Genome, after: &Genome) -> (Vec<NodeGene>, Vec<LinkGene>) {
+        assert_eq!(after.nodes[..before.nodes.len()], before.nodes[..]);
+        assert_eq!(after.links[..before.links.len()], before.links[..]);
+        (
+            after.nodes[before.nodes.len()..].to_vec(),
+            after.links[before.links.len()..].to_vec(),
+        )
+    }
+
+    fn incoming(links: &[LinkGene], target: u32) -> Vec<&LinkGene> {
+        links.iter().filter(|l| l.target == target).collect()
+    }
+
+    fn is_non_output(g: &Genome, id: u32) -> bool {
+        g.nodes
+            .iter()
+            .any(|n| n.id == id && n.kind != NodeKind::Output)
+    }
+
+    /// Checks the new mode's shape and its preference neuron, returns (turn, thrust) ids.
+    fn check_new_mode_shape(before: &Genome, after: &Genome) -> (u32, u32) {
+        let (nodes, links) = added(before, after);
+        assert_eq!(nodes.len(), 3);
+        assert!(nodes.iter().all(|n| n.kind == NodeKind::Output));
+        assert_eq!(after.modes[..before.modes.len()], before.modes[..]);
+        assert_eq!(after.modes.len(), before.modes.len() + 1);
+        let m = after.modes.last().unwrap();
+        assert_eq!(
+            [m.turn, m.thrust, m.preference.unwrap()],
+            [nodes[0].id, nodes[1].id, nodes[2].id]
+        );
+        // The preference neuron: one link from a non-output node, weight in [-1, 1].
+        let p = incoming(&links, nodes[2].id);
+        assert_eq!(p.len(), 1);
+        assert!(is_non_output(after, p[0].source));
+        assert!((-1.0..=1.0).contains(&p[0].weight));
+        assert!(links.iter().all(|l| l.enabled));
+        after.validate(6).unwrap();
+        after.to_desc().compile(6).unwrap();
+        (m.turn, m.thrust)
+    }
+
+    #[test]
+    fn mm_p_new_output_k_reads_output_k_of_the_last_mode_with_a_weight_in_plus_minus_two() {
+        let (g, mut innov, mut r) = grown(2, 1);
+        let last = g.modes.last().unwrap().clone();
+        let (mut lo, mut hi) = (0.0f32, 0.0f32);
+        for _ in 0..300 {
+            let mut c = g.clone();
+            c.add_mode(NewMode::Previous, &mut r, &mut innov);
+            let (turn, thrust) = check_new_mode_shape(&g, &c);
+            let (_, links) = added(&g, &c);
+            assert_eq!(links.len(), 3);
+            for (new, old) in [(turn, last.turn), (thrust, last.thrust)] {
+                let inc = incoming(&links, new);
+                assert_eq!(inc.len(), 1);
+                assert_eq!(inc[0].source, old);
+                assert!((-2.0..=2.0).contains(&inc[0].weight));
+                lo = lo.min(inc[0].weight);
+                hi = hi.max(inc[0].weight);
+            }
+        }
+        assert!(lo < -1.9 && hi > 1.9, "{lo} {hi}");
+    }
+
+    #[test]
+    fn mm_r_new_outputs_each_read_a_random_non_output_node_with_a_weight_in_plus_minus_two() {
+        let (g, mut innov, mut r) = grown(2, 2);
+        let mut sources = HashSet::new();
+        let (mut lo, mut hi) = (0.0f32, 0.0f32);
+        for _ in 0..400 {
+            let mut c = g.clone();
+            c.add_mode(NewMode::Random, &mut r, &mut innov);
+            let (turn, thrust) = check_new_mode_shape(&g, &c);
+            let (_, links) = added(&g, &c);
+            assert_eq!(links.len(), 3);
+            for new in [turn, thrust] {
+                let inc = incoming(&links, new);
+                assert_eq!(inc.len(), 1);
+                assert!(is_non_output(&g, inc[0].source));
+                assert!((-2.0..=2.0).contains(&inc[0].weight));
+                sources.insert(inc[0].source);
+                lo = lo.min(inc[0].weight);
+                hi = hi.max(inc[0].weight);
+            }
+        }
+        // Every input and hidden node is drawn.
+        assert_eq!(sources.len(), g.n_non_output());
+        assert!(lo < -1.9 && hi > 1.9, "{lo} {hi}");
+    }
+
+    #[test]
+    fn mm_d_new_outputs_copy_every_enabled_incoming_link_of_a_random_mode_with_the_same_weights() {
+        let (mut g, mut innov, mut r) = grown(3, 3);
+        // A disabled link into a mode output, self-links and a cross-link between a mode's own
+        // outputs, so the copy rule is exercised in full.
+        let m1 = g.modes[1].clone();
+        for (s, t) in [
+            (m1.turn, m1.turn),
+            (m1.thrust, m1.turn),
+            (m1.turn, m1.thrust),
+        ] {
+            if !g.links.iter().any(|l| l.source == s && l.target == t) {
+                g.push_link(&mut innov, s, t, 0.75);
+            }
+        }
+        let disabled = g.links.iter().position(|l| l.target == m1.thrust).unwrap();
+        g.links[disabled].enabled = false;
+        g.validate(6).unwrap();
+        let mut copied_modes = HashSet::new();
+        for _ in 0..60 {
+            let mut c = g.clone();
+            c.add_mode(NewMode::Duplicate, &mut r, &mut innov);
+            let (turn, thrust) = check_new_mode_shape(&g, &c);
+            let (_, links) = added(&g, &c);
+            // Which mode was copied: the one whose enabled incoming links match.
+            let expect = |m: &ModeDesc| {
+                let own = |id: u32| {
+                    if id == m.turn {
+                        turn
+                    } else if id == m.thrust {
+                        thrust
+                    } else {
+                        id
+                    }
+                };
+                let mut v = Vec::new();
+                for (old, new) in [(m.turn, turn), (m.thrust, thrust)] {
+                    for l in g.links.iter().filter(|l| l.enabled && l.target == old) {
+                        v.push((own(l.source), new, l.weight));
+                    }
+                }
+                v
+            };
+            let got: Vec<(u32, u32, f32)> = links
+                .iter()
+                .filter(|l| l.target == turn || l.target == thrust)
+                .map(|l| (l.source, l.target, l.weight))
+                .collect();
+            let which: Vec<usize> = (0..g.modes.len())
+                .filter(|&m| expect(&g.modes[m]) == got)
+                .collect();
+            assert_eq!(which.len(), 1, "{got:?}");
+            copied_modes.insert(which[0]);
+        }
+        assert_eq!(copied_modes.len(), 3);
+    }
+
+    #[test]
+    fn mm_d_duplicate_computes_the_same_outputs_as_its_original() {
+        // One mode reading inputs, a hidden node and its own outputs (self and cross links).
+        let (mut g, mut innov, mut r) = grown(1, 4);
+        let m = g.modes[0].clone();
+        let outputs: HashSet<u32> = g
+            .nodes
+            .iter()
+            .filter(|n| n.kind == NodeKind::Output)
+            .map(|n| n.id)
+            .collect();
+        // No other output feeds the mode (its order relative to the copy would differ).
+        g.links.retain(|l| {
+            !((l.target == m.turn || l.target == m.thrust) && outputs.contains(&l.source))
+        });
+        g.push_link(&mut innov, m.turn, m.turn, 0.9);
+        g.push_link(&mut innov, m.thrust, m.turn, -0.7);
+        g.push_link(&mut innov, m.turn, m.thrust, 1.3);
+        g.validate(6).unwrap();
+        let mut c = g.clone();
+        c.add_mode(NewMode::Duplicate, &mut r, &mut innov);
+        let net = c.to_desc().compile(6).unwrap();
+        let pos = |id: u32| c.nodes.iter().position(|n| n.id == id).unwrap();
+        let (a, b) = (c.modes[0].clone(), c.modes[1].clone());
+        let mut state = vec![0.0; net.n_nodes()];
+        for t in 0..20 {
+            let inputs: Vec<f32> = (0..6)
+                .map(|i| ((t * 7 + i * 3) % 11) as f32 / 5.0 - 1.0)
+                .collect();
+            net.activate(&mut state, &inputs);
+            assert_eq!(state[pos(a.turn)], state[pos(b.turn)], "step {t}");
+            assert_eq!(state[pos(a.thrust)], state[pos(b.thrust)], "step {t}");
+        }
+    }
+
+    #[test]
+    fn a_single_mode_without_a_preference_output_gets_one_when_a_second_mode_is_added() {
+        for kind in NewMode::ALL {
+            let mut innov = Innovations::new(6);
+            let mut r = rng(5);
+            let g =
+                Genome::feature_selective(6, 1, false, Arbitration::Preference, &mut r, &mut innov);
+            assert_eq!(g.modes[0].preference, None);
+            let mut c = g.clone();
+            c.add_mode(kind, &mut r, &mut innov);
+            // The retrofitted preference comes first, then the new mode's three outputs.
+            let (nodes, links) = added(&g, &c);
+            assert_eq!(nodes.len(), 4);
+            let p0 = c.modes[0]
+                .preference
+                .expect("mode 0 got a preference output");
+            assert_eq!(p0, nodes[0].id);
+            let inc = incoming(&links, p0);
+            assert_eq!(inc.len(), 1);
+            assert!(is_non_output(&c, inc[0].source));
+            assert!((-1.0..=1.0).contains(&inc[0].weight));
+            assert_eq!(c.modes[0].turn, g.modes[0].turn);
+            assert!(c.modes.iter().all(|m| m.preference.is_some()));
+            c.validate(6).unwrap();
+            // Under softmax arbitration too.
+            let mut s = g.clone();
+            s.arbitration = Arbitration::softmax();
+            s.add_mode(kind, &mut r, &mut innov);
+            s.validate(6).unwrap();
+        }
+    }
+
+    #[test]
+    fn the_restriction_blocks_a_new_mode_while_the_least_used_mode_is_under_its_share() {
+        // 2 modes: the share is 1 / 20 of the steps.
+        assert!(!least_used_share_allows_new_mode(&[100, 5])); // 5/105 < 1/20
+        assert!(least_used_share_allows_new_mode(&[95, 5])); // exactly 1/20
+        assert!(least_used_share_allows_new_mode(&[100, 6]));
+        assert!(!least_used_share_allows_new_mode(&[0, 100]));
+        // 3 modes: 1 / 30.
+        assert!(!least_used_share_allows_new_mode(&[500, 467, 33])); // 990 < 1000
+        assert!(least_used_share_allows_new_mode(&[500, 434, 34])); // 1020 >= 968
+        // One mode always has all its steps; no steps at all, or no usage, blocks.
+        assert!(least_used_share_allows_new_mode(&[1]));
+        assert!(!least_used_share_allows_new_mode(&[0]));
+        assert!(!least_used_share_allows_new_mode(&[]));
+
+        let (g, mut innov, mut r) = grown(2, 6);
+        let rates = MutationRates {
+            new_mode_previous: 1.0,
+            restrict_new_mode: true,
+            ..no_mutations()
+        };
+        let mut c = g.clone();
+        let m = c.mutate(&rates, &[100, 5], &mut r, &mut innov);
+        assert!(m.new_mode_blocked && !m.new_mode_previous);
+        assert_eq!(c, g);
+        let m = c.mutate(&rates, &[95, 5], &mut r, &mut innov);
+        assert!(m.new_mode_previous && !m.new_mode_blocked);
+        assert_eq!(c.modes.len(), 3);
+        // Without the restriction the same usage does not block.
+        let mut c = g.clone();
+        let free = MutationRates {
+            restrict_new_mode: false,
+            ..rates
+        };
+        assert!(
+            c.mutate(&free, &[100, 5], &mut r, &mut innov)
+                .new_mode_previous
+        );
+    }
+
+    #[test]
+    fn the_cap_blocks_new_modes_once_a_genome_has_max_modes() {
+        let (mut g, mut innov, mut r) = grown(1, 7);
+        let rates = MutationRates {
+            new_mode_previous: 1.0,
+            new_mode_random: 1.0,
+            new_mode_duplicate: 1.0,
+            max_modes: 4,
+            ..no_mutations()
+        };
+        // One call may add up to three modes (each variant independently) but never passes the cap.
+        let m = g.mutate(&rates, &used(&g), &mut r, &mut innov);
+        assert!(m.new_mode_previous && m.new_mode_random && m.new_mode_duplicate);
+        assert_eq!(g.modes.len(), 4);
+        let before = g.clone();
+        let m = g.mutate(&rates, &used(&g), &mut r, &mut innov);
+        assert!(m.new_mode_blocked);
+        assert!(!(m.new_mode_previous || m.new_mode_random || m.new_mode_duplicate));
+        assert_eq!(g, before);
+    }
+
+    #[test]
+    fn mode_deletion_removes_exactly_the_modes_outputs_and_the_links_into_them() {
+        let (mut g, mut innov, mut r) = grown(2, 8);
+        for kind in [NewMode::Previous, NewMode::Duplicate, NewMode::Random] {
+            g.add_mode(kind, &mut r, &mut innov);
+        }
+        // Links out of mode 1's outputs into hidden nodes and other modes, too.
+        let m1 = g.modes[1].clone();
+        let hidden = g
+            .nodes
+            .iter()
+            .find(|n| n.kind == NodeKind::Hidden)
+            .unwrap()
+            .id;
+        g.push_link(&mut innov, m1.thrust, hidden, 0.5);
+        g.push_link(&mut innov, m1.preference.unwrap(), g.modes[3].turn, -0.5);
+        g.validate(6).unwrap();
+        for m in 0..g.modes.len() {
+            let mut c = g.clone();
+            c.delete_mode(m);
+            let gone = &g.modes[m];
+            let ids: HashSet<u32> = [gone.turn, gone.thrust, gone.preference.unwrap()].into();
+            let nodes: Vec<NodeGene> = g
+                .nodes
+                .iter()
+                .filter(|n| !ids.contains(&n.id))
+                .cloned()
+                .collect();
+            assert_eq!(c.nodes, nodes);
+            assert_eq!(c.nodes.len(), g.nodes.len() - 3);
+            let links: Vec<LinkGene> = g
+                .links
+                .iter()
+                .filter(|l| !ids.contains(&l.target) && !ids.contains(&l.source))
+                .cloned()
+                .collect();
+            assert_eq!(c.links, links);
+            let mut modes = g.modes.clone();
+            modes.remove(m);
+            assert_eq!(c.modes, modes);
+            c.validate(6).unwrap();
+            let net = c.to_desc().compile(6).unwrap();
+            assert_eq!(net.modes().len(), 4);
+        }
+    }
+
+    #[test]
+    fn mode_deletion_by_mutation_removes_the_least_used_mode_ties_the_newest() {
+        assert_eq!(least_used_mode(&[5, 1, 7]), Some(1));
+        assert_eq!(least_used_mode(&[0, 4, 0]), Some(2));
+        assert_eq!(least_used_mode(&[]), None);
+        let (g, mut innov, mut r) = grown(3, 9);
+        let rates = MutationRates {
+            delete_mode: 1.0,
+            ..no_mutations()
+        };
+        let mut c = g.clone();
+        let m = c.mutate(&rates, &[30, 2, 9], &mut r, &mut innov);
+        assert_eq!(m.deleted_mode, Some(1));
+        let mut expect = g.clone();
+        expect.delete_mode(1);
+        assert_eq!(c, expect);
+        // Down to one mode, never below.
+        let m = c.mutate(&rates, &[0, 0], &mut r, &mut innov);
+        assert_eq!(m.deleted_mode, Some(1));
+        let before = c.clone();
+        let m = c.mutate(&rates, &[10], &mut r, &mut innov);
+        assert_eq!(m.deleted_mode, None);
+        assert_eq!(c, before);
+        c.validate(6).unwrap();
+    }
+
+    #[test]
+    fn multitask_genomes_never_gain_or_lose_modes() {
+        let mut innov = Innovations::new(6);
+        let mut r = rng(10);
+        let g = Genome::feature_selective(6, 2, false, Arbitration::Multitask, &mut r, &mut innov);
+        let rates = MutationRates {
+            new_mode_previous: 1.0,
+            delete_mode: 1.0,
+            ..no_mutations()
+        };
+        let mut c = g.clone();
+        let m = c.mutate(&rates, &[10, 0], &mut r, &mut innov);
+        assert!(m.new_mode_blocked && m.deleted_mode.is_none());
+        assert_eq!(c, g);
+    }
+
+    #[test]
+    fn mode_mutation_rates_fire_at_their_rates_and_a_zero_rate_draws_nothing() {
+        let (g, innov, r) = grown(2, 11);
+        // Rates 0 draw nothing: the generator is where mutations without modes leave it.
+        let (mut a, mut b) = (r.clone(), r.clone());
+        let (mut ia, mut ib) = (innov.clone(), innov.clone());
+        let (mut ga, mut gb) = (g.clone(), g.clone());
+        let old_style = MutationRates {
+            max_modes: 7,
+            restrict_new_mode: true,
+            ..MutationRates::default()
+        };
+        ga.mutate(&MutationRates::default(), &used(&g), &mut a, &mut ia);
+        gb.mutate(&old_style, &used(&g), &mut b, &mut ib);
+        assert_eq!((ga, ia), (gb, ib));
+        assert_eq!(a.random::<u64>(), b.random::<u64>());
+        // Each variant fires at its own rate.
+        let rates = MutationRates {
+            new_mode_previous: 0.1,
+            new_mode_random: 0.3,
+            new_mode_duplicate: 0.5,
+            delete_mode: 0.2,
+            ..no_mutations()
+        };
+        let (mut p, mut rr, mut d, mut del) = (0, 0, 0, 0);
+        let mut r = r;
+        let mut innov = innov;
+        let trials = 4000;
+        for _ in 0..trials {
+            let mut c = g.clone();
+            let m = c.mutate(&rates, &used(&g), &mut r, &mut innov);
+            p += m.new_mode_previous as usize;
+            rr += m.new_mode_random as usize;
+            d += m.new_mode_duplicate as usize;
+            del += m.deleted_mode.is_some() as usize;
+            let added = m.new_mode_previous as usize
+                + m.new_mode_random as usize
+                + m.new_mode_duplicate as usize;
+            assert_eq!(c.modes.len(), 2 + added - m.deleted_mode.is_some() as usize);
+        }
+        let f = |k: usize| k as f64 / trials as f64;
+        assert!((f(p) - 0.1).abs() < 0.02, "{}", f(p));
+        assert!((f(rr) - 0.3).abs() < 0.03, "{}", f(rr));
+        assert!((f(d) - 0.5).abs() < 0.03, "{}", f(d));
+        assert!((f(del) - 0.2).abs() < 0.03, "{}", f(del));
+    }
+
+    #[test]
+    fn a_lineage_with_every_mode_mutation_stays_valid() {
+        let mut innov = Innovations::new(38);
+        let mut r = rng(77);
+        let mut g =
+            Genome::feature_selective(38, 1, false, Arbitration::softmax(), &mut r, &mut innov);
+        let rates = MutationRates {
+            new_mode_previous: 0.1,
+            new_mode_random: 0.1,
+            new_mode_duplicate: 0.1,
+            delete_mode: 0.15,
+            max_modes: 6,
+            ..MutationRates::default()
+        };
+        let mut most = 1;
+        for step in 0..300u64 {
+            // Some made-up usage, uneven across modes.
+            let usage: Vec<u64> = (0..g.modes.len() as u64)
+                .map(|m| (step * 7 + m * 13) % 50)
+                .collect();
+            g.mutate(&rates, &usage, &mut r, &mut innov);
+            g.validate(38).unwrap();
+            check_order(&g, 38);
+            assert!(g.modes.len() <= 6);
+            most = most.max(g.modes.len());
+        }
+        assert!(most >= 3, "{most}");
+        let net = g.to_desc().compile(38).unwrap();
+        let mut s = vec![0.0; net.n_nodes()];
+        net.activate(&mut s, &[0.5; 38]);
+        assert!(net.draw_mode(&s, 0, &mut r) < g.modes.len());
+    }
+
+    #[test]
+    fn network_config_and_mode_rates_validate_naming_the_field() {
+        let ok = NetworkConfig::default();
+        ok.validate(&MutationRates::default()).unwrap();
+        let field = |n: NetworkConfig, m: MutationRates| n.validate(&m).unwrap_err().field;
+        let multitask = NetworkConfig {
+            modes: 2,
+            arbitration: Arbitration::Multitask,
+            preference: false,
+        };
+        multitask.validate(&MutationRates::default()).unwrap();
+        assert_eq!(
+            field(
+                NetworkConfig {
+                    modes: 1,
+                    ..multitask
+                },
+                MutationRates::default()
+            ),
+            "network.modes"
+        );
+        assert_eq!(
+            field(
+                multitask,
+                MutationRates {
+                    new_mode_random: 0.1,
+                    ..MutationRates::default()
+                }
+            ),
+            "mutation.new_mode_random"
+        );
+        assert_eq!(
+            field(NetworkConfig { modes: 0, ..ok }, MutationRates::default()),
+            "network.modes"
+        );
+        assert_eq!(
+            field(
+                NetworkConfig {
+                    arbitration: Arbitration::Softmax { temperature: 0.0 },
+                    ..ok
+                },
+                MutationRates::default()
+            ),
+            "network.arbitration.temperature"
+        );
+        assert_eq!(
+            field(
+                NetworkConfig { modes: 3, ..ok },
+                MutationRates {
+                    max_modes: 2,
+                    ..MutationRates::default()
+                }
+            ),
+            "mutation.max_modes"
+        );
+        let bad = |f: fn(&mut MutationRates)| {
+            let mut m = MutationRates::default();
+            f(&mut m);
+            m.validate().unwrap_err().field
+        };
+        assert_eq!(bad(|m| m.new_mode_previous = 1.5), "new_mode_previous");
+        assert_eq!(bad(|m| m.new_mode_duplicate = -0.5), "new_mode_duplicate");
+        assert_eq!(bad(|m| m.delete_mode = f64::NAN), "delete_mode");
+        assert_eq!(bad(|m| m.max_modes = 0), "max_modes");
+        assert_eq!(bad(|m| m.max_modes = 256), "max_modes");
+        // RON: every new field has its default.
+        let n: NetworkConfig = ron::from_str("(arbitration: softmax(temperature: 0.5))").unwrap();
+        assert_eq!(n.modes, 1);
+        assert_eq!(n.arbitration, Arbitration::Softmax { temperature: 0.5 });
+        let m: MutationRates = ron::from_str("(new_mode_previous: 0.1)").unwrap();
+        assert_eq!(m.max_modes, MAX_MODES);
+        assert!(!m.restrict_new_mode);
     }
 }

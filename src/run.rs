@@ -297,8 +297,12 @@ fn record(
     let gen_path = dir.join(GENERATIONS_FILE);
     append(&gen_path, &csv_row(cfg, st, rep, level)).map_err(|e| io_err(&gen_path, e))?;
     let timing_path = dir.join(TIMING_FILE);
-    append(&timing_path, &format!("{},{secs:.6}\n", st.generation))
-        .map_err(|e| io_err(&timing_path, e))?;
+    let peak_kb = crate::cli::peak_memory_bytes().map_or(0, |b| b / 1024);
+    append(
+        &timing_path,
+        &format!("{},{secs:.6},{peak_kb}\n", st.generation),
+    )
+    .map_err(|e| io_err(&timing_path, e))?;
     let goals_path = dir.join(GOALS_FILE);
     if !rep.goal_changes.is_empty() {
         let mut rows = String::new();

@@ -113,7 +113,8 @@ pub fn think(
             &mut brain.state,
             &senses.0,
             rows[ep.0 as usize].task.index(),
-            &mut rng.0,
+            // Nothing watches the generator for changes: skip the change tick on the hot path.
+            &mut rng.bypass_change_detection().0,
         );
         *action = a;
         if kb.counter == 0 {

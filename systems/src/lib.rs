@@ -28,12 +28,16 @@ pub use config::{
 pub use motion::move_body;
 pub use network::{
     Arbitration, CompiledMode, CompiledNetwork, DEFAULT_TEMPERATURE, LinkDesc, MAX_LINKS,
-    MAX_NODES, MAX_WEIGHT, ModeDesc, NetCode, NetworkDesc, NodeDesc, NodeKind, random_network,
+    MAX_MODES, MAX_NODES, MAX_WEIGHT, ModeDesc, NetCode, NetworkDesc, NodeDesc, NodeKind,
+    random_network,
 };
 pub use opponents::{advance_swing, fighter_action, nearest_monster, prey_action, turn_towards};
 pub use table::{EndReason, EpisodeRow, EpisodeTable, MonsterView, OpponentView};
 pub use trace::{Frame, MonsterFrame, OpponentFrame, Trace, TraceEvent};
-pub use world::{Batch, BatchStats, EpisodeOutcome, EpisodeSpec, escaped, objectives, run_batch};
+pub use world::{
+    Batch, BatchStats, EpisodeOutcome, EpisodeSpec, MAX_WORLD_EPISODES, escaped, objectives,
+    run_batch, run_batch_in_worlds,
+};
 
 pub use glam::Vec2;
 

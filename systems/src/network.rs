@@ -110,6 +110,8 @@ pub struct NetworkDesc {
 /// Largest network the engine accepts (nodes and links), so a hostile file cannot exhaust memory.
 pub const MAX_NODES: usize = 100_000;
 pub const MAX_LINKS: usize = 1_000_000;
+/// Most modes a network may have (a mode's index must fit the action's `u8`).
+pub const MAX_MODES: usize = 255;
 /// Largest weight magnitude accepted.
 pub const MAX_WEIGHT: f32 = 1e6;
 
@@ -220,8 +222,14 @@ impl NetworkDesc {
                 "a network needs at least one mode",
             ));
         }
-        if self.modes.len() > 255 {
-            return Err(FieldError::new("modes", "at most 255 modes are allowed"));
+        if self.modes.len() > MAX_MODES {
+            return Err(FieldError::new(
+                "modes",
+                format!(
+                    "{} modes: at most {MAX_MODES} are allowed",
+                    self.modes.len()
+                ),
+            ));
         }
         let mut modes = Vec::with_capacity(self.modes.len());
         let mut reported = Vec::new();

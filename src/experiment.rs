@@ -1,0 +1,410 @@
+//! An experiment: several configurations ("conditions") times seeds `1..=runs`, one run folder
+//! each (`DIR/<config file stem>/seed-<k>`), run in parallel, one run per worker thread and each
+//! run single-threaded inside. Rerunning the same command skips finished runs (their
+//! `summary.json` exists) and resumes unfinished ones from their checkpoints.
+//!
+//! `DIR/experiment.ron` lists the conditions and their runs; `mmevo report DIR` reads it.
+
+use crate::config::RunConfig;
+use crate::load::{UserError, load_ron, write_atomic};
+use crate::run::{self, RunOptions};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+/// The name of the experiment's index file.
+pub const EXPERIMENT_FILE: &str = "experiment.ron";
+
+/// One condition of an experiment.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Condition {
+    /// The configuration's `name` (its file stem when the name is empty): shown in reports.
+    pub name: String,
+    /// The folder of its runs under the experiment's folder: the configuration file's stem.
+    pub folder: String,
+    /// The configuration file it was made from, as given on the command line.
+    pub config: String,
+    /// Its runs' folders, relative to the experiment's folder (`<folder>/seed-<k>`), by seed.
+    pub runs: Vec<String>,
+}
+
+/// `DIR/experiment.ron`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Experiment {
+    /// The generation cap given with `--generations`, if any (otherwise each configuration's).
+    #[serde(default)]
+    pub generations: Option<u32>,
+    pub conditions: Vec<Condition>,
+}
+
+impl Experiment {
+    /// Reads `DIR/experiment.ron`.
+    pub fn load(dir: &Path) -> Result<Experiment, UserError> {
+        load_ron(&dir.join(EXPERIMENT_FILE))
+    }
+
+    fn write(&self, dir: &Path) -> Result<(), UserError> {
+        let path = dir.join(EXPERIMENT_FILE);
+        let text = ron::ser::to_string_pretty(self, ron::ser::PrettyConfig::default())
+            .expect("an experiment serialises")
+            + "\n";
+        write_atomic(&path, text.as_bytes())
+            .map_err(|e| UserError::in_file(&path, format!("cannot write: {e}")))
+    }
+}
+
+/// How an experiment is driven.
+#[derive(Clone, Debug)]
+pub struct ExperimentOptions {
+    /// Runs per configuration: seeds `1..=runs`.
+    pub runs: u32,
+    /// Runs played at once (0: one per core).
+    pub jobs: usize,
+    /// Override every configuration's generation cap.
+    pub generations: Option<u32>,
+    /// Show the overall progress bar.
+    pub progress: bool,
+}
+
+/// What became of one run.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RunStatus {
+    /// Its `summary.json` was there already: not touched.
+    Skipped,
+    /// Started from the beginning and finished.
+    Started,
+    /// Resumed from its checkpoint and finished.
+    Resumed,
+    /// Failed with this message.
+    Failed(String),
+}
+
+/// One run of the experiment.
+#[derive(Clone, Debug)]
+pub struct RunResult {
+    pub condition: usize,
+    pub seed: u64,
+    pub dir: PathBuf,
+    pub status: RunStatus,
+    /// Whether every level was beaten (for runs that ended).
+    pub success: Option<bool>,
+    /// Generations the run lasted (for runs that ended).
+    pub generations: Option<u32>,
+}
+
+/// The result of `run_experiment`.
+#[derive(Clone, Debug)]
+pub struct ExperimentOutcome {
+    /// The index as written (this command's conditions merged into any earlier ones).
+    pub experiment: Experiment,
+    /// This command's conditions, in command-line order (`RunResult::condition` indexes them).
+    pub conditions: Vec<Condition>,
+    pub runs: Vec<RunResult>,
+    pub jobs: usize,
+    pub seconds: f64,
+}
+
+struct Job {
+    condition: usize,
+    seed: u64,
+    dir: PathBuf,
+    cfg: RunConfig,
+    resume: bool,
+    finished: bool,
+}
+
+fn stem_of(path: &Path) -> Result<String, UserError> {
+    path.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .filter(|s| !s.is_empty() && s != "." && s != "..")
+        .ok_or_else(|| UserError::in_file(path, "has no file name to name its condition folder"))
+}
+
+/// Reads `summary.json`'s success flag and generation count.
+pub fn read_summary_brief(dir: &Path) -> Option<(bool, u32)> {
+    let text = std::fs::read_to_string(dir.join(run::SUMMARY_FILE)).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    Some((
+        v.get("success")?.as_bool()?,
+        v.get("generations_run")?.as_u64()? as u32,
+    ))
+}
+
+/// Plans the runs: loads and checks every configuration, and refuses run folders that hold a
+/// run of another configuration.
+fn plan(
+    configs: &[PathBuf],
+    dir: &Path,
+    opts: &ExperimentOptions,
+) -> Result<(Vec<Condition>, Vec<Job>), UserError> {
+    if configs.is_empty() {
+        return Err(UserError("give at least one configuration file".into()));
+    }
+    if opts.runs == 0 {
+        return Err(UserError("--runs: must be at least 1".into()));
+    }
+    let mut conditions = Vec::new();
+    let mut jobs = Vec::new();
+    for (c, path) in configs.iter().enumerate() {
+        let base = RunConfig::load(path)?;
+        let folder = stem_of(path)?;
+        if let Some(other) = conditions
+            .iter()
+            .position(|x: &Condition| x.folder == folder)
+        {
+            return Err(UserError(format!(
+                "{} and {} have the same file name `{folder}`: their run folders would be the same; rename one",
+                configs[other].display(),
+                path.display()
+            )));
+        }
+        let mut runs = Vec::new();
+        for k in 1..=opts.runs as u64 {
+            let mut cfg = base.clone();
+            cfg.seed = k;
+            if let Some(g) = opts.generations {
+                cfg.generations = g;
+            }
+            cfg.validate().map_err(|e| {
+                UserError(format!(
+                    "{} after the command-line overrides: {e}",
+                    path.display()
+                ))
+            })?;
+            let rel = format!("{folder}/seed-{k}");
+            let run_dir = dir.join(&rel);
+            let cfg_path = run_dir.join(run::CONFIG_FILE);
+            let mut resume = false;
+            if cfg_path.exists() {
+                let existing = RunConfig::load(&cfg_path)?;
+                if existing != cfg {
+                    return Err(UserError(format!(
+                        "{}: holds a run of another configuration than {} with seed {k}{}; remove the folder or choose another --out",
+                        run_dir.display(),
+                        path.display(),
+                        if existing.generations != cfg.generations {
+                            format!(
+                                " (its generation cap is {}, this command's {})",
+                                existing.generations, cfg.generations
+                            )
+                        } else {
+                            String::new()
+                        }
+                    )));
+                }
+                resume = true;
+            }
+            let finished = run_dir.join(run::SUMMARY_FILE).exists();
+            jobs.push(Job {
+                condition: c,
+                seed: k,
+                dir: run_dir,
+                cfg,
+                resume,
+                finished,
+            });
+            runs.push(rel);
+        }
+        conditions.push(Condition {
+            name: if base.name.is_empty() {
+                folder.clone()
+            } else {
+                base.name.clone()
+            },
+            folder,
+            config: path.display().to_string(),
+            runs,
+        });
+    }
+    Ok((conditions, jobs))
+}
+
+/// Merges this command's conditions into an existing experiment index: conditions it does not
+/// name are kept, runs listed before whose folders still exist are kept.
+fn merge(dir: &Path, mut new: Vec<Condition>, generations: Option<u32>) -> Experiment {
+    let Ok(old) = Experiment::load(dir) else {
+        return Experiment {
+            generations,
+            conditions: new,
+        };
+    };
+    let mut conditions = Vec::new();
+    for oc in old.conditions {
+        if let Some(i) = new.iter().position(|c| c.folder == oc.folder) {
+            let mut c = new.remove(i);
+            let mut seen: BTreeSet<String> = c.runs.iter().cloned().collect();
+            for r in oc.runs {
+                if dir.join(&r).is_dir() && seen.insert(r.clone()) {
+                    c.runs.push(r);
+                }
+            }
+            c.runs.sort_by_key(|r| seed_of(r).unwrap_or(u64::MAX));
+            conditions.push(c);
+        } else {
+            conditions.push(oc);
+        }
+    }
+    conditions.extend(new);
+    Experiment {
+        generations,
+        conditions,
+    }
+}
+
+/// The seed in a run folder's name `.../seed-<k>`.
+pub fn seed_of(rel: &str) -> Option<u64> {
+    rel.rsplit('/').next()?.strip_prefix("seed-")?.parse().ok()
+}
+
+/// The last generation recorded in a run folder (for the progress display).
+fn last_generation(dir: &Path) -> Option<u64> {
+    let text = std::fs::read(dir.join(run::GENERATIONS_FILE)).ok()?;
+    let rows = text.iter().filter(|&&b| b == b'\n').count() as u64;
+    rows.checked_sub(2)
+}
+
+/// Runs (or continues) an experiment in `dir`.
+pub fn run_experiment(
+    configs: &[PathBuf],
+    dir: &Path,
+    opts: &ExperimentOptions,
+) -> Result<ExperimentOutcome, UserError> {
+    let t0 = Instant::now();
+    let (conditions, jobs) = plan(configs, dir, opts)?;
+    std::fs::create_dir_all(dir)
+        .map_err(|e| UserError::in_file(dir, format!("cannot create the folder: {e}")))?;
+    let experiment = merge(dir, conditions.clone(), opts.generations);
+    experiment.write(dir)?;
+
+    let n_jobs = if opts.jobs == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        opts.jobs
+    };
+    let total = jobs.len();
+    let results: Vec<Mutex<Option<RunStatus>>> = jobs
+        .iter()
+        .map(|j| Mutex::new(j.finished.then_some(RunStatus::Skipped)))
+        .collect();
+    let todo: Vec<usize> = (0..total).filter(|&i| !jobs[i].finished).collect();
+    let next = AtomicUsize::new(0);
+    let running: Mutex<Vec<usize>> = Mutex::new(Vec::new());
+    let done = AtomicUsize::new(total - todo.len());
+
+    let pb = if opts.progress {
+        let pb = indicatif::ProgressBar::new(total as u64);
+        pb.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:30}] runs {pos}/{len} (eta {eta}) {msg}",
+            )
+            .expect("a valid template")
+            .progress_chars("=> "),
+        );
+        pb
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    pb.set_position(done.load(Ordering::SeqCst) as u64);
+    let workers = n_jobs.min(todo.len()).max(1);
+    let run_opts = RunOptions {
+        parallel: false,
+        progress: false,
+        stop_after: None,
+    };
+    std::thread::scope(|s| {
+        for _ in 0..workers {
+            s.spawn(|| {
+                loop {
+                    let k = next.fetch_add(1, Ordering::SeqCst);
+                    let Some(&i) = todo.get(k) else { break };
+                    let job = &jobs[i];
+                    running.lock().expect("lock").push(i);
+                    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        if job.resume {
+                            run::resume(&job.dir, &run_opts)
+                        } else {
+                            run::start(&job.cfg, &job.dir, &run_opts)
+                        }
+                    }));
+                    let status = match r {
+                        Ok(Ok(o)) if o.finished => {
+                            if job.resume {
+                                RunStatus::Resumed
+                            } else {
+                                RunStatus::Started
+                            }
+                        }
+                        Ok(Ok(_)) => RunStatus::Failed("stopped before the end".into()),
+                        Ok(Err(e)) => RunStatus::Failed(e.0),
+                        Err(p) => RunStatus::Failed(format!(
+                            "internal error: {}",
+                            p.downcast_ref::<String>()
+                                .cloned()
+                                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                                .unwrap_or_else(|| "panic".into())
+                        )),
+                    };
+                    *results[i].lock().expect("lock") = Some(status);
+                    running.lock().expect("lock").retain(|&x| x != i);
+                    done.fetch_add(1, Ordering::SeqCst);
+                }
+            });
+        }
+        // The progress display: runs done, and what each running run is at.
+        while done.load(Ordering::SeqCst) < total {
+            let now: Vec<usize> = running.lock().expect("lock").clone();
+            let msg: Vec<String> = now
+                .iter()
+                .map(|&i| {
+                    let j = &jobs[i];
+                    let g = last_generation(&j.dir).map_or("-".into(), |g| g.to_string());
+                    format!(
+                        "{}/seed-{} gen {g}/{}",
+                        conditions[j.condition].folder, j.seed, j.cfg.generations
+                    )
+                })
+                .collect();
+            pb.set_position(done.load(Ordering::SeqCst) as u64);
+            pb.set_message(if msg.is_empty() {
+                String::new()
+            } else {
+                format!("running: {}", msg.join(", "))
+            });
+            std::thread::sleep(Duration::from_millis(250));
+        }
+    });
+    pb.set_position(total as u64);
+    pb.finish_with_message("done");
+
+    let runs = jobs
+        .iter()
+        .zip(results)
+        .map(|(j, r)| {
+            let status = r
+                .into_inner()
+                .expect("lock")
+                .unwrap_or_else(|| RunStatus::Failed("not run".into()));
+            let brief = read_summary_brief(&j.dir);
+            RunResult {
+                condition: j.condition,
+                seed: j.seed,
+                dir: j.dir.clone(),
+                status,
+                success: brief.map(|b| b.0),
+                generations: brief.map(|b| b.1),
+            }
+        })
+        .collect();
+    Ok(ExperimentOutcome {
+        experiment,
+        conditions,
+        runs,
+        jobs: workers,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}

@@ -1,0 +1,1135 @@
+//! A report of an experiment (experiments.md, "What a report shows"), made from the run folders
+//! alone: nothing is re-run. `analyse` reads the folders; `write_report` writes `report.md` and
+//! its figures (each as SVG and PNG).
+//!
+//! Only runs that ended (their `summary.json` exists) count; runs still going or stopped are
+//! listed in the report and left out of every figure and test.
+
+use crate::config::RunConfig;
+use crate::experiment::{EXPERIMENT_FILE, Experiment, seed_of};
+use crate::figures::{FONT, Figure, colour, panels, pe, write_both};
+use crate::load::{UserError, read_text, write_atomic};
+use crate::run;
+use crate::stats::{self, ChiTest, MedianTest};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use serde::Deserialize;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// What a run's `summary.json` says about its levels.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunSummary {
+    pub success: bool,
+    pub generations_run: u32,
+    /// Per level: the generation at which it was beaten.
+    pub beaten_at: Vec<Option<u32>>,
+}
+
+#[derive(Deserialize)]
+struct SummaryFile {
+    success: bool,
+    generations_run: u32,
+    levels: Vec<LevelFile>,
+}
+
+#[derive(Deserialize)]
+struct LevelFile {
+    beaten_at: Option<u32>,
+}
+
+/// One run folder as a report sees it.
+#[derive(Clone, Debug)]
+pub struct RunRecord {
+    /// Its folder relative to the experiment's.
+    pub folder: String,
+    pub seed: u64,
+    /// Its generation cap.
+    pub cap: u32,
+    /// `None` while the run has not ended.
+    pub summary: Option<RunSummary>,
+    /// Per row of `generations.csv`: the generation and each objective's parents' mean.
+    pub means: Vec<(u32, Vec<f64>)>,
+    /// The final parents' scores (`parents/scores.csv`), one row per parent.
+    pub final_scores: Vec<Vec<f64>>,
+}
+
+impl RunRecord {
+    pub fn ended(&self) -> bool {
+        self.summary.is_some()
+    }
+}
+
+/// One condition: its runs and what they share.
+#[derive(Clone, Debug)]
+pub struct ConditionData {
+    pub name: String,
+    pub folder: String,
+    pub objectives: Vec<String>,
+    /// The levels' opponent speeds.
+    pub levels: Vec<f32>,
+    /// The largest generation cap among its runs.
+    pub cap: u32,
+    pub runs: Vec<RunRecord>,
+    /// Run folders listed in `experiment.ron` that hold no run.
+    pub missing: Vec<String>,
+}
+
+impl ConditionData {
+    /// The runs that ended.
+    pub fn ended(&self) -> Vec<&RunRecord> {
+        self.runs.iter().filter(|r| r.ended()).collect()
+    }
+
+    /// The runs that have not ended.
+    pub fn unfinished(&self) -> Vec<&RunRecord> {
+        self.runs.iter().filter(|r| !r.ended()).collect()
+    }
+
+    /// Ended runs that beat every level.
+    pub fn successes(&self) -> usize {
+        self.ended()
+            .iter()
+            .filter(|r| r.summary.as_ref().is_some_and(|s| s.success))
+            .count()
+    }
+
+    /// The time to beat `level` of every ended run: the generation at which it was beaten, or
+    /// infinity when it never was.
+    pub fn times(&self, level: usize) -> Vec<f64> {
+        self.ended()
+            .iter()
+            .map(|r| {
+                r.summary
+                    .as_ref()
+                    .and_then(|s| s.beaten_at.get(level).copied().flatten())
+                    .map_or(f64::INFINITY, |g| g as f64)
+            })
+            .collect()
+    }
+
+    /// How many ended runs had beaten `level` by each generation `0..=until`.
+    pub fn beaten_curve(&self, level: usize, until: u32) -> Vec<u32> {
+        let times = self.times(level);
+        (0..=until)
+            .map(|g| times.iter().filter(|&&t| t <= g as f64).count() as u32)
+            .collect()
+    }
+
+    /// The mean over ended runs of the parents' mean of objective `j`, per generation, over the
+    /// runs that recorded that generation.
+    pub fn objective_means(&self, j: usize) -> Vec<(u32, f64, usize)> {
+        let mut sums: Vec<(f64, usize)> = Vec::new();
+        for r in self.ended() {
+            for (g, m) in &r.means {
+                let g = *g as usize;
+                if sums.len() <= g {
+                    sums.resize(g + 1, (0.0, 0));
+                }
+                if let Some(v) = m.get(j).filter(|v| v.is_finite()) {
+                    sums[g].0 += v;
+                    sums[g].1 += 1;
+                }
+            }
+        }
+        sums.iter()
+            .enumerate()
+            .filter(|(_, (_, n))| *n > 0)
+            .map(|(g, (s, n))| (g as u32, s / *n as f64, *n))
+            .collect()
+    }
+
+    /// Every ended run's final parents' scores, pooled.
+    pub fn final_points(&self) -> Vec<Vec<f64>> {
+        self.ended()
+            .iter()
+            .flat_map(|r| r.final_scores.iter().cloned())
+            .collect()
+    }
+}
+
+/// Generations spent at each level by a run that ended: the first level from generation 0 to
+/// the generation it was beaten, each next one from there to its own; the level a run did not
+/// beat lasts until the run ended (the cap), and the levels after it get 0.
+pub fn generations_at_levels(s: &RunSummary) -> Vec<u32> {
+    let mut out = Vec::with_capacity(s.beaten_at.len());
+    let mut start = 0u32;
+    let mut open = true;
+    for b in &s.beaten_at {
+        match (open, b) {
+            (true, Some(g)) => {
+                out.push(g.saturating_sub(start));
+                start = *g;
+            }
+            (true, None) => {
+                out.push(s.generations_run.saturating_sub(start));
+                open = false;
+            }
+            (false, _) => out.push(0),
+        }
+    }
+    out
+}
+
+/// All the data of a report.
+#[derive(Clone, Debug)]
+pub struct Analysis {
+    pub dir: PathBuf,
+    pub conditions: Vec<ConditionData>,
+}
+
+fn parse_summary(path: &Path) -> Result<RunSummary, UserError> {
+    let text = read_text(path)?;
+    let s: SummaryFile = serde_json::from_str(&text)
+        .map_err(|e| UserError::in_file(path, format!("not a run summary: {e}")))?;
+    Ok(RunSummary {
+        success: s.success,
+        generations_run: s.generations_run,
+        beaten_at: s.levels.iter().map(|l| l.beaten_at).collect(),
+    })
+}
+
+/// Reads the `generation` column and the `<objective>_mean` columns of `generations.csv`.
+/// Rows that do not parse (a partly written last row of a running run) are skipped.
+fn parse_generations(
+    path: &Path,
+    objectives: &[String],
+) -> Result<Vec<(u32, Vec<f64>)>, UserError> {
+    let text = read_text(path)?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines
+        .next()
+        .ok_or_else(|| UserError::in_file(path, "empty: no header"))?
+        .split(',')
+        .collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .ok_or_else(|| UserError::in_file(path, format!("has no column `{name}`")))
+    };
+    let g_col = col("generation")?;
+    let cols: Vec<usize> = objectives
+        .iter()
+        .map(|o| col(&format!("{o}_mean")))
+        .collect::<Result<_, _>>()?;
+    let mut rows = Vec::new();
+    for line in lines {
+        let cells: Vec<&str> = line.split(',').collect();
+        if cells.len() != header.len() {
+            continue;
+        }
+        let Ok(g) = cells[g_col].parse::<u32>() else {
+            continue;
+        };
+        let means: Vec<f64> = cols
+            .iter()
+            .map(|&c| cells[c].parse::<f64>().unwrap_or(f64::NAN))
+            .collect();
+        rows.push((g, means));
+    }
+    Ok(rows)
+}
+
+/// Reads `parents/scores.csv`: a header `parent,<objectives...>`, one row per parent.
+fn parse_scores(path: &Path, n_obj: usize) -> Result<Vec<Vec<f64>>, UserError> {
+    let text = read_text(path)?;
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate().skip(1) {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let v: Vec<f64> = line
+            .split(',')
+            .skip(1)
+            .map(|c| c.parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|e| UserError::in_file(path, format!("line {}: {e}", i + 1)))?;
+        if v.len() != n_obj {
+            return Err(UserError::in_file(
+                path,
+                format!("line {}: {} scores, expected {n_obj}", i + 1, v.len()),
+            ));
+        }
+        out.push(v);
+    }
+    Ok(out)
+}
+
+/// Reads one run folder; `Ok(None)` when it holds no run (no `config.ron`).
+pub fn read_run(root: &Path, rel: &str) -> Result<Option<(RunConfig, RunRecord)>, UserError> {
+    let dir = root.join(rel);
+    let cfg_path = dir.join(run::CONFIG_FILE);
+    if !cfg_path.exists() {
+        return Ok(None);
+    }
+    let cfg = RunConfig::load(&cfg_path)?;
+    let objectives = cfg.objective_names();
+    let summary_path = dir.join(run::SUMMARY_FILE);
+    let summary = if summary_path.exists() {
+        let s = parse_summary(&summary_path)?;
+        if s.beaten_at.len() != cfg.levels.len() {
+            return Err(UserError::in_file(
+                &summary_path,
+                format!(
+                    "{} levels, but the run's config.ron has {}",
+                    s.beaten_at.len(),
+                    cfg.levels.len()
+                ),
+            ));
+        }
+        Some(s)
+    } else {
+        None
+    };
+    let gen_path = dir.join(run::GENERATIONS_FILE);
+    let means = if gen_path.exists() {
+        parse_generations(&gen_path, &objectives)?
+    } else {
+        Vec::new()
+    };
+    let scores_path = dir.join("parents").join("scores.csv");
+    let final_scores = if summary.is_some() && scores_path.exists() {
+        parse_scores(&scores_path, objectives.len())?
+    } else {
+        Vec::new()
+    };
+    Ok(Some((
+        cfg.clone(),
+        RunRecord {
+            folder: rel.to_string(),
+            seed: cfg.seed,
+            cap: cfg.generations,
+            summary,
+            means,
+            final_scores,
+        },
+    )))
+}
+
+/// Conditions found by looking: every sub-folder of `dir` holding `seed-<k>` run folders.
+fn scan(dir: &Path) -> Result<Experiment, UserError> {
+    let mut conditions = Vec::new();
+    let entries = std::fs::read_dir(dir)
+        .map_err(|e| UserError::in_file(dir, format!("cannot read the folder: {e}")))?;
+    let mut subs: Vec<PathBuf> = entries
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.is_dir())
+        .collect();
+    subs.sort();
+    for sub in subs {
+        let folder = sub
+            .file_name()
+            .unwrap_or_default()
+            .to_string_lossy()
+            .into_owned();
+        let mut runs: Vec<String> = std::fs::read_dir(&sub)
+            .map_err(|e| UserError::in_file(&sub, format!("cannot read the folder: {e}")))?
+            .flatten()
+            .filter(|e| e.path().join(run::CONFIG_FILE).exists())
+            .map(|e| format!("{folder}/{}", e.file_name().to_string_lossy()))
+            .filter(|r| seed_of(r).is_some())
+            .collect();
+        if runs.is_empty() {
+            continue;
+        }
+        runs.sort_by_key(|r| seed_of(r).unwrap_or(u64::MAX));
+        conditions.push(crate::experiment::Condition {
+            name: folder.clone(),
+            folder,
+            config: String::new(),
+            runs,
+        });
+    }
+    Ok(Experiment {
+        generations: None,
+        conditions,
+    })
+}
+
+/// Reads an experiment's folder: `experiment.ron` if it is there, otherwise every
+/// `<condition>/seed-<k>` folder found.
+pub fn analyse(dir: &Path) -> Result<Analysis, UserError> {
+    if !dir.is_dir() {
+        return Err(UserError::in_file(dir, "is not a folder"));
+    }
+    let index = if dir.join(EXPERIMENT_FILE).exists() {
+        Experiment::load(dir)?
+    } else {
+        scan(dir)?
+    };
+    let mut conditions = Vec::new();
+    for c in &index.conditions {
+        let mut data = ConditionData {
+            name: c.name.clone(),
+            folder: c.folder.clone(),
+            objectives: Vec::new(),
+            levels: Vec::new(),
+            cap: 0,
+            runs: Vec::new(),
+            missing: Vec::new(),
+        };
+        for rel in &c.runs {
+            match read_run(dir, rel)? {
+                None => data.missing.push(rel.clone()),
+                Some((cfg, rec)) => {
+                    if data.runs.is_empty() {
+                        data.objectives = cfg.objective_names();
+                        data.levels = cfg.levels.clone();
+                        if c.config.is_empty() && !cfg.name.is_empty() {
+                            data.name = cfg.name.clone();
+                        }
+                    } else if cfg.levels != data.levels || cfg.objective_names() != data.objectives
+                    {
+                        return Err(UserError(format!(
+                            "{}: its levels or objectives differ from the other runs of condition `{}`",
+                            dir.join(rel).display(),
+                            c.name
+                        )));
+                    }
+                    data.cap = data.cap.max(rec.cap);
+                    data.runs.push(rec);
+                }
+            }
+        }
+        conditions.push(data);
+    }
+    if conditions.iter().all(|c| c.runs.is_empty()) {
+        return Err(UserError(format!(
+            "{}: no runs found; expected {EXPERIMENT_FILE} or <condition>/seed-<k>/ run folders (made by `mmevo experiment`)",
+            dir.display()
+        )));
+    }
+    Ok(Analysis {
+        dir: dir.to_path_buf(),
+        conditions,
+    })
+}
+
+/// The median tests of a pair of conditions, one per level they share, and the "End" test.
+#[derive(Clone, Debug)]
+pub struct PairTests {
+    pub a: usize,
+    pub b: usize,
+    pub levels: Vec<MedianTest>,
+    pub end: ChiTest,
+}
+
+/// The median tests of conditions `a` and `b`.
+pub fn pair_tests(an: &Analysis, a: usize, b: usize) -> PairTests {
+    let (ca, cb) = (&an.conditions[a], &an.conditions[b]);
+    let n = ca.levels.len().min(cb.levels.len());
+    let levels = (0..n)
+        .map(|l| stats::median_test(&ca.times(l), &cb.times(l)))
+        .collect();
+    let end = stats::finished_test(
+        ca.successes() as u64,
+        ca.ended().len() as u64,
+        cb.successes() as u64,
+        cb.ended().len() as u64,
+    );
+    PairTests { a, b, levels, end }
+}
+
+impl Analysis {
+    fn n_levels(&self) -> usize {
+        self.conditions
+            .iter()
+            .map(|c| c.levels.len())
+            .max()
+            .unwrap_or(0)
+    }
+
+    fn cap(&self) -> u32 {
+        self.conditions
+            .iter()
+            .map(|c| c.cap)
+            .max()
+            .unwrap_or(0)
+            .max(1)
+    }
+
+    /// The label of level `l`: its speed when every condition agrees on it.
+    fn level_label(&self, l: usize) -> String {
+        let speeds: Vec<Option<f32>> = self
+            .conditions
+            .iter()
+            .filter(|c| !c.runs.is_empty())
+            .map(|c| c.levels.get(l).copied())
+            .collect();
+        match speeds.first().copied().flatten() {
+            Some(s) if speeds.iter().all(|x| *x == Some(s)) => format!("speed {s}"),
+            _ => format!("level {}", l + 1),
+        }
+    }
+
+    /// The objectives every condition has, in the first condition's order.
+    fn shared_objectives(&self) -> Vec<String> {
+        let with_runs: Vec<&ConditionData> = self
+            .conditions
+            .iter()
+            .filter(|c| !c.runs.is_empty())
+            .collect();
+        let Some(first) = with_runs.first() else {
+            return Vec::new();
+        };
+        first
+            .objectives
+            .iter()
+            .filter(|o| with_runs.iter().all(|c| c.objectives.contains(o)))
+            .cloned()
+            .collect()
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Figures
+
+fn axis_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return 0.0..1.0;
+    }
+    if hi - lo < 1e-9 {
+        return lo - 1.0..hi + 1.0;
+    }
+    let pad = 0.05 * (hi - lo);
+    lo - pad..hi + pad
+}
+
+fn title<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    text: &str,
+) -> Result<DrawingArea<DB, Shift>, String> {
+    root.fill(&WHITE).map_err(pe)?;
+    let (top, rest) = root.split_vertically(36);
+    top.draw(&Text::new(
+        text.to_string(),
+        (12, 8),
+        (FONT, 20).into_font().style(FontStyle::Bold),
+    ))
+    .map_err(pe)?;
+    Ok(rest)
+}
+
+/// Figure: runs that beat each speed by generation (the source's Figures 3 and 4).
+pub struct BeatenFigure<'a>(pub &'a Analysis);
+
+impl Figure for BeatenFigure<'_> {
+    fn size(&self) -> (u32, u32) {
+        let rows = self.0.n_levels().div_ceil(3).max(1) as u32;
+        (1200, 36 + 300 * rows)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let an = self.0;
+        let area = title(root, "Runs that beat each speed, by generation")?;
+        let cap = an.cap();
+        let y_max = an
+            .conditions
+            .iter()
+            .map(|c| c.ended().len())
+            .max()
+            .unwrap_or(1)
+            .max(1) as f64;
+        for (l, panel) in panels(&area, an.n_levels(), 3).iter().enumerate() {
+            let mut chart = ChartBuilder::on(panel)
+                .caption(an.level_label(l), (FONT, 16))
+                .margin(10)
+                .x_label_area_size(36)
+                .y_label_area_size(44)
+                .build_cartesian_2d(0f64..cap as f64, 0f64..y_max * 1.05)
+                .map_err(pe)?;
+            chart
+                .configure_mesh()
+                .x_desc("generation")
+                .y_desc("runs")
+                .label_style((FONT, 12))
+                .draw()
+                .map_err(pe)?;
+            for (i, c) in an.conditions.iter().enumerate() {
+                if l >= c.levels.len() || c.ended().is_empty() {
+                    continue;
+                }
+                let curve = c.beaten_curve(l, cap);
+                // A step line: one point at each change.
+                let mut pts = vec![(0.0, curve[0] as f64)];
+                for g in 1..curve.len() {
+                    if curve[g] != curve[g - 1] {
+                        pts.push((g as f64, curve[g - 1] as f64));
+                        pts.push((g as f64, curve[g] as f64));
+                    }
+                }
+                pts.push((cap as f64, *curve.last().unwrap_or(&0) as f64));
+                let col = colour(i);
+                let s = chart
+                    .draw_series(LineSeries::new(pts, col.stroke_width(2)))
+                    .map_err(pe)?;
+                if l == 0 {
+                    s.label(c.name.clone()).legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2))
+                    });
+                }
+            }
+            if l == 0 {
+                chart
+                    .configure_series_labels()
+                    .position(SeriesLabelPosition::LowerRight)
+                    .label_font((FONT, 12))
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .draw()
+                    .map_err(pe)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The colour of level `l` of `n`: light to dark.
+fn level_colour(l: usize, n: usize) -> RGBColor {
+    let t = if n <= 1 {
+        1.0
+    } else {
+        l as f64 / (n - 1) as f64
+    };
+    let lerp = |a: f64, b: f64| (a + (b - a) * t).round() as u8;
+    RGBColor(lerp(253.0, 8.0), lerp(219.0, 48.0), lerp(120.0, 107.0))
+}
+
+/// Figure: generations spent at each speed, one stacked bar per run (Figures 5 and 6).
+pub struct SpeedsFigure<'a>(pub &'a Analysis);
+
+impl Figure for SpeedsFigure<'_> {
+    fn size(&self) -> (u32, u32) {
+        let n = self.0.conditions.len().max(1) as u32;
+        (1200, 36 + 260 * n)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let an = self.0;
+        let area = title(
+            root,
+            "Generations spent at each speed (one bar per run; unfinished runs reach the cap)",
+        )?;
+        let cap = an.cap() as f64;
+        let n_levels = an.n_levels();
+        for (i, panel) in panels(&area, an.conditions.len(), 1).iter().enumerate() {
+            let c = &an.conditions[i];
+            let runs = c.ended();
+            let n = runs.len().max(1);
+            let seeds: Vec<u64> = runs.iter().map(|r| r.seed).collect();
+            let fmt = move |x: &f64| {
+                let k = x.floor();
+                if k >= 0.0 && (k as usize) < seeds.len() && (x - k - 0.5).abs() < 0.26 {
+                    seeds[k as usize].to_string()
+                } else {
+                    String::new()
+                }
+            };
+            let mut chart = ChartBuilder::on(panel)
+                .caption(
+                    format!(
+                        "{} ({} of {} runs succeeded)",
+                        c.name,
+                        c.successes(),
+                        runs.len()
+                    ),
+                    (FONT, 16),
+                )
+                .margin(10)
+                .x_label_area_size(36)
+                .y_label_area_size(50)
+                .build_cartesian_2d(0f64..n as f64, 0f64..cap * 1.05)
+                .map_err(pe)?;
+            chart
+                .configure_mesh()
+                .disable_x_mesh()
+                .x_labels(4 * n + 1)
+                .x_label_formatter(&fmt)
+                .x_desc("run (seed)")
+                .y_desc("generations")
+                .label_style((FONT, 11))
+                .draw()
+                .map_err(pe)?;
+            for l in 0..n_levels {
+                let col = level_colour(l, n_levels);
+                let bars: Vec<Rectangle<(f64, f64)>> = runs
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(k, r)| {
+                        let spent = generations_at_levels(r.summary.as_ref()?);
+                        let y0: u32 = spent.iter().take(l).sum();
+                        let h = *spent.get(l)?;
+                        (h > 0).then(|| {
+                            Rectangle::new(
+                                [
+                                    (k as f64 + 0.12, y0 as f64),
+                                    (k as f64 + 0.88, (y0 + h) as f64),
+                                ],
+                                col.filled(),
+                            )
+                        })
+                    })
+                    .collect();
+                let s = chart.draw_series(bars).map_err(pe)?;
+                if i == 0 {
+                    s.label(an.level_label(l)).legend(move |(x, y)| {
+                        Rectangle::new([(x, y - 6), (x + 14, y + 6)], col.filled())
+                    });
+                }
+            }
+            if i == 0 {
+                chart
+                    .configure_series_labels()
+                    .position(SeriesLabelPosition::UpperRight)
+                    .label_font((FONT, 12))
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .draw()
+                    .map_err(pe)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Figure: each objective's parents' mean over generations, averaged over runs, per condition.
+pub struct ObjectivesFigure<'a>(pub &'a Analysis);
+
+impl Figure for ObjectivesFigure<'_> {
+    fn size(&self) -> (u32, u32) {
+        let rows = self.0.shared_objectives().len().div_ceil(3).max(1) as u32;
+        (1200, 36 + 340 * rows)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let an = self.0;
+        let area = title(
+            root,
+            "Objective means over generations (mean over runs of the parents' mean)",
+        )?;
+        let objs = an.shared_objectives();
+        let cap = an.cap() as f64;
+        for (j, panel) in panels(&area, objs.len(), 3).iter().enumerate() {
+            let series: Vec<Vec<(f64, f64)>> = an
+                .conditions
+                .iter()
+                .map(|c| match c.objectives.iter().position(|o| *o == objs[j]) {
+                    Some(k) => c
+                        .objective_means(k)
+                        .into_iter()
+                        .map(|(g, m, _)| (g as f64, m))
+                        .collect(),
+                    None => Vec::new(),
+                })
+                .collect();
+            let yr = axis_range(series.iter().flatten().map(|p| p.1));
+            let mut chart = ChartBuilder::on(panel)
+                .caption(objs[j].clone(), (FONT, 16))
+                .margin(10)
+                .x_label_area_size(36)
+                .y_label_area_size(56)
+                .build_cartesian_2d(0f64..cap, yr)
+                .map_err(pe)?;
+            chart
+                .configure_mesh()
+                .x_desc("generation")
+                .y_desc("mean")
+                .label_style((FONT, 12))
+                .draw()
+                .map_err(pe)?;
+            for (i, pts) in series.into_iter().enumerate() {
+                if pts.is_empty() {
+                    continue;
+                }
+                let col = colour(i);
+                let s = chart
+                    .draw_series(LineSeries::new(pts, col.stroke_width(2)))
+                    .map_err(pe)?;
+                if j == 0 {
+                    let name = an.conditions[i].name.clone();
+                    s.label(name).legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2))
+                    });
+                }
+            }
+            if j == 0 {
+                chart
+                    .configure_series_labels()
+                    .position(SeriesLabelPosition::LowerRight)
+                    .label_font((FONT, 12))
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .draw()
+                    .map_err(pe)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Indices of the points no other point dominates (every objective maximised).
+pub fn non_dominated(points: &[Vec<f64>]) -> Vec<usize> {
+    let dominates = |a: &[f64], b: &[f64]| {
+        a.iter().zip(b).all(|(x, y)| x >= y) && a.iter().zip(b).any(|(x, y)| x > y)
+    };
+    (0..points.len())
+        .filter(|&i| !points.iter().any(|q| dominates(q, &points[i])))
+        .collect()
+}
+
+/// Figure: the final parents' scores, pairwise, per condition; the pooled non-dominated points
+/// of each condition drawn large.
+pub struct ParetoFigure<'a>(pub &'a Analysis);
+
+impl ParetoFigure<'_> {
+    fn pairs(&self) -> Vec<(usize, usize)> {
+        let n = self.0.shared_objectives().len();
+        (0..n)
+            .flat_map(|a| (a + 1..n).map(move |b| (a, b)))
+            .collect()
+    }
+}
+
+impl Figure for ParetoFigure<'_> {
+    fn size(&self) -> (u32, u32) {
+        let rows = self.pairs().len().div_ceil(3).max(1) as u32;
+        (1200, 36 + 380 * rows)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let an = self.0;
+        let area = title(
+            root,
+            "Final parents' scores (small: every final parent; large: each condition's non-dominated set)",
+        )?;
+        let objs = an.shared_objectives();
+        let pairs = self.pairs();
+        // Per condition: its points in shared-objective order, and its non-dominated set.
+        let data: Vec<(Vec<Vec<f64>>, Vec<usize>)> = an
+            .conditions
+            .iter()
+            .map(|c| {
+                let idx: Vec<usize> = objs
+                    .iter()
+                    .filter_map(|o| c.objectives.iter().position(|x| x == o))
+                    .collect();
+                let pts: Vec<Vec<f64>> = c
+                    .final_points()
+                    .into_iter()
+                    .map(|p| idx.iter().map(|&k| p[k]).collect())
+                    .collect();
+                let front = non_dominated(&pts);
+                (pts, front)
+            })
+            .collect();
+        for (k, panel) in panels(&area, pairs.len(), 3).iter().enumerate() {
+            let (a, b) = pairs[k];
+            let xr = axis_range(data.iter().flat_map(|d| d.0.iter().map(|p| p[a])));
+            let yr = axis_range(data.iter().flat_map(|d| d.0.iter().map(|p| p[b])));
+            let mut chart = ChartBuilder::on(panel)
+                .margin(10)
+                .x_label_area_size(40)
+                .y_label_area_size(56)
+                .build_cartesian_2d(xr, yr)
+                .map_err(pe)?;
+            chart
+                .configure_mesh()
+                .x_desc(objs[a].clone())
+                .y_desc(objs[b].clone())
+                .label_style((FONT, 12))
+                .draw()
+                .map_err(pe)?;
+            for (i, (pts, front)) in data.iter().enumerate() {
+                if pts.is_empty() {
+                    continue;
+                }
+                let col = colour(i);
+                chart
+                    .draw_series(
+                        pts.iter()
+                            .map(|p| Circle::new((p[a], p[b]), 2, col.mix(0.35).filled())),
+                    )
+                    .map_err(pe)?;
+                let s = chart
+                    .draw_series(
+                        front
+                            .iter()
+                            .map(|&f| Circle::new((pts[f][a], pts[f][b]), 4, col.filled())),
+                    )
+                    .map_err(pe)?;
+                if k == 0 {
+                    s.label(an.conditions[i].name.clone())
+                        .legend(move |(x, y)| Circle::new((x + 6, y), 4, col.filled()));
+                }
+            }
+            if k == 0 {
+                chart
+                    .configure_series_labels()
+                    .position(SeriesLabelPosition::LowerLeft)
+                    .label_font((FONT, 12))
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .draw()
+                    .map_err(pe)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// report.md
+
+fn fmt_num(x: f64) -> String {
+    if x.is_infinite() {
+        "never".into()
+    } else if x.fract() == 0.0 {
+        format!("{x:.0}")
+    } else {
+        format!("{x:.1}")
+    }
+}
+
+fn fmt_p(p: f64) -> String {
+    if p < 0.0001 {
+        format!("{p:.1e}")
+    } else {
+        format!("{p:.4}")
+    }
+}
+
+fn cells(t: &stats::Table2x2, row: usize) -> String {
+    format!("{} / {}", t.cells[row][0], t.cells[row][1])
+}
+
+/// The median-test table of a pair of conditions, as Markdown.
+pub fn pair_table(an: &Analysis, t: &PairTests) -> String {
+    let (a, b) = (&an.conditions[t.a].name, &an.conditions[t.b].name);
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "| level | median | {a}: above / not | {b}: above / not | chi^2(1, n) | p | phi | effect size |"
+    );
+    let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- | --- | --- |");
+    for (l, m) in t.levels.iter().enumerate() {
+        let label = an.level_label(l);
+        match &m.test {
+            Ok(c) => {
+                let _ = writeln!(
+                    s,
+                    "| {label} | {} | {} | {} | chi^2(1, {}) = {:.3} | {} | {:.3} | {} |",
+                    fmt_num(m.median),
+                    cells(&m.table, 0),
+                    cells(&m.table, 1),
+                    c.n,
+                    c.chi2,
+                    fmt_p(c.p),
+                    c.phi,
+                    c.effect
+                );
+            }
+            Err(why) => {
+                let (ca, cb) = if m.median.is_finite() {
+                    (cells(&m.table, 0), cells(&m.table, 1))
+                } else {
+                    ("-".to_string(), "-".to_string())
+                };
+                let _ = writeln!(
+                    s,
+                    "| {label} | {} | {ca} | {cb} | {why} | | | |",
+                    fmt_num(m.median),
+                );
+            }
+        }
+    }
+    let e = &t.end;
+    let (ea, eb) = (
+        format!(
+            "finished {} / not {}",
+            e.table.cells[0][0], e.table.cells[0][1]
+        ),
+        format!(
+            "finished {} / not {}",
+            e.table.cells[1][0], e.table.cells[1][1]
+        ),
+    );
+    match &e.test {
+        Ok(c) => {
+            let _ = writeln!(
+                s,
+                "| End | | {ea} | {eb} | chi^2(1, {}) = {:.3} | {} | {:.3} | {} |",
+                c.n,
+                c.chi2,
+                fmt_p(c.p),
+                c.phi,
+                c.effect
+            );
+        }
+        Err(why) => {
+            let _ = writeln!(s, "| End | | {ea} | {eb} | {why} | | | |");
+        }
+    }
+    s
+}
+
+/// The files a report wrote.
+#[derive(Clone, Debug)]
+pub struct ReportFiles {
+    pub dir: PathBuf,
+    pub markdown: PathBuf,
+    pub figures: Vec<PathBuf>,
+}
+
+/// `report.md`'s text.
+pub fn markdown(an: &Analysis) -> String {
+    let mut s = String::new();
+    let total: usize = an.conditions.iter().map(|c| c.runs.len()).sum();
+    let _ = writeln!(s, "# Report: {}\n", an.dir.display());
+    let _ = writeln!(
+        s,
+        "Made by `mmevo report` from the run folders alone (nothing was re-run): {total} runs in {} conditions. \
+         Only runs that ended (`summary.json` written) count in the figures and tests.\n",
+        an.conditions.len()
+    );
+    let _ = writeln!(s, "## Success counts\n");
+    let _ = writeln!(
+        s,
+        "| condition | folder | runs ended | successes | not finished by the cap | median generations (ended runs) | still running or stopped |"
+    );
+    let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- | --- |");
+    for c in &an.conditions {
+        let ended = c.ended();
+        let gens: Vec<f64> = ended
+            .iter()
+            .filter_map(|r| r.summary.as_ref().map(|s| s.generations_run as f64))
+            .collect();
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            c.name,
+            c.folder,
+            ended.len(),
+            c.successes(),
+            ended.len() - c.successes(),
+            stats::median(&gens).map_or("-".into(), fmt_num),
+            c.unfinished().len() + c.missing.len()
+        );
+    }
+    let n_levels = an.n_levels();
+    let _ = writeln!(s, "\n### Runs that beat each level\n");
+    let mut head = String::from("| condition |");
+    let mut rule = String::from("| --- |");
+    for l in 0..n_levels {
+        let _ = write!(head, " {} |", an.level_label(l));
+        rule.push_str(" --- |");
+    }
+    let _ = writeln!(s, "{head}\n{rule}");
+    for c in &an.conditions {
+        let _ = write!(s, "| {} |", c.name);
+        for l in 0..n_levels {
+            if l < c.levels.len() {
+                let beaten = c.times(l).iter().filter(|t| t.is_finite()).count();
+                let _ = write!(s, " {beaten} of {} |", c.ended().len());
+            } else {
+                s.push_str(" - |");
+            }
+        }
+        s.push('\n');
+    }
+    let unfinished: Vec<String> = an
+        .conditions
+        .iter()
+        .flat_map(|c| {
+            c.unfinished()
+                .into_iter()
+                .map(|r| r.folder.clone())
+                .chain(c.missing.iter().map(|m| format!("{m} (missing)")))
+        })
+        .collect();
+    if !unfinished.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nNot counted (no `summary.json` yet; continue them with `mmevo experiment` or `mmevo run --resume`): {}",
+            unfinished.join(", ")
+        );
+    }
+    let _ = writeln!(s, "\n## Runs that beat each speed, by generation\n");
+    let _ = writeln!(
+        s,
+        "![Runs that beat each speed, by generation](beaten.png)\n"
+    );
+    let _ = writeln!(s, "(SVG: [beaten.svg](beaten.svg))\n");
+    let _ = writeln!(s, "## Generations spent at each speed\n");
+    let _ = writeln!(s, "![Generations spent at each speed](speeds.png)\n");
+    let _ = writeln!(s, "(SVG: [speeds.svg](speeds.svg))\n");
+    let _ = writeln!(s, "## Median tests\n");
+    let _ = writeln!(
+        s,
+        "Per level, for a pair of conditions: the time to beat the level (the generation at which it was beaten), \
+         runs that never beat it counted above any median. Both conditions are pooled and their grand median found; \
+         the 2x2 table counts each condition's runs above it and not above it (equal counts as not above). \
+         chi^2(1, n) is Pearson's statistic without continuity correction, p its upper tail in the chi-squared \
+         distribution with one degree of freedom, phi = sqrt(chi^2 / n), and the effect size small below 0.3, \
+         medium below 0.5, large from 0.5. \"Could not calculate\" when more than half of the pooled runs never \
+         beat the level. \"End\" is a plain chi-squared test of finished (every level beaten) vs not finished.\n"
+    );
+    for a in 0..an.conditions.len() {
+        for b in a + 1..an.conditions.len() {
+            let t = pair_tests(an, a, b);
+            let _ = writeln!(
+                s,
+                "### {} vs {}\n",
+                an.conditions[a].name, an.conditions[b].name
+            );
+            s.push_str(&pair_table(an, &t));
+            s.push('\n');
+        }
+    }
+    let _ = writeln!(s, "## Objective means over generations\n");
+    let _ = writeln!(
+        s,
+        "Per generation, the mean over the runs that recorded it of the parents' mean score (`generations.csv`). \
+         Runs that succeeded stop early, so late generations average fewer runs.\n"
+    );
+    let _ = writeln!(s, "![Objective means](objectives.png)\n");
+    let _ = writeln!(s, "(SVG: [objectives.svg](objectives.svg))\n");
+    let _ = writeln!(s, "## Final Pareto fronts\n");
+    let _ = writeln!(
+        s,
+        "Pairwise scatter of every ended run's final parents' scores (`parents/scores.csv`); large points are each \
+         condition's non-dominated set over all objectives, pooled over its runs. Runs that did not finish were \
+         scored against a slower opponent than those that did.\n"
+    );
+    let _ = writeln!(s, "![Final Pareto fronts](pareto.png)\n");
+    let _ = writeln!(s, "(SVG: [pareto.svg](pareto.svg))");
+    s
+}
+
+/// Writes `report.md` and the figures into `out`.
+pub fn write_report(an: &Analysis, out: &Path) -> Result<ReportFiles, UserError> {
+    std::fs::create_dir_all(out)
+        .map_err(|e| UserError::in_file(out, format!("cannot create the folder: {e}")))?;
+    write_both(&BeatenFigure(an), out, "beaten")?;
+    write_both(&SpeedsFigure(an), out, "speeds")?;
+    write_both(&ObjectivesFigure(an), out, "objectives")?;
+    write_both(&ParetoFigure(an), out, "pareto")?;
+    let md = out.join("report.md");
+    write_atomic(&md, markdown(an).as_bytes())
+        .map_err(|e| UserError::in_file(&md, format!("cannot write: {e}")))?;
+    let figures = ["beaten", "speeds", "objectives", "pareto"]
+        .iter()
+        .flat_map(|n| [out.join(format!("{n}.svg")), out.join(format!("{n}.png"))])
+        .collect();
+    Ok(ReportFiles {
+        dir: out.to_path_buf(),
+        markdown: md,
+        figures,
+    })
+}

@@ -1,0 +1,236 @@
+//! Pictures of behaviour and genomes through the binary: `mmevo replay` to PNG, SVG, GIF and
+//! HTML, `mmevo inspect` with and without `--dot`, and bad input to the experiment commands
+//! (a clear message and exit code 2).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+fn mmevo(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_mmevo"))
+        .args(args)
+        .output()
+        .expect("run mmevo");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn scratch() -> PathBuf {
+    let d = std::env::temp_dir().join(format!("mmevo-replay-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A finished tiny run (made once per test process).
+fn run_dir() -> &'static Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let dir = scratch().join("run");
+        let cfg = scratch().join("tiny.ron");
+        std::fs::write(
+            &cfg,
+            "(name: \"tiny\", seed: 2, generations: 2, population: 8, teams: homogeneous, selection: nsga2, levels: [0.0], battle: (steps: 120))",
+        )
+        .unwrap();
+        let (code, _, err) = mmevo(&[
+            "run",
+            cfg.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+            "--quiet",
+            "--threads",
+            "1",
+        ]);
+        assert_eq!(code, 0, "{err}");
+        dir
+    })
+}
+
+fn replay(out: &Path, extra: &[&str]) -> (i32, String, String) {
+    let mut args = vec![
+        "replay",
+        "--run",
+        run_dir().to_str().unwrap(),
+        "--level",
+        "0.8",
+        "--seed",
+        "5",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    mmevo(&args)
+}
+
+fn png_info(path: &Path) -> (u32, u32, usize) {
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = dec.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let bpp = info.color_type.samples();
+    let colours: std::collections::HashSet<[u8; 3]> = buf[..info.buffer_size()]
+        .chunks_exact(bpp)
+        .map(|p| [p[0], p[1], p[2]])
+        .collect();
+    (info.width, info.height, colours.len())
+}
+
+#[test]
+fn replay_draws_trajectories_as_png_and_svg() {
+    let png = scratch().join("traj.png");
+    let (code, out, err) = replay(&png, &[]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("120 steps") || out.contains("end"), "{out}");
+    let (w, h, colours) = png_info(&png);
+    assert_eq!((w, h), (1000, 900));
+    assert!(colours > 20, "{colours} colours");
+    let svg = scratch().join("traj.svg");
+    let (code, _, err) = replay(&svg, &["--objective", "time_alive", "--task", "flight"]);
+    assert_eq!(code, 0, "{err}");
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.starts_with("<svg") && text.contains("monster 3") && text.contains("prey"));
+}
+
+#[test]
+fn replay_animates_a_gif_frame_by_frame() {
+    let gif_path = scratch().join("anim.gif");
+    let (code, _, err) = replay(&gif_path, &[]);
+    assert_eq!(code, 0, "{err}");
+    let mut opts = gif::DecodeOptions::new();
+    opts.set_color_output(gif::ColorOutput::RGBA);
+    let mut d = opts
+        .read_info(std::fs::File::open(&gif_path).unwrap())
+        .unwrap();
+    let mut frames = 0;
+    let mut distinct = std::collections::HashSet::new();
+    while let Some(f) = d.read_next_frame().unwrap() {
+        frames += 1;
+        distinct.insert(f.buffer.to_vec());
+    }
+    // 121 frames of trace (0..=120 when the episode runs to the end), all drawn.
+    assert!(frames >= 2, "{frames} frames");
+    assert!(distinct.len() > frames / 2, "frames do not change");
+}
+
+#[test]
+fn replay_writes_one_self_contained_html_page() {
+    let page = scratch().join("ep.html");
+    let (code, _, err) = replay(&page, &[]);
+    assert_eq!(code, 0, "{err}");
+    let html = std::fs::read_to_string(&page).unwrap();
+    assert!(html.contains("id=\"trace-data\"") && html.contains("\"frames\""));
+    assert!(html.contains("window.mmevoDone"));
+    assert!(!html.contains("http://") && !html.contains("https://"));
+    // The embedded JSON is the trace: it parses back.
+    let start = html.find("id=\"trace-data\">").unwrap() + "id=\"trace-data\">".len();
+    let end = start + html[start..].find("</script>").unwrap();
+    let trace: mmevo::world::Trace = serde_json::from_str(&html[start..end]).unwrap();
+    assert_eq!(trace.frames.len() as u32, trace.steps_run + 1);
+}
+
+#[test]
+fn replay_refuses_bad_input_with_exit_2() {
+    let out = scratch().join("x.txt");
+    let (code, _, err) = replay(&out, &[]);
+    assert_eq!(code, 2);
+    assert!(err.contains(".html, .png, .svg or .gif"), "{err}");
+    let (code, _, err) = replay(&scratch().join("x.png"), &["--objective", "nope"]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("--objective nope") && err.contains("damage_dealt"),
+        "{err}"
+    );
+    let (code, _, err) = mmevo(&[
+        "replay",
+        "--run",
+        scratch().join("no-such-run").to_str().unwrap(),
+        "--out",
+        "x.png",
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("not a run folder"), "{err}");
+    let (code, _, err) = replay(&scratch().join("y.png"), &["--level", "1.5"]);
+    assert_eq!(code, 2, "{err}");
+}
+
+#[test]
+fn inspect_summarises_and_draws_the_network() {
+    let g = run_dir().join("best_damage_dealt.ron");
+    let (code, out, err) = mmevo(&["inspect", g.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("nodes") && out.contains("38 inputs"), "{out}");
+    assert!(
+        out.contains("enabled") && out.contains("recurrent"),
+        "{out}"
+    );
+    assert!(out.contains("modes  1"), "{out}");
+    let (code, dot, err) = mmevo(&["inspect", g.to_str().unwrap(), "--dot", "--all-inputs"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(dot.starts_with("digraph genome {"), "{dot}");
+    assert!(dot.contains("angle to opponent"), "{dot}");
+    assert!(dot.contains("bat ray -pi/4"), "{dot}");
+    assert!(
+        dot.contains("mode 0 turn") && dot.contains("mode 0 thrust"),
+        "{dot}"
+    );
+    assert!(dot.trim_end().ends_with('}'));
+    let (code, _, err) = mmevo(&["inspect", "no-such-genome.ron"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("no-such-genome.ron"), "{err}");
+}
+
+#[test]
+fn experiment_and_report_refuse_bad_input_with_exit_2() {
+    let dir = scratch().join("bad-exp");
+    std::fs::create_dir_all(dir.join("a")).unwrap();
+    std::fs::create_dir_all(dir.join("b")).unwrap();
+    let good = "(name: \"x\", seed: 1, generations: 1, population: 8, teams: homogeneous, selection: nsga2, levels: [0.0], battle: (steps: 30))";
+    std::fs::write(dir.join("a/same.ron"), good).unwrap();
+    std::fs::write(dir.join("b/same.ron"), good).unwrap();
+    std::fs::write(dir.join("broken.ron"), "(name: 3)").unwrap();
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    let (code, _, err) = mmevo(&[
+        "experiment",
+        dir.join("a/same.ron").to_str().unwrap(),
+        "--runs",
+        "0",
+        "--out",
+        o,
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("--runs"), "{err}");
+    let (code, _, err) = mmevo(&[
+        "experiment",
+        dir.join("a/same.ron").to_str().unwrap(),
+        dir.join("b/same.ron").to_str().unwrap(),
+        "--runs",
+        "1",
+        "--out",
+        o,
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("same file name `same`"), "{err}");
+    let (code, _, err) = mmevo(&[
+        "experiment",
+        dir.join("broken.ron").to_str().unwrap(),
+        "--runs",
+        "1",
+        "--out",
+        o,
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("broken.ron"), "{err}");
+    let (code, _, err) = mmevo(&["experiment", "missing.ron", "--runs", "1", "--out", o]);
+    assert_eq!(code, 2);
+    assert!(err.contains("missing.ron"), "{err}");
+    let (code, _, err) = mmevo(&["report", dir.join("nothing-here").to_str().unwrap()]);
+    assert_eq!(code, 2);
+    assert!(err.contains("is not a folder"), "{err}");
+    let (code, _, err) = mmevo(&["report", dir.to_str().unwrap()]);
+    assert_eq!(code, 2);
+    assert!(err.contains("no runs found"), "{err}");
+}

@@ -1,0 +1,420 @@
+//! Experiments and reports: the statistics on hand-computed tables, the level-beaten curves and
+//! median tests on hand-made run folders, and a report built from a tiny real experiment (which
+//! also checks that rerunning an experiment skips finished runs and resumes stopped ones).
+
+use mmevo::config::RunConfig;
+use mmevo::experiment::{Experiment, ExperimentOptions, RunStatus, run_experiment};
+use mmevo::report::{self, RunSummary, analyse, generations_at_levels, pair_tests};
+use mmevo::run::{RunOptions, start};
+use mmevo::stats::{self, Table2x2, chi2_sf_1dof, effect_size, median_test};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("mmevo-report-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn close(a: f64, b: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol
+}
+
+// ---------------------------------------------------------------------------------------------
+// Statistics
+
+#[test]
+fn chi_squared_p_matches_published_critical_values() {
+    // Upper-tail critical values of chi-squared with 1 degree of freedom.
+    assert!(close(chi2_sf_1dof(3.841), 0.05, 5e-5));
+    assert!(close(chi2_sf_1dof(6.635), 0.01, 5e-6));
+    assert!(close(chi2_sf_1dof(10.828), 0.001, 5e-7));
+    assert!(close(chi2_sf_1dof(2.706), 0.10, 5e-5));
+    assert_eq!(chi2_sf_1dof(0.0), 1.0);
+}
+
+#[test]
+fn pearson_chi_squared_phi_and_effect_on_hand_computed_tables() {
+    // [[10, 5], [3, 12]]: n = 30, ad - bc = 105, margins 15, 15, 13, 17:
+    // chi^2 = 30 * 105^2 / (15 * 15 * 13 * 17) = 330750 / 49725 = 6.651583...
+    let t = Table2x2 {
+        cells: [[10, 5], [3, 12]],
+    };
+    let c = stats::chi_squared(t).unwrap();
+    assert_eq!(c.n, 30);
+    assert!(close(c.chi2, 330750.0 / 49725.0, 1e-12));
+    assert!(close(c.p, 0.009906773011363754, 1e-12));
+    assert!(close(c.phi, 0.4708709557974187, 1e-12));
+    assert_eq!(c.effect, "medium");
+    // A table with an empty column has no statistic.
+    let t = Table2x2 {
+        cells: [[0, 5], [0, 7]],
+    };
+    assert!(stats::chi_squared(t).is_err());
+    assert_eq!(effect_size(0.29), "small");
+    assert_eq!(effect_size(0.3), "medium");
+    assert_eq!(effect_size(0.49), "medium");
+    assert_eq!(effect_size(0.5), "large");
+}
+
+#[test]
+fn median_test_counts_never_above_and_equal_as_not_above() {
+    let inf = f64::INFINITY;
+    // Pooled: 1, 2, 3, 3, 3, 8 -> median 3; a value equal to 3 is not above.
+    let m = median_test(&[1.0, 3.0, inf], &[2.0, 3.0, 3.0]);
+    assert_eq!(m.median, 3.0);
+    assert_eq!(m.table.cells, [[1, 2], [0, 3]]);
+    let c = m.test.unwrap();
+    // [[1, 2], [0, 3]]: chi^2 = 6 * (3 - 0)^2 / (3 * 3 * 1 * 5) = 1.2.
+    assert!(close(c.chi2, 1.2, 1e-12));
+    // More than half never: could not calculate.
+    let m = median_test(&[inf, inf, 5.0], &[inf, 4.0, inf]);
+    assert!(m.test.unwrap_err().starts_with("could not calculate"));
+    // Exactly half never, even count: the median is not a time either.
+    let m = median_test(&[inf, 1.0], &[inf, 2.0]);
+    assert!(m.test.unwrap_err().starts_with("could not calculate"));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Hand-made run folders
+
+/// Writes a minimal finished run: config.ron, summary.json, generations.csv, parents/scores.csv.
+fn fake_run(root: &Path, folder: &str, name: &str, seed: u64, beaten: &[Option<u32>], cap: u32) {
+    let dir = root.join(folder).join(format!("seed-{seed}"));
+    std::fs::create_dir_all(dir.join("parents")).unwrap();
+    std::fs::write(
+        dir.join("config.ron"),
+        format!(
+            "(name: \"{name}\", seed: {seed}, generations: {cap}, population: 8, teams: homogeneous, selection: nsga2, levels: [0.0, 0.4, 0.8])"
+        ),
+    )
+    .unwrap();
+    let success = beaten.iter().all(|b| b.is_some());
+    let run = if success {
+        beaten.last().unwrap().unwrap()
+    } else {
+        cap
+    };
+    let levels: Vec<serde_json::Value> = [0.0, 0.4, 0.8]
+        .iter()
+        .zip(beaten)
+        .map(|(s, b)| serde_json::json!({"speed": s, "beaten_at": b}))
+        .collect();
+    std::fs::write(
+        dir.join("summary.json"),
+        serde_json::json!({"success": success, "generations_run": run, "levels": levels})
+            .to_string(),
+    )
+    .unwrap();
+    let mut csv = String::from(
+        "generation,level,level_speed,damage_dealt_mean,damage_received_mean,time_alive_mean\n",
+    );
+    for g in 0..=run {
+        csv.push_str(&format!(
+            "{g},0,0,{},{},{}\n",
+            g as f64 + seed as f64,
+            -(g as f64),
+            10.0 * g as f64
+        ));
+    }
+    std::fs::write(dir.join("generations.csv"), csv).unwrap();
+    std::fs::write(
+        dir.join("parents/scores.csv"),
+        format!(
+            "parent,damage_dealt,damage_received,time_alive\n0,{seed},-10,300\n1,5,-{seed},400\n"
+        ),
+    )
+    .unwrap();
+}
+
+/// Condition A beats level 0 early, condition B late or never (see the expected tables below).
+fn hand_made(root: &Path) {
+    let n = None;
+    let a: [[Option<u32>; 3]; 6] = [
+        [Some(10), Some(40), Some(100)],
+        [Some(12), Some(45), n],
+        [Some(14), Some(50), n],
+        [Some(16), Some(55), n],
+        [Some(18), Some(60), n],
+        [Some(20), n, n],
+    ];
+    let b: [[Option<u32>; 3]; 6] = [
+        [Some(30), Some(70), n],
+        [Some(32), Some(80), n],
+        [Some(34), Some(90), n],
+        [n, n, n],
+        [n, n, n],
+        [Some(40), n, n],
+    ];
+    for (k, r) in a.iter().enumerate() {
+        fake_run(root, "a", "A", k as u64 + 1, r, 200);
+    }
+    for (k, r) in b.iter().enumerate() {
+        fake_run(root, "b", "B", k as u64 + 1, r, 200);
+    }
+}
+
+#[test]
+fn level_beaten_curves_and_generations_per_level_from_run_folders() {
+    let root = scratch("curves");
+    hand_made(&root);
+    // No experiment.ron: the conditions are found by looking.
+    let an = analyse(&root).unwrap();
+    assert_eq!(an.conditions.len(), 2);
+    let a = &an.conditions[0];
+    assert_eq!((a.name.as_str(), a.runs.len(), a.successes()), ("A", 6, 1));
+    let curve = a.beaten_curve(0, 200);
+    assert_eq!(curve.len(), 201);
+    assert_eq!(
+        (curve[9], curve[10], curve[13], curve[20], curve[200]),
+        (0, 1, 2, 6, 6)
+    );
+    let b = &an.conditions[1];
+    let curve = b.beaten_curve(0, 200);
+    assert_eq!((curve[29], curve[30], curve[40], curve[200]), (0, 1, 4, 4));
+    assert_eq!(b.beaten_curve(2, 200)[200], 0);
+    // Generations at each level: a success ends at its last level; a run that did not finish
+    // spends the rest of the cap at the level it did not beat.
+    let s = |beaten: Vec<Option<u32>>, run| RunSummary {
+        success: beaten.iter().all(|b| b.is_some()),
+        generations_run: run,
+        beaten_at: beaten,
+    };
+    assert_eq!(
+        generations_at_levels(&s(vec![Some(10), Some(40), Some(100)], 100)),
+        vec![10, 30, 60]
+    );
+    assert_eq!(
+        generations_at_levels(&s(vec![Some(12), Some(45), None], 200)),
+        vec![12, 33, 155]
+    );
+    assert_eq!(
+        generations_at_levels(&s(vec![None, None, None], 200)),
+        vec![200, 0, 0]
+    );
+    // Objective means: condition A's damage dealt mean at generation 0 is the mean of the seeds.
+    let m = a.objective_means(0);
+    assert_eq!(m[0], (0, 3.5, 6));
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn median_tests_of_hand_made_run_folders() {
+    let root = scratch("median");
+    hand_made(&root);
+    let an = analyse(&root).unwrap();
+    let t = pair_tests(&an, 0, 1);
+    assert_eq!(t.levels.len(), 3);
+    // Level 0: pooled 10..20, 30, 32, 34, 40, never, never: median (20 + 30) / 2 = 25; every A
+    // run is below, every B run above: chi^2(1, 12) = 12, p = erfc(sqrt(6)), phi = 1.
+    let l0 = &t.levels[0];
+    assert_eq!(l0.median, 25.0);
+    assert_eq!(l0.table.cells, [[0, 6], [6, 0]]);
+    let c = l0.test.as_ref().unwrap();
+    assert!(close(c.chi2, 12.0, 1e-12));
+    assert!(close(c.p, 0.0005320055051392503, 1e-12));
+    assert!(close(c.phi, 1.0, 1e-12));
+    assert_eq!(c.effect, "large");
+    // Level 1: pooled 40, 45, 50, 55, 60, 70, 80, 90 and 4 never: median 75.
+    let l1 = &t.levels[1];
+    assert_eq!(l1.median, 75.0);
+    assert_eq!(l1.table.cells, [[1, 5], [5, 1]]);
+    let c = l1.test.as_ref().unwrap();
+    assert!(close(c.chi2, 16.0 / 3.0, 1e-12));
+    assert!(close(c.p, 0.020921335337794028, 1e-12));
+    assert!(close(c.phi, 2.0 / 3.0, 1e-12));
+    // Level 2: 11 of 12 never beat it.
+    assert!(
+        t.levels[2]
+            .test
+            .as_ref()
+            .unwrap_err()
+            .contains("could not calculate")
+    );
+    // End: finished 1 of 6 vs 0 of 6: chi^2 = 12 * 36 / (6 * 6 * 1 * 11).
+    assert_eq!(t.end.table.cells, [[1, 5], [0, 6]]);
+    let c = t.end.test.as_ref().unwrap();
+    assert!(close(c.chi2, 12.0 / 11.0, 1e-12));
+    assert!(close(c.p, 0.29626987148428635, 1e-12));
+    assert_eq!(c.effect, "medium");
+    // The Markdown table says the same.
+    let md = report::markdown(&an);
+    assert!(
+        md.contains(
+            "| speed 0 | 25 | 0 / 6 | 6 / 0 | chi^2(1, 12) = 12.000 | 0.0005 | 1.000 | large |"
+        ),
+        "{md}"
+    );
+    assert!(md.contains("| speed 0.8 |"), "{md}");
+    assert!(
+        md.contains("could not calculate: 11 of 12 runs never beat the level"),
+        "{md}"
+    );
+    assert!(md.contains("| End | | finished 1 / not 5 | finished 0 / not 6 | chi^2(1, 12) = 1.091 | 0.2963 | 0.302 | medium |"), "{md}");
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn report_refuses_a_folder_without_runs() {
+    let root = scratch("empty");
+    let err = analyse(&root).unwrap_err();
+    assert!(err.0.contains("no runs found"), "{err}");
+    let err = analyse(&root.join("missing")).unwrap_err();
+    assert!(err.0.contains("is not a folder"), "{err}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// A tiny real experiment
+
+fn tiny_config(dir: &Path, stem: &str, name: &str, teams: &str, selection: &str) -> PathBuf {
+    let p = dir.join(format!("{stem}.ron"));
+    std::fs::write(
+        &p,
+        format!(
+            "(name: \"{name}\", seed: 1, generations: 3, population: 8, teams: {teams}, selection: {selection}, levels: [0.0, 0.4], battle: (steps: 60))"
+        ),
+    )
+    .unwrap();
+    p
+}
+
+/// Decodes a PNG into (width, height, number of distinct RGB colours).
+fn png_colours(path: &Path) -> (u32, u32, usize) {
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = dec.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let bpp = info.color_type.samples();
+    let colours: std::collections::HashSet<[u8; 3]> = buf[..info.buffer_size()]
+        .chunks_exact(bpp)
+        .map(|p| [p[0], p[1], p[2]])
+        .collect();
+    (info.width, info.height, colours.len())
+}
+
+#[test]
+fn a_report_builds_from_a_tiny_real_experiment_and_reruns_skip_and_resume() {
+    let root = scratch("tiny");
+    let cfgs = vec![
+        tiny_config(
+            &root,
+            "homo-z",
+            "Homo Z",
+            "homogeneous",
+            "z_scores(weights: [2.0, 1.0, 0.5])",
+        ),
+        tiny_config(
+            &root,
+            "hetero-nsga2",
+            "Hetero NSGA2",
+            "heterogeneous",
+            "nsga2",
+        ),
+    ];
+    let exp = root.join("exp");
+    // One run is stopped after its first generation before the experiment starts: the
+    // experiment must resume it, and it must end exactly as an uninterrupted run does.
+    let mut stopped = RunConfig::load(&cfgs[1]).unwrap();
+    stopped.seed = 2;
+    let stopped_dir = exp.join("hetero-nsga2/seed-2");
+    let o = start(
+        &stopped,
+        &stopped_dir,
+        &RunOptions {
+            parallel: false,
+            progress: false,
+            stop_after: Some(1),
+        },
+    )
+    .unwrap();
+    assert!(!o.finished);
+    let opts = ExperimentOptions {
+        runs: 2,
+        jobs: 2,
+        generations: None,
+        progress: false,
+    };
+    let out = run_experiment(&cfgs, &exp, &opts).unwrap();
+    assert_eq!(out.runs.len(), 4);
+    let status = |c: usize, seed: u64| {
+        out.runs
+            .iter()
+            .find(|r| r.condition == c && r.seed == seed)
+            .unwrap()
+            .status
+            .clone()
+    };
+    assert_eq!(status(0, 1), RunStatus::Started);
+    assert_eq!(status(1, 2), RunStatus::Resumed);
+    for r in &out.runs {
+        assert!(r.dir.join("summary.json").exists(), "{}", r.dir.display());
+        assert_eq!(r.generations, Some(3));
+    }
+    // The resumed run equals an uninterrupted one.
+    let fresh = root.join("fresh");
+    start(&stopped, &fresh, &RunOptions::default()).unwrap();
+    assert_eq!(
+        std::fs::read_to_string(fresh.join("generations.csv")).unwrap(),
+        std::fs::read_to_string(stopped_dir.join("generations.csv")).unwrap()
+    );
+    // experiment.ron lists the conditions and runs.
+    let index = Experiment::load(&exp).unwrap();
+    assert_eq!(index.conditions.len(), 2);
+    assert_eq!(index.conditions[0].folder, "homo-z");
+    assert_eq!(index.conditions[0].name, "Homo Z");
+    assert_eq!(
+        index.conditions[1].runs,
+        vec!["hetero-nsga2/seed-1", "hetero-nsga2/seed-2"]
+    );
+    // Rerunning skips every finished run.
+    let again = run_experiment(&cfgs, &exp, &opts).unwrap();
+    assert!(again.runs.iter().all(|r| r.status == RunStatus::Skipped));
+    // A different generation cap on the same folder is refused, naming the folder.
+    let err = run_experiment(
+        &cfgs,
+        &exp,
+        &ExperimentOptions {
+            generations: Some(5),
+            ..opts.clone()
+        },
+    )
+    .unwrap_err();
+    assert!(
+        err.0.contains("seed-1") && err.0.contains("generation cap"),
+        "{err}"
+    );
+
+    // The report, through the binary.
+    let run = Command::new(env!("CARGO_BIN_EXE_mmevo"))
+        .args(["report", exp.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let rep = exp.join("report");
+    let md = std::fs::read_to_string(rep.join("report.md")).unwrap();
+    assert!(md.contains("## Success counts"), "{md}");
+    assert!(md.contains("| Homo Z | homo-z | 2 |"), "{md}");
+    assert!(md.contains("### Homo Z vs Hetero NSGA2"), "{md}");
+    assert!(md.contains("| End |"), "{md}");
+    for name in ["beaten", "speeds", "objectives", "pareto"] {
+        assert!(
+            md.contains(&format!("]({name}.png)")),
+            "{name} not embedded"
+        );
+        let svg = std::fs::read_to_string(rep.join(format!("{name}.svg"))).unwrap();
+        assert!(
+            svg.starts_with("<svg") && svg.contains("<text"),
+            "{name}.svg"
+        );
+        let (w, h, colours) = png_colours(&rep.join(format!("{name}.png")));
+        assert!(w >= 600 && h >= 300, "{name}.png is {w}x{h}");
+        // Lines, text (anti-aliased glyphs) and fills: far more than a blank or one-colour image.
+        assert!(colours > 20, "{name}.png has {colours} colours");
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}
