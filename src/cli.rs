@@ -132,6 +132,9 @@ pub struct RunArgs {
     /// Continue the stopped run in this folder.
     #[arg(long, value_name = "DIR")]
     pub resume: Option<PathBuf>,
+    /// Episodes per world (default 4096); changes no result, only speed and memory.
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    pub world_episodes: usize,
     /// Stop after this many generations of this session, leaving a resumable run.
     #[arg(long, value_name = "N")]
     pub stop_after: Option<u32>,
@@ -277,6 +280,7 @@ fn run(a: RunArgs) -> Result<(), UserError> {
         parallel: threads > 1,
         progress: !a.quiet,
         stop_after: a.stop_after,
+        world_episodes: a.world_episodes,
     };
     let outcome = if let Some(dir) = &a.resume {
         if a.seed.is_some() || a.generations.is_some() || a.out.is_some() {

@@ -4,7 +4,8 @@
 use crate::config::{Credit, RunConfig, Teams};
 use crate::genome::Genome;
 use mmevo_systems::{
-    CompiledNetwork, EpisodeOutcome, EpisodeSpec, FieldError, N_INPUTS, Task, run_batch,
+    CompiledNetwork, EpisodeOutcome, EpisodeSpec, FieldError, MAX_WORLD_EPISODES, N_INPUTS, Task,
+    run_batch_in_worlds,
 };
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -113,12 +114,30 @@ fn trial_scores(task: Task, credit: Credit, out: &EpisodeOutcome, slot: usize) -
 }
 
 /// Plays every team of every evaluation in one batch and averages each individual's scores.
+/// How a generation's batch is played: on one thread or many, and how many episodes one world
+/// holds. Neither changes any result (tested); `true`/`false` mean parallel or not with the
+/// default world size.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Execution {
+    pub parallel: bool,
+    pub world_episodes: usize,
+}
+
+impl From<bool> for Execution {
+    fn from(parallel: bool) -> Self {
+        Execution {
+            parallel,
+            world_episodes: MAX_WORLD_EPISODES,
+        }
+    }
+}
+
 pub fn evaluate(
     cfg: &RunConfig,
     genomes: &[&Genome],
     level_speed: f32,
     generation: u32,
-    parallel: bool,
+    exec: impl Into<Execution>,
 ) -> Result<Evaluation, FieldError> {
     let n = genomes.len();
     let nets: Vec<CompiledNetwork> = genomes
@@ -139,7 +158,14 @@ pub fn evaluate(
             });
         }
     }
-    let (outs, stats) = run_batch(&cfg.battle, Arc::new(nets), &specs, parallel)?;
+    let exec = exec.into();
+    let (outs, stats) = run_batch_in_worlds(
+        &cfg.battle,
+        Arc::new(nets),
+        &specs,
+        exec.parallel,
+        exec.world_episodes,
+    )?;
     let n_obj = cfg.objectives().len();
     let mut sums = vec![vec![0.0f64; n_obj]; n];
     let mut counts = vec![0u32; n];

@@ -396,7 +396,7 @@ impl RunState {
     /// Generation 0: the Feature Selective population, evaluated at the first level.
     pub fn initial(
         cfg: &RunConfig,
-        parallel: bool,
+        parallel: impl Into<crate::evaluate::Execution>,
     ) -> Result<(RunState, GenerationReport), FieldError> {
         let objectives = cfg.objectives();
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(derive_seed(cfg.seed, 0, INIT_STREAM));
@@ -414,7 +414,7 @@ impl RunState {
             })
             .collect();
         let refs: Vec<&Genome> = genomes.iter().collect();
-        let ev = evaluate(cfg, &refs, cfg.levels[0], 0, parallel)?;
+        let ev = evaluate(cfg, &refs, cfg.levels[0], 0, parallel.into())?;
         let mut parents: Vec<Individual> = genomes
             .into_iter()
             .zip(ev.scores)
@@ -471,8 +471,9 @@ impl RunState {
     pub fn step(
         &mut self,
         cfg: &RunConfig,
-        parallel: bool,
+        parallel: impl Into<crate::evaluate::Execution>,
     ) -> Result<GenerationReport, FieldError> {
+        let parallel: crate::evaluate::Execution = parallel.into();
         let g = self.generation + 1;
         let n_obj = self.goals.goals.len();
         let n = self.parents.len();

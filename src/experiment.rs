@@ -300,7 +300,7 @@ pub fn run_experiment(
         let pb = indicatif::ProgressBar::new(total as u64);
         pb.set_style(
             indicatif::ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:30}] runs {pos}/{len} (eta {eta}) {msg}",
+                "{elapsed_precise} [{bar:30}] runs {pos}/{len} (eta {eta}) {wide_msg}",
             )
             .expect("a valid template")
             .progress_chars("=> "),
@@ -314,7 +314,7 @@ pub fn run_experiment(
     let run_opts = RunOptions {
         parallel: false,
         progress: false,
-        stop_after: None,
+        ..RunOptions::default()
     };
     std::thread::scope(|s| {
         for _ in 0..workers {

@@ -547,6 +547,12 @@ impl Figure for BeatenFigure<'_> {
                 .map_err(pe)?;
             chart
                 .configure_mesh()
+                .light_line_style(LIGHT)
+                .bold_line_style(BOLD)
+                .x_labels(6)
+                .y_labels((y_max as usize + 1).min(11))
+                .x_label_formatter(&tick)
+                .y_label_formatter(&|v| format!("{v:.0}"))
                 .x_desc("generation")
                 .y_desc("runs")
                 .label_style((FONT, 12))
@@ -591,15 +597,46 @@ impl Figure for BeatenFigure<'_> {
     }
 }
 
-/// The colour of level `l` of `n`: light to dark.
+/// The colour of level `l` of `n`: a discrete viridis ramp, light (slow) to dark (fast).
 fn level_colour(l: usize, n: usize) -> RGBColor {
-    let t = if n <= 1 {
-        1.0
+    const RAMP: [RGBColor; 6] = [
+        RGBColor(253, 231, 37),
+        RGBColor(122, 209, 81),
+        RGBColor(34, 168, 132),
+        RGBColor(42, 120, 142),
+        RGBColor(65, 68, 135),
+        RGBColor(68, 1, 84),
+    ];
+    if n <= RAMP.len() {
+        // Spread the used colours over the whole ramp.
+        let k = if n <= 1 {
+            0
+        } else {
+            l * (RAMP.len() - 1) / (n - 1)
+        };
+        return RAMP[k.min(RAMP.len() - 1)];
+    }
+    let t = l as f64 / (n - 1) as f64 * (RAMP.len() - 1) as f64;
+    let (i, f) = (t.floor() as usize, t.fract());
+    let (a, b) = (RAMP[i.min(5)], RAMP[(i + 1).min(5)]);
+    let lerp = |x: u8, y: u8| (x as f64 + (y as f64 - x as f64) * f).round() as u8;
+    RGBColor(lerp(a.0, b.0), lerp(a.1, b.1), lerp(a.2, b.2))
+}
+
+/// Mesh lines: faint minor, light major.
+const LIGHT: RGBColor = RGBColor(246, 246, 246);
+const BOLD: RGBColor = RGBColor(222, 222, 222);
+
+/// An axis label with no more decimals than the tick spacing needs.
+fn tick(v: &f64) -> String {
+    let a = v.abs();
+    if a >= 100.0 || v.fract().abs() < 1e-9 {
+        format!("{v:.0}")
+    } else if a >= 1.0 {
+        format!("{v:.1}")
     } else {
-        l as f64 / (n - 1) as f64
-    };
-    let lerp = |a: f64, b: f64| (a + (b - a) * t).round() as u8;
-    RGBColor(lerp(253.0, 8.0), lerp(219.0, 48.0), lerp(120.0, 107.0))
+        format!("{v:.2}")
+    }
 }
 
 /// Figure: generations spent at each speed, one stacked bar per run (Figures 5 and 6).
@@ -619,6 +656,20 @@ impl Figure for SpeedsFigure<'_> {
         )?;
         let cap = an.cap() as f64;
         let n_levels = an.n_levels();
+        let (w, _) = area.dim_in_pixel();
+        let (area, legend) = area.split_horizontally(w.saturating_sub(130));
+        for l in 0..n_levels {
+            let y = 40 + 22 * l as i32;
+            legend
+                .draw(&Rectangle::new(
+                    [(8, y - 7), (24, y + 7)],
+                    level_colour(l, n_levels).filled(),
+                ))
+                .map_err(pe)?;
+            legend
+                .draw(&Text::new(an.level_label(l), (30, y - 7), (FONT, 13)))
+                .map_err(pe)?;
+        }
         for (i, panel) in panels(&area, an.conditions.len(), 1).iter().enumerate() {
             let c = &an.conditions[i];
             let runs = c.ended();
@@ -650,8 +701,12 @@ impl Figure for SpeedsFigure<'_> {
             chart
                 .configure_mesh()
                 .disable_x_mesh()
+                .light_line_style(LIGHT)
+                .bold_line_style(BOLD)
                 .x_labels(4 * n + 1)
+                .y_labels(6)
                 .x_label_formatter(&fmt)
+                .y_label_formatter(&tick)
                 .x_desc("run (seed)")
                 .y_desc("generations")
                 .label_style((FONT, 11))
@@ -677,22 +732,7 @@ impl Figure for SpeedsFigure<'_> {
                         })
                     })
                     .collect();
-                let s = chart.draw_series(bars).map_err(pe)?;
-                if i == 0 {
-                    s.label(an.level_label(l)).legend(move |(x, y)| {
-                        Rectangle::new([(x, y - 6), (x + 14, y + 6)], col.filled())
-                    });
-                }
-            }
-            if i == 0 {
-                chart
-                    .configure_series_labels()
-                    .position(SeriesLabelPosition::UpperRight)
-                    .label_font((FONT, 12))
-                    .background_style(WHITE.mix(0.85))
-                    .border_style(BLACK)
-                    .draw()
-                    .map_err(pe)?;
+                chart.draw_series(bars).map_err(pe)?;
             }
         }
         Ok(())
@@ -739,6 +779,12 @@ impl Figure for ObjectivesFigure<'_> {
                 .map_err(pe)?;
             chart
                 .configure_mesh()
+                .light_line_style(LIGHT)
+                .bold_line_style(BOLD)
+                .x_labels(6)
+                .y_labels(8)
+                .x_label_formatter(&tick)
+                .y_label_formatter(&tick)
                 .x_desc("generation")
                 .y_desc("mean")
                 .label_style((FONT, 12))
@@ -841,6 +887,12 @@ impl Figure for ParetoFigure<'_> {
                 .map_err(pe)?;
             chart
                 .configure_mesh()
+                .light_line_style(LIGHT)
+                .bold_line_style(BOLD)
+                .x_labels(6)
+                .y_labels(8)
+                .x_label_formatter(&tick)
+                .y_label_formatter(&tick)
                 .x_desc(objs[a].clone())
                 .y_desc(objs[b].clone())
                 .label_style((FONT, 12))
@@ -1034,7 +1086,7 @@ pub fn markdown(an: &Analysis) -> String {
     for c in &an.conditions {
         let _ = write!(s, "| {} |", c.name);
         for l in 0..n_levels {
-            if l < c.levels.len() {
+            if l < c.levels.len() && !c.ended().is_empty() {
                 let beaten = c.times(l).iter().filter(|t| t.is_finite()).count();
                 let _ = write!(s, " {beaten} of {} |", c.ended().len());
             } else {
@@ -1050,7 +1102,7 @@ pub fn markdown(an: &Analysis) -> String {
             c.unfinished()
                 .into_iter()
                 .map(|r| r.folder.clone())
-                .chain(c.missing.iter().map(|m| format!("{m} (missing)")))
+                .chain(c.missing.iter().map(|m| format!("{m} (not started)")))
         })
         .collect();
     if !unfinished.is_empty() {

@@ -187,9 +187,22 @@ fn file_len(path: &Path) -> u64 {
 #[derive(Clone, Debug, Default)]
 pub struct RunOptions {
     pub parallel: bool,
+    /// Episodes per world (0: the default). Changes no result.
+    pub world_episodes: usize,
     pub progress: bool,
     /// Stop (resumably) after this many generations of this session.
     pub stop_after: Option<u32>,
+}
+
+impl RunOptions {
+    /// How each generation's batch is played.
+    pub fn execution(&self) -> crate::evaluate::Execution {
+        let mut e = crate::evaluate::Execution::from(self.parallel);
+        if self.world_episodes > 0 {
+            e.world_episodes = self.world_episodes;
+        }
+        e
+    }
 }
 
 /// The result of driving a run.
@@ -243,7 +256,7 @@ pub fn start(cfg: &RunConfig, dir: &Path, opts: &RunOptions) -> Result<RunOutcom
     write_atomic(&goals_path, GOALS_HEADER.as_bytes()).map_err(|e| io_err(&goals_path, e))?;
     let t = Instant::now();
     let (state, rep) =
-        RunState::initial(cfg, opts.parallel).map_err(|e| UserError(e.to_string()))?;
+        RunState::initial(cfg, opts.execution()).map_err(|e| UserError(e.to_string()))?;
     record(cfg, dir, &state, &rep, 0, t.elapsed().as_secs_f64())?;
     drive(cfg, dir, state, opts)
 }
@@ -381,7 +394,7 @@ fn drive(
         let level = st.goals.level;
         let t = Instant::now();
         let rep = st
-            .step(cfg, opts.parallel)
+            .step(cfg, opts.execution())
             .map_err(|e| UserError(e.to_string()))?;
         let secs = t.elapsed().as_secs_f64();
         record(cfg, dir, &st, &rep, level, secs)?;

@@ -211,3 +211,35 @@ fn memory_stays_flat_over_a_thousand_generation_run() {
     );
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn runs_are_byte_identical_whatever_the_number_of_episodes_per_world() {
+    use mmevo::run::{RunOptions, start};
+    mmevo::world::init_threads(2);
+    let cfg: mmevo::config::RunConfig = ron::from_str(
+        "(seed: 6, generations: 3, population: 12, teams: heterogeneous, selection: nsga2, battle: (steps: 100))",
+    )
+    .unwrap();
+    let mut folders = Vec::new();
+    for (i, world_episodes) in [0, 1, 5].into_iter().enumerate() {
+        let d = tmp(&format!("worlds-{i}"));
+        start(
+            &cfg,
+            &d,
+            &RunOptions {
+                parallel: i % 2 == 0,
+                world_episodes,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        folders.push(d);
+    }
+    let a = files(&folders[0]);
+    for d in &folders[1..] {
+        assert_eq!(a, files(d), "{}", d.display());
+    }
+    for d in folders {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
