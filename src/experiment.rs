@@ -379,7 +379,7 @@ pub fn run_experiment(
         }
     });
     pb.set_position(total as u64);
-    pb.finish_with_message("done");
+    pb.finish_and_clear();
 
     let runs = jobs
         .iter()

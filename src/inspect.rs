@@ -203,12 +203,18 @@ pub fn dot(g: &Genome, all_inputs: bool) -> String {
     let used: std::collections::HashSet<u32> =
         g.links.iter().flat_map(|l| [l.source, l.target]).collect();
     let mut s = String::from(
-        "digraph genome {\n  rankdir=LR;\n  node [fontname=\"DejaVu Sans\", fontsize=10];\n  edge [fontname=\"DejaVu Sans\", fontsize=8];\n",
+        "digraph genome {\n  rankdir=LR;\n  fontname=\"DejaVu Sans\";\n  node [fontname=\"DejaVu Sans\", fontsize=10];\n  edge [fontname=\"DejaVu Sans\", fontsize=8];\n",
     );
     let group = |kind: NodeKind, name: &str, attrs: &str, s: &mut String| {
+        // Inputs and outputs each in one column; hidden nodes free to chain.
+        let rank = if kind == NodeKind::Hidden {
+            ""
+        } else {
+            "\n    rank=same;"
+        };
         let _ = writeln!(
             s,
-            "  subgraph cluster_{name} {{\n    label=\"{name}\";\n    color=lightgrey;\n    rank=same;"
+            "  subgraph cluster_{name} {{\n    label=\"{name}\";\n    color=lightgrey;{rank}"
         );
         for (p, n) in g.nodes.iter().enumerate() {
             if n.kind != kind || (kind == NodeKind::Input && !all_inputs && !used.contains(&n.id)) {
@@ -218,7 +224,10 @@ pub fn dot(g: &Genome, all_inputs: bool) -> String {
                 s,
                 "    n{} [label=\"{}\"{attrs}];",
                 n.id,
-                dot_escape(&format!("{} [{}]", node_label(g, &roles, p), n.id))
+                dot_escape(&match n.kind {
+                    NodeKind::Hidden => format!("hidden [{}]", n.id),
+                    _ => format!("{} [{}]", node_label(g, &roles, p), n.id),
+                })
             );
         }
         s.push_str("  }\n");

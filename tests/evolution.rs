@@ -1,6 +1,9 @@
 //! Evolution end to end: z-scores, goals and levels on hand-made sequences, teams, determinism
 //! across thread counts, resume after a stop.
 
+mod common;
+use common::{files, tmp};
+
 use mmevo::config::{RunConfig, Selection, Teams};
 use mmevo::evaluate::evaluate;
 use mmevo::evolve::{GoalState, z_fitness};
@@ -8,7 +11,6 @@ use mmevo::genome::{Genome, Innovations};
 use mmevo::run::{RunOptions, resume, start};
 use mmevo::world::{BattleConfig, N_INPUTS, Task, init_threads};
 use rand::SeedableRng;
-use std::path::Path;
 
 fn small(teams: Teams, selection: Selection) -> RunConfig {
     let text = format!(
@@ -101,32 +103,6 @@ fn every_heterogeneous_individual_plays_exactly_three_teams() {
     let ev = evaluate(&cfg, &refs, 0.0, 1, true).unwrap();
     assert_eq!(ev.trials, vec![3; 8]);
     assert_eq!(ev.episodes, 3 * 8);
-}
-
-fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut out = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                let name = p.strip_prefix(dir).unwrap().display().to_string();
-                if name != "timing.csv" {
-                    out.push((name, std::fs::read(&p).unwrap()));
-                }
-            }
-        }
-    }
-    out.sort();
-    out
-}
-
-fn tmp(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("mmevo-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
 }
 
 #[test]

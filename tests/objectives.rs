@@ -3,6 +3,9 @@
 //! hand-made networks, subpopulations by role, and whole runs with these features on
 //! (determinism across thread counts, resume after a stop).
 
+mod common;
+use common::{files, tmp};
+
 use mmevo::config::{Diversity, DiversityDistance, GoalRaise, RunConfig, Selection, Teams, Tug};
 use mmevo::diversity::{pool_diversity, syllabus};
 use mmevo::evaluate::{evaluate, make_teams};
@@ -11,7 +14,7 @@ use mmevo::genome::{Genome, Innovations, LinkGene, NodeGene};
 use mmevo::run::{RunOptions, resume, start};
 use mmevo::world::{BattleConfig, ModeDesc, N_INPUTS, NodeKind, Task, init_threads, math::tanh};
 use rand::{Rng, SeedableRng};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 fn cfg(text: &str) -> RunConfig {
     let cfg: RunConfig = ron::from_str(text).unwrap();
@@ -736,30 +739,4 @@ fn read_csv(path: &Path) -> Csv {
         header: split(lines.next().unwrap()),
         rows: lines.map(split).collect(),
     }
-}
-
-fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut out = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                let name = p.strip_prefix(dir).unwrap().display().to_string();
-                if name != "timing.csv" {
-                    out.push((name, std::fs::read(&p).unwrap()));
-                }
-            }
-        }
-    }
-    out.sort();
-    out
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("mmevo-obj-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
 }

@@ -1,6 +1,9 @@
 //! Reliability: runs are byte-identical across thread counts and processes, and a run killed
 //! with SIGKILL at random moments and resumed ends byte-identical to one never stopped.
 
+mod common;
+use common::{files, tmp};
+
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -8,33 +11,6 @@ use std::time::{Duration, Instant};
 
 fn bin() -> &'static str {
     env!("CARGO_BIN_EXE_mmevo")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("mmevo-rel-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-/// Every file of a run folder except the wall-clock timings.
-fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut out = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                let name = p.strip_prefix(dir).unwrap().display().to_string();
-                if name != "timing.csv" {
-                    out.push((name, std::fs::read(&p).unwrap()));
-                }
-            }
-        }
-    }
-    out.sort();
-    out
 }
 
 fn config(name: &str, text: &str) -> PathBuf {
@@ -191,7 +167,8 @@ fn killed_at_random_moments_and_resumed_a_run_is_byte_identical_to_an_uninterrup
 fn memory_stays_flat_over_a_thousand_generation_run() {
     let cfg = config(
         "long",
-        "(seed: 2, generations: 1000, population: 52, teams: heterogeneous, selection: nsga2, levels: [1.0])",
+        // A goal out of reach, so the run goes all the way to the cap.
+        "(seed: 2, generations: 1000, population: 52, teams: heterogeneous, selection: nsga2, levels: [1.0], battle: (goals: (damage_dealt: 1e6)))",
     );
     let out = tmp("long");
     run_to_end(&cfg, &out, 2);
