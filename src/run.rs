@@ -415,7 +415,7 @@ fn drive(
     })
 }
 
-/// The final outputs: summary, parents and the best genome of each objective.
+/// The final outputs: parents, the best genome of each objective, then the summary.
 fn finish(cfg: &RunConfig, dir: &Path, st: &RunState) -> Result<(), UserError> {
     let objs = cfg.objective_names();
     let levels: Vec<serde_json::Value> = cfg
@@ -436,9 +436,6 @@ fn finish(cfg: &RunConfig, dir: &Path, st: &RunState) -> Result<(), UserError> {
         "episodes": st.episodes_total,
         "monster_steps": st.monster_steps_total,
     });
-    let path = dir.join(SUMMARY_FILE);
-    let text = serde_json::to_string_pretty(&summary).expect("summary serialises") + "\n";
-    write_atomic(&path, text.as_bytes()).map_err(|e| io_err(&path, e))?;
     let pdir = dir.join("parents");
     std::fs::create_dir_all(&pdir).map_err(|e| io_err(&pdir, e))?;
     let mut scores = String::from("parent");
@@ -468,6 +465,11 @@ fn finish(cfg: &RunConfig, dir: &Path, st: &RunState) -> Result<(), UserError> {
         let path = dir.join(format!("best_{name}.ron"));
         write_atomic(&path, genome_ron(&best.genome).as_bytes()).map_err(|e| io_err(&path, e))?;
     }
+    // Last: summary.json marks the run as finished, so a run killed while writing the files
+    // above is resumed (and finishes them) rather than taken as done.
+    let path = dir.join(SUMMARY_FILE);
+    let text = serde_json::to_string_pretty(&summary).expect("summary serialises") + "\n";
+    write_atomic(&path, text.as_bytes()).map_err(|e| io_err(&path, e))?;
     Ok(())
 }
 

@@ -220,3 +220,91 @@ fn runs_are_byte_identical_whatever_the_number_of_episodes_per_world() {
         let _ = std::fs::remove_dir_all(d);
     }
 }
+
+#[test]
+fn a_killed_experiment_rerun_to_the_end_is_byte_identical_to_an_uninterrupted_one() {
+    let a = config(
+        "exp-a",
+        "(seed: 1, generations: 12, population: 16, teams: homogeneous, selection: nsga2, battle: (steps: 200))",
+    );
+    let b = config(
+        "exp-b",
+        "(seed: 1, generations: 12, population: 16, teams: heterogeneous, selection: z_scores(weights: [2.0, 1.0, 0.5]), battle: (steps: 200))",
+    );
+    let args = |out: &Path| -> Vec<String> {
+        vec![
+            "experiment".into(),
+            a.display().to_string(),
+            b.display().to_string(),
+            "--runs".into(),
+            "2".into(),
+            "--out".into(),
+            out.display().to_string(),
+            "--jobs".into(),
+            "2".into(),
+            "--quiet".into(),
+        ]
+    };
+    let whole = tmp("exp-whole");
+    assert!(
+        Command::new(bin())
+            .args(args(&whole))
+            .status()
+            .unwrap()
+            .success()
+    );
+    let parts = tmp("exp-parts");
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(5);
+    let mut kills = 0;
+    let started = Instant::now();
+    loop {
+        assert!(
+            started.elapsed() < Duration::from_secs(300),
+            "the experiment never finished"
+        );
+        let mut child = Command::new(bin())
+            .args(args(&parts))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(rng.random_range(20..300)));
+        match child.try_wait().unwrap() {
+            Some(status) => {
+                assert!(status.success(), "experiment failed: {status}");
+                break;
+            }
+            None => {
+                child.kill().unwrap();
+                child.wait().unwrap();
+                kills += 1;
+            }
+        }
+    }
+    assert!(kills >= 2, "only {kills} kills: too short to mean anything");
+    let (x, y) = (files(&whole), files(&parts));
+    let timing = |v: &Vec<(String, Vec<u8>)>| {
+        v.iter()
+            .filter(|f| !f.0.ends_with("timing.csv"))
+            .cloned()
+            .collect::<Vec<_>>()
+    };
+    let (x, y) = (timing(&x), timing(&y));
+    assert_eq!(
+        x.iter().map(|f| &f.0).collect::<Vec<_>>(),
+        y.iter().map(|f| &f.0).collect::<Vec<_>>()
+    );
+    let differ: Vec<&String> = x
+        .iter()
+        .zip(&y)
+        .filter(|(p, q)| p.1 != q.1)
+        .map(|(p, _)| &p.0)
+        .collect();
+    assert!(
+        differ.is_empty(),
+        "after {kills} kills these files differ: {differ:?}"
+    );
+    eprintln!("experiment killed {kills} times; rerun to a byte-identical result");
+    let _ = std::fs::remove_dir_all(&whole);
+    let _ = std::fs::remove_dir_all(&parts);
+}
