@@ -384,6 +384,8 @@ impl Figure for TrajectoryFigure<'_> {
             .configure_mesh()
             .light_line_style(RGBColor(240, 240, 240))
             .bold_line_style(RGBColor(215, 215, 215))
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&|v| format!("{v:.0}"))
             .x_desc("x")
             .y_desc("y")
             .label_style((FONT, 12))

@@ -517,18 +517,54 @@ fn title<DB: DrawingBackend>(
     Ok(rest)
 }
 
+/// A title, then a legend of the conditions' colours in one row; returns the area below.
+fn title_and_legend<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    text: &str,
+    an: &Analysis,
+    dots: bool,
+) -> Result<DrawingArea<DB, Shift>, String> {
+    let rest = title(root, text)?;
+    let (strip, rest) = rest.split_vertically(26);
+    let mut x = 60i32;
+    for (i, c) in an.conditions.iter().enumerate() {
+        let col = colour(i);
+        if dots {
+            strip
+                .draw(&Circle::new((x + 9, 12), 5, col.filled()))
+                .map_err(pe)?;
+        } else {
+            strip
+                .draw(&PathElement::new(
+                    vec![(x, 12), (x + 20, 12)],
+                    col.stroke_width(3),
+                ))
+                .map_err(pe)?;
+        }
+        let label = format!("{} ({} runs)", c.name, c.ended().len());
+        strip
+            .draw(&Text::new(label.clone(), (x + 26, 4), (FONT, 14)))
+            .map_err(pe)?;
+        let (w, _) = strip
+            .estimate_text_size(&label, &(FONT, 14).into_text_style(&strip))
+            .map_err(pe)?;
+        x += 26 + w as i32 + 30;
+    }
+    Ok(rest)
+}
+
 /// Figure: runs that beat each speed by generation (the source's Figures 3 and 4).
 pub struct BeatenFigure<'a>(pub &'a Analysis);
 
 impl Figure for BeatenFigure<'_> {
     fn size(&self) -> (u32, u32) {
         let rows = self.0.n_levels().div_ceil(3).max(1) as u32;
-        (1200, 36 + 300 * rows)
+        (1200, 62 + 300 * rows)
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
         let an = self.0;
-        let area = title(root, "Runs that beat each speed, by generation")?;
+        let area = title_and_legend(root, "Runs that beat each speed, by generation", an, false)?;
         let cap = an.cap();
         let y_max = an
             .conditions
@@ -573,23 +609,8 @@ impl Figure for BeatenFigure<'_> {
                 }
                 pts.push((cap as f64, *curve.last().unwrap_or(&0) as f64));
                 let col = colour(i);
-                let s = chart
-                    .draw_series(LineSeries::new(pts, col.stroke_width(2)))
-                    .map_err(pe)?;
-                if l == 0 {
-                    s.label(c.name.clone()).legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2))
-                    });
-                }
-            }
-            if l == 0 {
                 chart
-                    .configure_series_labels()
-                    .position(SeriesLabelPosition::LowerRight)
-                    .label_font((FONT, 12))
-                    .background_style(WHITE.mix(0.85))
-                    .border_style(BLACK)
-                    .draw()
+                    .draw_series(LineSeries::new(pts, col.stroke_width(2)))
                     .map_err(pe)?;
             }
         }
@@ -745,14 +766,16 @@ pub struct ObjectivesFigure<'a>(pub &'a Analysis);
 impl Figure for ObjectivesFigure<'_> {
     fn size(&self) -> (u32, u32) {
         let rows = self.0.shared_objectives().len().div_ceil(3).max(1) as u32;
-        (1200, 36 + 340 * rows)
+        (1200, 62 + 340 * rows)
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
         let an = self.0;
-        let area = title(
+        let area = title_and_legend(
             root,
             "Objective means over generations (mean over runs of the parents' mean)",
+            an,
+            false,
         )?;
         let objs = an.shared_objectives();
         let cap = an.cap() as f64;
@@ -795,24 +818,8 @@ impl Figure for ObjectivesFigure<'_> {
                     continue;
                 }
                 let col = colour(i);
-                let s = chart
-                    .draw_series(LineSeries::new(pts, col.stroke_width(2)))
-                    .map_err(pe)?;
-                if j == 0 {
-                    let name = an.conditions[i].name.clone();
-                    s.label(name).legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2))
-                    });
-                }
-            }
-            if j == 0 {
                 chart
-                    .configure_series_labels()
-                    .position(SeriesLabelPosition::LowerRight)
-                    .label_font((FONT, 12))
-                    .background_style(WHITE.mix(0.85))
-                    .border_style(BLACK)
-                    .draw()
+                    .draw_series(LineSeries::new(pts, col.stroke_width(2)))
                     .map_err(pe)?;
             }
         }
@@ -846,14 +853,16 @@ impl ParetoFigure<'_> {
 impl Figure for ParetoFigure<'_> {
     fn size(&self) -> (u32, u32) {
         let rows = self.pairs().len().div_ceil(3).max(1) as u32;
-        (1200, 36 + 380 * rows)
+        (1200, 62 + 380 * rows)
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
         let an = self.0;
-        let area = title(
+        let area = title_and_legend(
             root,
             "Final parents' scores (small: every final parent; large: each condition's non-dominated set)",
+            an,
+            true,
         )?;
         let objs = an.shared_objectives();
         let pairs = self.pairs();
@@ -909,26 +918,12 @@ impl Figure for ParetoFigure<'_> {
                             .map(|p| Circle::new((p[a], p[b]), 2, col.mix(0.35).filled())),
                     )
                     .map_err(pe)?;
-                let s = chart
+                chart
                     .draw_series(
                         front
                             .iter()
                             .map(|&f| Circle::new((pts[f][a], pts[f][b]), 4, col.filled())),
                     )
-                    .map_err(pe)?;
-                if k == 0 {
-                    s.label(an.conditions[i].name.clone())
-                        .legend(move |(x, y)| Circle::new((x + 6, y), 4, col.filled()));
-                }
-            }
-            if k == 0 {
-                chart
-                    .configure_series_labels()
-                    .position(SeriesLabelPosition::LowerLeft)
-                    .label_font((FONT, 12))
-                    .background_style(WHITE.mix(0.85))
-                    .border_style(BLACK)
-                    .draw()
                     .map_err(pe)?;
             }
         }
@@ -957,13 +952,18 @@ fn fmt_p(p: f64) -> String {
     }
 }
 
+/// Text safe inside a Markdown table cell.
+fn md(text: &str) -> String {
+    text.replace('|', "\\|")
+}
+
 fn cells(t: &stats::Table2x2, row: usize) -> String {
     format!("{} / {}", t.cells[row][0], t.cells[row][1])
 }
 
 /// The median-test table of a pair of conditions, as Markdown.
 pub fn pair_table(an: &Analysis, t: &PairTests) -> String {
-    let (a, b) = (&an.conditions[t.a].name, &an.conditions[t.b].name);
+    let (a, b) = (md(&an.conditions[t.a].name), md(&an.conditions[t.b].name));
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -1065,8 +1065,8 @@ pub fn markdown(an: &Analysis) -> String {
         let _ = writeln!(
             s,
             "| {} | {} | {} | {} | {} | {} | {} |",
-            c.name,
-            c.folder,
+            md(&c.name),
+            md(&c.folder),
             ended.len(),
             c.successes(),
             ended.len() - c.successes(),
@@ -1084,7 +1084,7 @@ pub fn markdown(an: &Analysis) -> String {
     }
     let _ = writeln!(s, "{head}\n{rule}");
     for c in &an.conditions {
-        let _ = write!(s, "| {} |", c.name);
+        let _ = write!(s, "| {} |", md(&c.name));
         for l in 0..n_levels {
             if l < c.levels.len() && !c.ended().is_empty() {
                 let beaten = c.times(l).iter().filter(|t| t.is_finite()).count();

@@ -196,7 +196,8 @@ mod tests {
     fn p_values_match_the_published_critical_values() {
         // Critical values of chi-squared with 1 dof (e.g. NIST/SEMATECH handbook table).
         for (x, p) in [(3.841, 0.05), (6.635, 0.01), (10.828, 0.001), (2.706, 0.10)] {
-            assert!((chi2_sf_1dof(x) - p).abs() < 1e-4 * p.max(0.01), "{x}");
+            // The table's statistics are rounded to 4 significant digits.
+            assert!((chi2_sf_1dof(x) - p).abs() < 5e-4 * p, "{x}");
         }
         assert_eq!(chi2_sf_1dof(0.0), 1.0);
     }

@@ -92,6 +92,23 @@ fn replay_draws_trajectories_as_png_and_svg() {
     assert_eq!(code, 0, "{err}");
     let text = std::fs::read_to_string(&svg).unwrap();
     assert!(text.starts_with("<svg") && text.contains("monster 3") && text.contains("prey"));
+    // Any saved genome plays with --genome.
+    let genome = run_dir().join("best_damage_received.ron");
+    let svg = scratch().join("genome.svg");
+    let (code, out, err) = mmevo(&[
+        "replay",
+        "--genome",
+        genome.to_str().unwrap(),
+        "--level",
+        "0.4",
+        "--out",
+        svg.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("600 steps") || out.contains("end all_dead"),
+        "{out}"
+    );
 }
 
 #[test]

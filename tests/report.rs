@@ -325,6 +325,7 @@ fn a_report_builds_from_a_tiny_real_experiment_and_reruns_skip_and_resume() {
             parallel: false,
             progress: false,
             stop_after: Some(1),
+            ..RunOptions::default()
         },
     )
     .unwrap();
@@ -416,5 +417,37 @@ fn a_report_builds_from_a_tiny_real_experiment_and_reruns_skip_and_resume() {
         // Lines, text (anti-aliased glyphs) and fills: far more than a blank or one-colour image.
         assert!(colours > 20, "{name}.png has {colours} colours");
     }
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn experiment_index_keeps_conditions_run_by_earlier_commands() {
+    let root = scratch("merge");
+    let a = tiny_config(&root, "a", "A", "homogeneous", "nsga2");
+    let b = tiny_config(&root, "b", "B", "homogeneous", "nsga2");
+    let exp = root.join("exp");
+    let opts = ExperimentOptions {
+        runs: 1,
+        jobs: 1,
+        generations: Some(1),
+        progress: false,
+    };
+    run_experiment(std::slice::from_ref(&a), &exp, &opts).unwrap();
+    run_experiment(
+        std::slice::from_ref(&b),
+        &exp,
+        &ExperimentOptions {
+            runs: 2,
+            ..opts.clone()
+        },
+    )
+    .unwrap();
+    let index = Experiment::load(&exp).unwrap();
+    let folders: Vec<&str> = index.conditions.iter().map(|c| c.folder.as_str()).collect();
+    assert_eq!(folders, ["a", "b"]);
+    assert_eq!(index.conditions[1].runs, ["b/seed-1", "b/seed-2"]);
+    let an = analyse(&exp).unwrap();
+    assert_eq!(an.conditions[0].ended().len(), 1);
+    assert_eq!(an.conditions[1].ended().len(), 2);
     let _ = std::fs::remove_dir_all(&root);
 }
