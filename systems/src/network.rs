@@ -499,6 +499,8 @@ impl<'a> NetCode<'a> {
         }
     }
 
+    // Out of line, so the preference path of the think loop stays as small as before.
+    #[inline(never)]
     fn softmax_mode(self, state: &[f32], rng: &mut impl rand::Rng) -> usize {
         let n_modes = self.0[2] as usize;
         if n_modes == 1 {
