@@ -18,6 +18,17 @@ pub struct Individual {
     pub mode_usage: Vec<u64>,
 }
 
+impl Individual {
+    /// A genome with its evaluation: (scores, mode usage).
+    pub fn scored((genome, (scores, mode_usage)): (Genome, (Vec<f64>, Vec<u64>))) -> Individual {
+        Individual {
+            genome,
+            scores,
+            mode_usage,
+        }
+    }
+}
+
 /// Goals, recency-weighted averages and levels (evolution.md, "Incremental evolution and goals").
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GoalState {
@@ -417,13 +428,8 @@ impl RunState {
         let ev = evaluate(cfg, &refs, cfg.levels[0], 0, parallel.into())?;
         let mut parents: Vec<Individual> = genomes
             .into_iter()
-            .zip(ev.scores)
-            .zip(ev.mode_usage)
-            .map(|((genome, scores), mode_usage)| Individual {
-                genome,
-                scores,
-                mode_usage,
-            })
+            .zip(ev.scores.into_iter().zip(ev.mode_usage))
+            .map(Individual::scored)
             .collect();
         set_diversity(cfg, &mut parents, objectives.len(), 0)?;
         let mut goals = GoalState::new(&objectives, cfg.levels.len());
@@ -504,26 +510,20 @@ impl RunState {
             pool = all
                 .into_iter()
                 .cloned()
-                .zip(ev.scores)
-                .zip(ev.mode_usage)
-                .map(|((genome, scores), mode_usage)| Individual {
-                    genome,
-                    scores,
-                    mode_usage,
-                })
+                .zip(ev.scores.into_iter().zip(ev.mode_usage))
+                .map(Individual::scored)
                 .collect();
         } else {
             let refs: Vec<&Genome> = children.iter().collect();
             let ev = evaluate(cfg, &refs, speed, g, parallel)?;
             report = (ev.episodes, ev.monster_steps, ev.non_finite_outputs);
             pool = std::mem::take(&mut self.parents);
-            pool.extend(children.into_iter().zip(ev.scores).zip(ev.mode_usage).map(
-                |((genome, scores), mode_usage)| Individual {
-                    genome,
-                    scores,
-                    mode_usage,
-                },
-            ));
+            pool.extend(
+                children
+                    .into_iter()
+                    .zip(ev.scores.into_iter().zip(ev.mode_usage))
+                    .map(Individual::scored),
+            );
             if cfg.teams == Teams::Subpopulations {
                 let mut slots: Vec<Option<Individual>> = pool.into_iter().map(Some).collect();
                 pool = order

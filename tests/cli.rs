@@ -1,19 +1,9 @@
 //! The binary as users meet it: bad input gives a clear message and exit code 2, never a panic.
 
-use std::path::PathBuf;
-use std::process::Command;
+mod common;
+use common::mmevo;
 
-fn mmevo(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_mmevo"))
-        .args(args)
-        .output()
-        .expect("run mmevo");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use std::path::PathBuf;
 
 fn write(name: &str, text: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("mmevo-cli-{}", std::process::id()));

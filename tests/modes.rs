@@ -3,6 +3,9 @@
 //! mode field, the restriction fed by a real evaluation, runs with new-mode mutation (determinism
 //! across thread counts, the modes columns of generations.csv), and the seed configurations.
 
+mod common;
+use common::{files, tmp};
+
 use mmevo::config::{RunConfig, Teams};
 use mmevo::evaluate::evaluate;
 use mmevo::evolve::RunState;
@@ -12,19 +15,13 @@ use mmevo::genome::{
 use mmevo::run::{RunOptions, read_checkpoint, start};
 use mmevo::world::*;
 use rand::SeedableRng;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 
 fn config(text: &str) -> RunConfig {
     let cfg: RunConfig = ron::from_str(text).unwrap();
     cfg.validate().unwrap();
     cfg
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("mmevo-modes-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
 }
 
 /// A two-mode genome whose monsters stand still (nothing feeds turn or thrust): each mode's
@@ -99,26 +96,6 @@ fn column(header: &[String], name: &str) -> usize {
         .iter()
         .position(|h| h == name)
         .unwrap_or_else(|| panic!("no column {name}"))
-}
-
-fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut out = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                let name = p.strip_prefix(dir).unwrap().display().to_string();
-                if name != "timing.csv" {
-                    out.push((name, std::fs::read(&p).unwrap()));
-                }
-            }
-        }
-    }
-    out.sort();
-    out
 }
 
 #[test]

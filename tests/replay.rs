@@ -2,21 +2,11 @@
 //! HTML, `mmevo inspect` with and without `--dot`, and bad input to the experiment commands
 //! (a clear message and exit code 2).
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
-use std::sync::OnceLock;
+mod common;
+use common::mmevo;
 
-fn mmevo(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_mmevo"))
-        .args(args)
-        .output()
-        .expect("run mmevo");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 
 fn scratch() -> PathBuf {
     let d = std::env::temp_dir().join(format!("mmevo-replay-{}", std::process::id()));

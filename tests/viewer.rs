@@ -4,6 +4,9 @@
 //! Chromium is the Debian package `chromium` (.ci/run installs it when missing). Without it the
 //! test is skipped with a printed reason, unless `CI` is set, where it fails.
 
+mod common;
+use common::mmevo;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -13,18 +16,6 @@ fn scratch(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-fn mmevo(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_mmevo"))
-        .args(args)
-        .output()
-        .expect("run mmevo");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
 }
 
 fn find_chromium() -> Option<String> {
