@@ -55,15 +55,8 @@ pub struct ReplayArgs {
     /// With --run: whose best genome (default: the run's first objective).
     #[arg(long, requires = "run")]
     pub objective: Option<String>,
-    /// fight or flight.
-    #[arg(long, default_value = "fight")]
-    pub task: Task,
-    /// The opponent's speed as a fraction of the monsters' (0 to 1).
-    #[arg(long, default_value_t = 1.0)]
-    pub level: f32,
-    /// The episode's seed.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
+    #[command(flatten)]
+    pub trial: TrialArgs,
     /// The picture: .html (a player), .png or .svg (trajectories), .gif (an animation).
     #[arg(long)]
     pub out: PathBuf,
@@ -155,6 +148,20 @@ pub struct ParetoArgs {
     pub select: Option<usize>,
 }
 
+/// The episode to play: task, opponent speed, seed.
+#[derive(Args, Debug, Clone, Copy)]
+pub struct TrialArgs {
+    /// fight or flight.
+    #[arg(long, default_value = "fight")]
+    pub task: Task,
+    /// The opponent's speed as a fraction of the monsters' (0 to 1).
+    #[arg(long, default_value_t = 1.0)]
+    pub level: f32,
+    /// The episode's seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
 #[derive(Args, Debug)]
 pub struct EpisodeArgs {
     /// A network description (RON).
@@ -166,15 +173,8 @@ pub struct EpisodeArgs {
     /// Use a random evolved-size network made from this seed.
     #[arg(long, value_name = "SEED", group = "brain")]
     pub random_network: Option<u64>,
-    /// fight or flight.
-    #[arg(long, default_value = "fight")]
-    pub task: Task,
-    /// The opponent's speed as a fraction of the monsters' (0 to 1).
-    #[arg(long, default_value_t = 1.0)]
-    pub level: f32,
-    /// The episode's seed.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
+    #[command(flatten)]
+    pub trial: TrialArgs,
     /// Write the trace as JSON here.
     #[arg(long)]
     pub trace: Option<PathBuf>,
@@ -388,7 +388,7 @@ pub fn evolved_size_network(
 
 fn episode(a: EpisodeArgs) -> Result<(), UserError> {
     let cfg = load_config(a.config.as_deref())?;
-    mmevo_systems::check_level_speed(a.level)
+    mmevo_systems::check_level_speed(a.trial.level)
         .map_err(|e| UserError(format!("--level: {}", e.message)))?;
     let net = match (&a.network, &a.genome, a.random_network) {
         (Some(p), _, _) => load_network(p)?,
@@ -407,10 +407,10 @@ fn episode(a: EpisodeArgs) -> Result<(), UserError> {
     };
     init_threads(1);
     let spec = EpisodeSpec {
-        task: a.task,
-        level_speed: a.level,
+        task: a.trial.task,
+        level_speed: a.trial.level,
         networks: [0; 4],
-        seed: a.seed,
+        seed: a.trial.seed,
         trace: a.trace.is_some(),
     };
     let (mut outs, _) = run_batch(&cfg, Arc::new(vec![net]), &[spec], false)
@@ -418,13 +418,13 @@ fn episode(a: EpisodeArgs) -> Result<(), UserError> {
     let out = outs.pop().expect("one outcome");
     println!(
         "task {}  level {}  seed {}  steps {}  end {}",
-        a.task.name(),
-        a.level,
-        a.seed,
+        a.trial.task.name(),
+        a.trial.level,
+        a.trial.seed,
         out.steps_run,
         out.end.name()
     );
-    for (spec, v) in a.task.objectives(&cfg).iter().zip(&out.objectives) {
+    for (spec, v) in a.trial.task.objectives(&cfg).iter().zip(&out.objectives) {
         println!("  {:<20} {:>9.3}   (goal {})", spec.name, v, spec.goal);
     }
     if let (Some(path), Some(trace)) = (&a.trace, &out.trace) {
@@ -599,9 +599,9 @@ fn replay(a: ReplayArgs) -> Result<(), UserError> {
         a.genome.as_deref(),
         a.run.as_deref(),
         a.objective.as_deref(),
-        a.task,
-        a.level,
-        a.seed,
+        a.trial.task,
+        a.trial.level,
+        a.trial.seed,
         &a.out,
     )?;
     let objs: Vec<String> = trace

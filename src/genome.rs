@@ -10,8 +10,8 @@
 //! gives the same genomes.
 
 use mmevo_systems::{
-    Arbitration, FieldError, LinkDesc, MAX_LINKS, MAX_MODES, MAX_NODES, MAX_WEIGHT, ModeDesc,
-    NetworkDesc, NodeDesc, NodeKind,
+    Arbitration, FieldError, LinkDesc, MAX_MODES, MAX_WEIGHT, ModeDesc, NetworkDesc, NodeDesc,
+    NodeKind,
 };
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
@@ -799,24 +799,7 @@ impl Genome {
     /// joining the same (source, target), modes naming output nodes, and that
     /// `to_desc().compile(n_inputs)` succeeds.
     pub fn validate(&self, n_inputs: usize) -> Result<(), FieldError> {
-        if self.nodes.len() > MAX_NODES {
-            return Err(FieldError::new(
-                "nodes",
-                format!(
-                    "{} nodes: at most {MAX_NODES} are allowed",
-                    self.nodes.len()
-                ),
-            ));
-        }
-        if self.links.len() > MAX_LINKS {
-            return Err(FieldError::new(
-                "links",
-                format!(
-                    "{} links: at most {MAX_LINKS} are allowed",
-                    self.links.len()
-                ),
-            ));
-        }
+        mmevo_systems::check_sizes(self.nodes.len(), self.links.len())?;
         let mut index: HashMap<u32, usize> = HashMap::with_capacity(self.nodes.len());
         let mut prev_rank = 0;
         for (i, n) in self.nodes.iter().enumerate() {
@@ -945,6 +928,7 @@ impl Genome {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use mmevo_systems::MAX_NODES;
     use mmevo_systems::math::tanh;
     use rand::SeedableRng;
     use rand_pcg::Pcg64Mcg;

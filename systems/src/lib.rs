@@ -29,7 +29,7 @@ pub use motion::move_body;
 pub use network::{
     Arbitration, CompiledMode, CompiledNetwork, DEFAULT_TEMPERATURE, LinkDesc, MAX_LINKS,
     MAX_MODES, MAX_NODES, MAX_WEIGHT, ModeDesc, NetCode, NetworkDesc, NodeDesc, NodeKind,
-    random_network,
+    check_sizes, random_network,
 };
 pub use opponents::{advance_swing, fighter_action, nearest_monster, prey_action, turn_towards};
 pub use table::{EndReason, EpisodeRow, EpisodeTable, MonsterView, OpponentView};

@@ -138,27 +138,27 @@ pub struct CompiledNetwork {
     reported: Vec<u32>,
 }
 
+/// Refuses networks larger than the engine accepts, naming `nodes` or `links`.
+pub fn check_sizes(nodes: usize, links: usize) -> Result<(), FieldError> {
+    if nodes > MAX_NODES {
+        return Err(FieldError::new(
+            "nodes",
+            format!("{nodes} nodes: at most {MAX_NODES} are allowed"),
+        ));
+    }
+    if links > MAX_LINKS {
+        return Err(FieldError::new(
+            "links",
+            format!("{links} links: at most {MAX_LINKS} are allowed"),
+        ));
+    }
+    Ok(())
+}
+
 impl NetworkDesc {
     /// Validates the description against a task's input count and compiles it.
     pub fn compile(&self, n_inputs: usize) -> Result<CompiledNetwork, FieldError> {
-        if self.nodes.len() > MAX_NODES {
-            return Err(FieldError::new(
-                "nodes",
-                format!(
-                    "{} nodes: at most {MAX_NODES} are allowed",
-                    self.nodes.len()
-                ),
-            ));
-        }
-        if self.links.len() > MAX_LINKS {
-            return Err(FieldError::new(
-                "links",
-                format!(
-                    "{} links: at most {MAX_LINKS} are allowed",
-                    self.links.len()
-                ),
-            ));
-        }
+        check_sizes(self.nodes.len(), self.links.len())?;
         let inputs = self
             .nodes
             .iter()
