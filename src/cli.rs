@@ -185,6 +185,14 @@ pub struct EpisodeArgs {
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {
+    /// Instead of the world alone, time whole generations of this run configuration: how much
+    /// of a generation's wall time is simulation and how much everything else (mutation,
+    /// compilation, building the world, selection, records, checkpoint).
+    #[arg(long, value_name = "CONFIG")]
+    pub generation: Option<PathBuf>,
+    /// With --generation: generations to time (after generation 0).
+    #[arg(long, default_value_t = 20, requires = "generation")]
+    pub generations: u32,
     #[arg(long, default_value_t = 10_000)]
     pub episodes: usize,
     #[arg(long, default_value_t = 600)]
@@ -445,7 +453,75 @@ pub fn peak_memory_bytes() -> Option<u64> {
     Some(kb * 1024)
 }
 
+/// `bench --generation`: a real run in a scratch folder, timed generation by generation.
+fn bench_generation(path: &Path, a: &BenchArgs) -> Result<(), UserError> {
+    let mut cfg = RunConfig::load(path)?;
+    cfg.generations = u32::MAX;
+    let threads = init_threads(a.threads);
+    let dir = std::env::temp_dir().join(format!("mmevo-bench-generation-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let opts = RunOptions {
+        parallel: threads > 1,
+        stop_after: Some(a.generations),
+        ..RunOptions::default()
+    };
+    let t = std::time::Instant::now();
+    let outcome = crate::run::start(&cfg, &dir, &opts);
+    let total = t.elapsed().as_secs_f64();
+    let timing = std::fs::read_to_string(dir.join(crate::run::TIMING_FILE));
+    let _ = std::fs::remove_dir_all(&dir);
+    outcome?;
+    let timing = timing.map_err(|e| UserError(format!("cannot read the timings: {e}")))?;
+    // Generation 0 (the first evaluation) is left out: it is not a generation of evolution.
+    // Wall time is the whole run's less generation 0, so records and checkpoints count.
+    let (mut first, mut sim, mut n) = (0.0f64, 0.0f64, 0u32);
+    for (i, line) in timing.lines().skip(1).enumerate() {
+        let cells: Vec<&str> = line.split(',').collect();
+        let cell = |k: usize| {
+            cells
+                .get(k)
+                .and_then(|c| c.parse::<f64>().ok())
+                .unwrap_or(0.0)
+        };
+        if i == 0 {
+            first = cell(1);
+        } else {
+            sim += cell(3);
+            n += 1;
+        }
+    }
+    let wall = (total - first).max(0.0);
+    let other = (wall - sim).max(0.0);
+    let share = if wall > 0.0 { other / wall } else { 0.0 };
+    if a.json {
+        let obj = serde_json::json!({
+            "config": path.display().to_string(),
+            "generations": n,
+            "threads": threads,
+            "seconds_per_generation": wall / n.max(1) as f64,
+            "simulation_seconds_per_generation": sim / n.max(1) as f64,
+            "other_seconds_per_generation": other / n.max(1) as f64,
+            "other_share": share,
+        });
+        println!("{obj}");
+    } else {
+        println!("config          {}", path.display());
+        println!("generations     {n} (after generation 0), threads {threads}");
+        println!("per generation  {:.4} s wall", wall / n.max(1) as f64);
+        println!("  simulation    {:.4} s", sim / n.max(1) as f64);
+        println!(
+            "  everything else (mutation, compilation, world building, selection, records, checkpoint) {:.4} s = {:.1}%",
+            other / n.max(1) as f64,
+            100.0 * share
+        );
+    }
+    Ok(())
+}
+
 fn bench(a: BenchArgs) -> Result<(), UserError> {
+    if let Some(path) = &a.generation {
+        return bench_generation(path, &a);
+    }
     if a.episodes == 0 {
         return Err(UserError("--episodes: must be at least 1".into()));
     }

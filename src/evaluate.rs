@@ -45,6 +45,9 @@ pub struct Evaluation {
     pub episodes: usize,
     pub monster_steps: u64,
     pub non_finite_outputs: u64,
+    /// Seconds spent stepping the worlds (the simulation itself), and building them.
+    pub sim_seconds: f64,
+    pub world_build_seconds: f64,
 }
 
 /// The teams of one evaluation, as indices into the genomes, slot by slot.
@@ -212,6 +215,8 @@ pub fn evaluate(
         episodes: specs.len(),
         monster_steps: stats.monster_steps,
         non_finite_outputs: non_finite,
+        sim_seconds: stats.run_seconds,
+        world_build_seconds: stats.build_seconds,
     })
 }
 

@@ -386,6 +386,9 @@ pub struct GenerationReport {
     pub goals: Vec<f64>,
     /// Goals raised by open-ended TUG at the end of this generation.
     pub goal_changes: Vec<GoalChange>,
+    /// Seconds of simulation (stepping the worlds) in this generation; not part of any record
+    /// that must be byte-identical.
+    pub sim_seconds: f64,
 }
 
 /// The whole evolving state of a run after some generation: what a checkpoint holds.
@@ -450,6 +453,7 @@ impl RunState {
             active: vec![true; active.len()],
             goals: judged,
             goal_changes: up.raised,
+            sim_seconds: ev.sim_seconds,
         };
         let state = RunState {
             generation: 0,
@@ -506,7 +510,12 @@ impl RunState {
                 .collect();
             let all: Vec<&Genome> = order.iter().map(|&i| both[i]).collect();
             let ev = evaluate(cfg, &all, speed, g, parallel)?;
-            report = (ev.episodes, ev.monster_steps, ev.non_finite_outputs);
+            report = (
+                ev.episodes,
+                ev.monster_steps,
+                ev.non_finite_outputs,
+                ev.sim_seconds,
+            );
             pool = all
                 .into_iter()
                 .cloned()
@@ -516,7 +525,12 @@ impl RunState {
         } else {
             let refs: Vec<&Genome> = children.iter().collect();
             let ev = evaluate(cfg, &refs, speed, g, parallel)?;
-            report = (ev.episodes, ev.monster_steps, ev.non_finite_outputs);
+            report = (
+                ev.episodes,
+                ev.monster_steps,
+                ev.non_finite_outputs,
+                ev.sim_seconds,
+            );
             pool = std::mem::take(&mut self.parents);
             pool.extend(
                 children
@@ -561,6 +575,7 @@ impl RunState {
             active,
             goals: judged,
             goal_changes: up.raised,
+            sim_seconds: report.3,
         })
     }
 }

@@ -250,8 +250,11 @@ pub fn start(cfg: &RunConfig, dir: &Path, opts: &RunOptions) -> Result<RunOutcom
     let gen_path = dir.join(GENERATIONS_FILE);
     write_atomic(&gen_path, csv_header(cfg).as_bytes()).map_err(|e| io_err(&gen_path, e))?;
     let timing_path = dir.join(TIMING_FILE);
-    write_atomic(&timing_path, b"generation,seconds,peak_rss_kb\n")
-        .map_err(|e| io_err(&timing_path, e))?;
+    write_atomic(
+        &timing_path,
+        b"generation,seconds,peak_rss_kb,sim_seconds\n",
+    )
+    .map_err(|e| io_err(&timing_path, e))?;
     let goals_path = dir.join(GOALS_FILE);
     write_atomic(&goals_path, GOALS_HEADER.as_bytes()).map_err(|e| io_err(&goals_path, e))?;
     let t = Instant::now();
@@ -313,7 +316,10 @@ fn record(
     let peak_kb = crate::cli::peak_memory_bytes().map_or(0, |b| b / 1024);
     append(
         &timing_path,
-        &format!("{},{secs:.6},{peak_kb}\n", st.generation),
+        &format!(
+            "{},{secs:.6},{peak_kb},{:.6}\n",
+            st.generation, rep.sim_seconds
+        ),
     )
     .map_err(|e| io_err(&timing_path, e))?;
     let goals_path = dir.join(GOALS_FILE);

@@ -595,7 +595,12 @@ impl Batch {
         });
         world.insert_resource(Config(cfg.clone()));
         world.insert_resource(Networks::new(networks));
-        world.insert_resource(Parallel(parallel));
+        // Below a few hundred episodes the work per stage is smaller than the cost of handing
+        // it to other threads (a generation of 52 homogeneous genomes ran 1.8 times slower on
+        // 2 threads than on 1), so small worlds step on one thread. Results are the same.
+        world.insert_resource(Parallel(
+            parallel && episodes.len() >= MIN_PARALLEL_EPISODES,
+        ));
         Ok(Batch {
             world,
             stages: step_stages(),
@@ -686,6 +691,9 @@ impl Batch {
             + size_of::<Option<EpisodeOutcome>>()
     }
 }
+
+/// Fewest episodes for which a world steps in parallel.
+pub const MIN_PARALLEL_EPISODES: usize = 512;
 
 /// Most episodes one world holds in [`run_batch`]. A step streams every component and table
 /// row of the world through the cache; past a few thousand episodes that stops fitting and
