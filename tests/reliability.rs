@@ -38,7 +38,7 @@ fn run_to_end(cfg: &Path, out: &Path, threads: usize) {
 #[test]
 fn runs_are_byte_identical_across_one_two_and_four_threads_in_separate_processes() {
     // The third configuration's 600 episodes a generation must step in parallel.
-    assert!(600 >= mmevo::world::MIN_PARALLEL_EPISODES);
+    const _: () = assert!(600 >= mmevo::world::MIN_PARALLEL_EPISODES);
     for (i, text) in [
         "(seed: 3, generations: 5, population: 12, teams: homogeneous, selection: nsga2, battle: (steps: 120))",
         "(seed: 4, generations: 5, population: 16, teams: heterogeneous, selection: z_scores(weights: [2.0, 1.0, 0.5]), battle: (steps: 120))",

@@ -35,8 +35,8 @@ pub use opponents::{advance_swing, fighter_action, nearest_monster, prey_action,
 pub use table::{EndReason, EpisodeRow, EpisodeTable, MonsterView, OpponentView};
 pub use trace::{Frame, MonsterFrame, OpponentFrame, Trace, TraceEvent};
 pub use world::{
-    Batch, BatchStats, EpisodeOutcome, EpisodeSpec, MAX_WORLD_EPISODES, escaped, objectives,
-    run_batch, run_batch_in_worlds,
+    Batch, BatchStats, EpisodeOutcome, EpisodeSpec, MAX_WORLD_EPISODES, MIN_PARALLEL_EPISODES,
+    escaped, objectives, run_batch, run_batch_in_worlds,
 };
 
 pub use glam::Vec2;
