@@ -3,7 +3,7 @@
 //! (a clear message and exit code 2).
 
 mod common;
-use common::mmevo;
+use common::{mmevo, png_colours};
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -55,26 +55,13 @@ fn replay(out: &Path, extra: &[&str]) -> (i32, String, String) {
     mmevo(&args)
 }
 
-fn png_info(path: &Path) -> (u32, u32, usize) {
-    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
-    let mut reader = dec.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
-    let info = reader.next_frame(&mut buf).unwrap();
-    let bpp = info.color_type.samples();
-    let colours: std::collections::HashSet<[u8; 3]> = buf[..info.buffer_size()]
-        .chunks_exact(bpp)
-        .map(|p| [p[0], p[1], p[2]])
-        .collect();
-    (info.width, info.height, colours.len())
-}
-
 #[test]
 fn replay_draws_trajectories_as_png_and_svg() {
     let png = scratch().join("traj.png");
     let (code, out, err) = replay(&png, &[]);
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("120 steps") || out.contains("end"), "{out}");
-    let (w, h, colours) = png_info(&png);
+    let (w, h, colours) = png_colours(&png);
     assert_eq!((w, h), (1000, 900));
     assert!(colours > 20, "{colours} colours");
     let svg = scratch().join("traj.svg");

@@ -2,6 +2,9 @@
 //! median tests on hand-made run folders, and a report built from a tiny real experiment (which
 //! also checks that rerunning an experiment skips finished runs and resumes stopped ones).
 
+mod common;
+use common::png_colours;
+
 use mmevo::config::RunConfig;
 use mmevo::experiment::{Experiment, ExperimentOptions, RunStatus, run_experiment};
 use mmevo::report::{self, RunSummary, analyse, generations_at_levels, pair_tests};
@@ -277,20 +280,6 @@ fn tiny_config(dir: &Path, stem: &str, name: &str, teams: &str, selection: &str)
     )
     .unwrap();
     p
-}
-
-/// Decodes a PNG into (width, height, number of distinct RGB colours).
-fn png_colours(path: &Path) -> (u32, u32, usize) {
-    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
-    let mut reader = dec.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
-    let info = reader.next_frame(&mut buf).unwrap();
-    let bpp = info.color_type.samples();
-    let colours: std::collections::HashSet<[u8; 3]> = buf[..info.buffer_size()]
-        .chunks_exact(bpp)
-        .map(|p| [p[0], p[1], p[2]])
-        .collect();
-    (info.width, info.height, colours.len())
 }
 
 #[test]

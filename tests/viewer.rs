@@ -5,7 +5,7 @@
 //! test is skipped with a printed reason, unless `CI` is set, where it fails.
 
 mod common;
-use common::mmevo;
+use common::{mmevo, png_pixels};
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -162,18 +162,9 @@ fn html_viewer_plays_to_the_end_in_headless_chromium() {
         ],
     );
     assert!(console_lines(&stderr).is_empty(), "{stderr}");
-    let dec = png::Decoder::new(std::io::BufReader::new(
-        std::fs::File::open(&shot).expect("chromium wrote the screenshot"),
-    ));
-    let mut reader = dec.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
-    let info = reader.next_frame(&mut buf).unwrap();
-    assert_eq!((info.width, info.height), (800, 600));
-    let bpp = info.color_type.samples();
-    let pixels: Vec<[u8; 3]> = buf[..info.buffer_size()]
-        .chunks_exact(bpp)
-        .map(|p| [p[0], p[1], p[2]])
-        .collect();
+    assert!(shot.exists(), "chromium wrote no screenshot");
+    let (width, height, pixels) = png_pixels(&shot);
+    assert_eq!((width, height), (800, 600));
     let colours: std::collections::HashSet<[u8; 3]> = pixels.iter().copied().collect();
     assert!(colours.len() > 50, "only {} colours", colours.len());
     // Agents are drawn in their slot and mode colours: saturated pixels exist.

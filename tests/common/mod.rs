@@ -44,3 +44,32 @@ pub fn mmevo(args: &[&str]) -> (i32, String, String) {
         String::from_utf8_lossy(&out.stderr).into_owned(),
     )
 }
+
+/// Decodes a PNG into (width, height, RGB pixels).
+pub fn png_pixels(path: &Path) -> (u32, u32, Vec<[u8; 3]>) {
+    let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+        .read_info()
+        .unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let bpp = info.color_type.samples();
+    let pixels = buf[..info.buffer_size()]
+        .chunks_exact(bpp)
+        .map(|p| [p[0], p[1], p[2]])
+        .collect();
+    (info.width, info.height, pixels)
+}
+
+/// Decodes a PNG into (width, height, number of distinct RGB colours).
+pub fn png_colours(path: &Path) -> (u32, u32, usize) {
+    let (w, h, pixels) = png_pixels(path);
+    (
+        w,
+        h,
+        pixels
+            .iter()
+            .collect::<std::collections::HashSet<_>>()
+            .len(),
+    )
+}
