@@ -1,10 +1,8 @@
 //! The think stage: every living monster's network is activated and a mode chosen.
 
-use crate::components::{
-    Action, Brain, EpisodeId, Knockback, Monster, MonsterRecord, MonsterRng, Senses,
-};
-use crate::network::{CompiledNetwork, NetCode};
-use crate::table::EpisodeTable;
+use crate::components::{Action, EpisodeId, Team, TeamBrain, TeamSenses, TeamState};
+use crate::network::{CompiledNetwork, LANES, Lane, NetCode, NodeValues};
+use crate::table::{EpisodeRow, EpisodeTable};
 use crate::{Parallel, each_mut};
 use bevy_ecs::prelude::*;
 use std::sync::Arc;
@@ -62,6 +60,17 @@ pub fn think_one(
     rng: &mut impl rand::Rng,
 ) -> (Action, u32) {
     net.activate(state, inputs);
+    act(net, &*state, task_index, rng)
+}
+
+/// Writes the action of lane `slot` from its activated state: arbitration, sanitising.
+#[inline]
+fn act(
+    net: NetCode<'_>,
+    state: impl NodeValues,
+    task_index: usize,
+    rng: &mut impl rand::Rng,
+) -> (Action, u32) {
     let mode = net.draw_mode(state, task_index, rng);
     let (turn, thrust) = net.mode_outputs(state, mode);
     let (turn, bad_turn) = sanitize(turn);
@@ -76,50 +85,69 @@ pub fn think_one(
     )
 }
 
-/// A knocked-back monster's network still runs (its state advances) but its outputs are
-/// ignored by the move stage, and its mode is not counted as having driven it.
+/// One team's think, for the monsters of `row` that are alive. On the step after the opponent's
+/// respawn the brains start again from zero (battle.md: respawn resets the surviving monsters'
+/// network state; the dead are gone). Knocked-back monsters still think (their state advances)
+/// but their outputs are ignored by the move stage and their mode is not counted.
+pub fn think_team(nets: &Networks, row: &EpisodeRow, senses: &TeamSenses, brain: &mut TeamBrain) {
+    let task_index = row.task.index();
+    let TeamBrain {
+        nets: slots,
+        state,
+        rngs,
+        actions,
+        mode_usage,
+        non_finite_outputs,
+    } = brain;
+    if row.events.respawn {
+        match state {
+            TeamState::Lanes(s) => s.fill([0.0; LANES]),
+            TeamState::Slots(s) => s.iter_mut().for_each(|s| s.fill(0.0)),
+        }
+    }
+    match state {
+        TeamState::Lanes(s) => {
+            let net = nets.code(slots[0]);
+            net.activate_lanes(s, &senses.0);
+            for slot in 0..4 {
+                if row.monsters[slot].alive {
+                    let (a, bad) = act(net, Lane(s, slot), task_index, &mut rngs[slot].0);
+                    actions[slot] = a;
+                    if row.monsters[slot].knockback == 0 {
+                        mode_usage[slot][a.mode as usize] += 1;
+                        non_finite_outputs[slot] += bad;
+                    }
+                }
+            }
+        }
+        TeamState::Slots(s) => {
+            for slot in 0..4 {
+                if row.monsters[slot].alive {
+                    let inputs = senses.slot(slot);
+                    let net = nets.code(slots[slot]);
+                    let (a, bad) =
+                        think_one(net, &mut s[slot], &inputs, task_index, &mut rngs[slot].0);
+                    actions[slot] = a;
+                    if row.monsters[slot].knockback == 0 {
+                        mode_usage[slot][a.mode as usize] += 1;
+                        non_finite_outputs[slot] += bad;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The think stage: every team with a monster alive.
 pub fn think(
-    mut q: Query<
-        (
-            &EpisodeId,
-            &Senses,
-            &mut Brain,
-            &mut Action,
-            &mut MonsterRecord,
-            &Knockback,
-            &mut MonsterRng,
-        ),
-        With<Monster>,
-    >,
+    mut q: Query<(&EpisodeId, &TeamSenses, &mut TeamBrain), With<Team>>,
     nets: Res<Networks>,
     table: Res<EpisodeTable>,
     par: Res<Parallel>,
 ) {
     let nets = &*nets;
     let rows = &table.rows;
-    each_mut!(q, par, |(
-        ep,
-        senses,
-        mut brain,
-        mut action,
-        mut record,
-        kb,
-        mut rng,
-    )| {
-        let brain = &mut *brain;
-        let net = nets.code(brain.net);
-        let (a, bad) = think_one(
-            net,
-            &mut brain.state,
-            &senses.0,
-            rows[ep.0 as usize].task.index(),
-            // Nothing watches the generator for changes: skip the change tick on the hot path.
-            &mut rng.bypass_change_detection().0,
-        );
-        *action = a;
-        if kb.counter == 0 {
-            record.mode_usage[a.mode as usize] += 1;
-            record.non_finite_outputs += bad;
-        }
+    each_mut!(q, par, |(ep, senses, mut brain)| {
+        think_team(nets, &rows[ep.0 as usize], senses, &mut brain);
     });
 }

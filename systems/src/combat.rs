@@ -2,8 +2,8 @@
 //! applied to the monsters (their side).
 
 use crate::components::{
-    Body, Brain, EpisodeId, EpisodeRng, Health, Knockback, Monster, MonsterRecord, Opponent,
-    StepEvents, Swing, TeamSlot,
+    Body, EpisodeId, EpisodeRng, Health, Knockback, Monster, MonsterRecord, Opponent, StepEvents,
+    Swing, TeamSlot,
 };
 use crate::config::BattleConfig;
 use crate::geometry::{angle_of, bearing, dist2};
@@ -183,7 +183,6 @@ pub fn take_hits(
             &mut Body,
             &mut Health,
             &mut Knockback,
-            &mut Brain,
             &mut MonsterRecord,
         ),
         With<Monster>,
@@ -200,7 +199,6 @@ pub fn take_hits(
         mut body,
         mut hp,
         mut kb,
-        mut brain,
         mut record,
     )| {
         let row = &rows[ep.0 as usize];
@@ -212,7 +210,8 @@ pub fn take_hits(
                 &mut body,
                 &mut hp,
                 &mut kb,
-                &mut brain.state,
+                // The team brain resets its own state at its next think (see `think_team`).
+                &mut [],
                 &mut record,
             );
         }

@@ -65,24 +65,64 @@ pub struct Swing {
     pub sweep: Option<(u8, u8)>,
 }
 
-/// The 38 sensor values of a monster for this step.
-#[derive(Component, Clone, Copy, Debug, PartialEq)]
-pub struct Senses(pub [f32; crate::N_INPUTS]);
+/// Marks an episode's team entity: it carries the senses and brains of the episode's four
+/// monsters, so the sense and think stages work on a whole team at once.
+#[derive(Component, Clone, Copy, Debug, Default)]
+pub struct Team;
 
-impl Default for Senses {
+/// The 38 sensor values of each of a team's four monsters for this step, interleaved:
+/// `0[i][slot]` is input `i` of the monster in `slot` (a dead monster's lane is left as it was).
+#[derive(Component, Clone, Copy, Debug, PartialEq)]
+pub struct TeamSenses(pub [[f32; 4]; crate::N_INPUTS]);
+
+impl Default for TeamSenses {
     fn default() -> Self {
-        Senses([0.0; crate::N_INPUTS])
+        TeamSenses([[0.0; 4]; crate::N_INPUTS])
     }
 }
 
-/// A monster's brain: which compiled network drives it, and its own node values.
-#[derive(Component, Clone, Debug, PartialEq)]
-pub struct Brain {
-    pub net: u32,
-    pub state: Vec<f32>,
+impl TeamSenses {
+    /// The inputs of the monster in `slot`.
+    pub fn slot(&self, slot: usize) -> [f32; crate::N_INPUTS] {
+        self.0.map(|lane| lane[slot])
+    }
 }
 
-/// What a monster accumulates over its trial.
+/// The node values of a team's four brains.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TeamState {
+    /// All four slots use one network: node values interleaved (`[node][slot]`), activated four
+    /// lanes at once.
+    Lanes(Vec<[f32; 4]>),
+    /// Slots use different networks: one array per slot.
+    Slots([Vec<f32>; 4]),
+}
+
+/// The brains of a team: which compiled network drives each slot, the node values, each
+/// monster's generator (for softmax arbitration), the actions chosen this step, and what the
+/// think stage counts for each monster (steps in control per mode, non-finite outputs).
+#[derive(Component, Clone, Debug)]
+pub struct TeamBrain {
+    pub nets: [u32; 4],
+    pub state: TeamState,
+    pub rngs: [MonsterRng; 4],
+    pub actions: [Action; 4],
+    pub mode_usage: [Vec<u32>; 4],
+    pub non_finite_outputs: [u32; 4],
+}
+
+impl TeamBrain {
+    /// The outputs the trace reports for the monster in `slot`.
+    pub fn reported_outputs(&self, net: &crate::CompiledNetwork, slot: usize) -> Vec<f32> {
+        match &self.state {
+            TeamState::Lanes(s) => net.reported_outputs(crate::network::Lane(s, slot)),
+            TeamState::Slots(s) => net.reported_outputs(&s[slot]),
+        }
+    }
+}
+
+/// What a monster accumulates over its trial. The world keeps `damage_taken` on the monster;
+/// the think stage counts the other two on the team brain, and they are joined at the end.
 #[derive(Component, Clone, Debug, Default, PartialEq)]
 pub struct MonsterRecord {
     pub damage_taken: i32,

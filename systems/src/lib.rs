@@ -19,7 +19,7 @@ mod table;
 mod trace;
 mod world;
 
-pub use brain::{Networks, sanitize, think_one};
+pub use brain::{Networks, sanitize, think_one, think_team};
 pub use combat::{bat_sweeps, draw_heading, start_heading, start_pos, strike_one, take_hit_one};
 pub use components::*;
 pub use config::{
@@ -27,9 +27,9 @@ pub use config::{
 };
 pub use motion::move_body;
 pub use network::{
-    Arbitration, CompiledMode, CompiledNetwork, DEFAULT_TEMPERATURE, LinkDesc, MAX_LINKS,
-    MAX_MODES, MAX_NODES, MAX_WEIGHT, ModeDesc, NetCode, NetworkDesc, NodeDesc, NodeKind,
-    check_sizes, random_network,
+    Arbitration, CompiledMode, CompiledNetwork, DEFAULT_TEMPERATURE, LANES, Lane, LinkDesc,
+    MAX_LINKS, MAX_MODES, MAX_NODES, MAX_WEIGHT, ModeDesc, NetCode, NetworkDesc, NodeDesc,
+    NodeKind, NodeValues, check_sizes, random_network,
 };
 pub use opponents::{advance_swing, fighter_action, nearest_monster, prey_action, turn_towards};
 pub use table::{EndReason, EpisodeRow, EpisodeTable, MonsterView, OpponentView};

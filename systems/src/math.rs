@@ -21,6 +21,32 @@ pub fn tanh(x: f32) -> f32 {
     ((p / q) as f32).clamp(-1.0, 1.0)
 }
 
+/// [`tanh`] of four values at once, bit for bit the same as four calls: the Padé branch is
+/// computed for every lane (on the argument clamped to [-7, 7], which leaves the lanes that use
+/// it unchanged) and the saturated and NaN lanes are selected after, so the loop has no branch
+/// and compiles to vector instructions.
+#[inline]
+pub fn tanh_lanes(x: [f32; 4]) -> [f32; 4] {
+    let mut out = [0.0f32; 4];
+    for l in 0..4 {
+        let v = x[l];
+        let c = v.clamp(-7.0, 7.0) as f64;
+        let c2 = c * c;
+        let p = c * (34_459_425.0 + c2 * (4_729_725.0 + c2 * (135_135.0 + c2 * (990.0 + c2))));
+        let q = 34_459_425.0 + c2 * (16_216_200.0 + c2 * (945_945.0 + c2 * (13_860.0 + c2 * 45.0)));
+        let r = ((p / q) as f32).clamp(-1.0, 1.0);
+        let saturated = 1.0f32.copysign(v);
+        out[l] = if v.is_nan() {
+            v
+        } else if v.abs() >= 7.0 {
+            saturated
+        } else {
+            r
+        };
+    }
+    out
+}
+
 /// Maximum absolute error of [`tanh`] promised above.
 pub const TANH_MAX_ERROR: f64 = 7e-6;
 
@@ -142,6 +168,42 @@ mod tests {
         // And near the top of the range, where 2^k alone would overflow.
         let x = 709.7f64;
         assert!(((exp(x) - x.exp()) / x.exp()).abs() < EXP_MAX_RELATIVE_ERROR);
+    }
+
+    #[test]
+    fn tanh_lanes_gives_the_same_bits_as_tanh_in_every_lane() {
+        let mut xs: Vec<f32> = (-200_000..=200_000).map(|i| i as f32 * 5e-5).collect();
+        xs.extend([
+            0.0,
+            -0.0,
+            7.0,
+            -7.0,
+            6.999_999,
+            -6.999_999,
+            7.000_001,
+            1e30,
+            -1e30,
+            f32::MAX,
+            f32::MIN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            f32::MIN_POSITIVE,
+            1e-40,
+        ]);
+        for chunk in xs.chunks(4) {
+            let mut x = [0.25f32; 4];
+            x[..chunk.len()].copy_from_slice(chunk);
+            let lanes = tanh_lanes(x);
+            for l in 0..4 {
+                assert_eq!(
+                    lanes[l].to_bits(),
+                    tanh(x[l]).to_bits(),
+                    "tanh({}) differs in lane {l}",
+                    x[l]
+                );
+            }
+        }
     }
 
     #[test]

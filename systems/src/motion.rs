@@ -1,8 +1,11 @@
 //! The move stage: agents in control turn then move; knocked-back agents are pushed.
 
-use crate::components::{Action, Body, Knockback, Speed};
+use crate::components::{
+    Action, Body, EpisodeId, Knockback, Monster, Opponent, Speed, Team, TeamBrain, TeamSlot,
+};
 use crate::config::BattleConfig;
 use crate::geometry::{unit, wrap};
+use crate::table::EpisodeTable;
 use crate::{Parallel, each_mut};
 use bevy_ecs::prelude::*;
 
@@ -36,13 +39,33 @@ pub fn move_body(
     }
 }
 
-pub fn move_agents(
-    mut q: Query<(&mut Body, &mut Knockback, &Action, &Speed)>,
+/// Opponents move by the action their decide stage wrote.
+pub fn move_opponents(
+    mut q: Query<(&mut Body, &mut Knockback, &Action, &Speed), With<Opponent>>,
     cfg: Res<crate::Config>,
     par: Res<Parallel>,
 ) {
     let cfg = &cfg.0;
     each_mut!(q, par, |(mut body, mut kb, action, speed)| {
+        move_body(cfg, &mut body, &mut kb, action, speed.0);
+    });
+}
+
+/// Monsters move by the action their team's think stage chose for their slot.
+pub fn move_monsters(
+    mut q: Query<(&EpisodeId, &TeamSlot, &mut Body, &mut Knockback, &Speed), With<Monster>>,
+    teams: Query<&TeamBrain, With<Team>>,
+    table: Res<EpisodeTable>,
+    cfg: Res<crate::Config>,
+    par: Res<Parallel>,
+) {
+    let cfg = &cfg.0;
+    let rows = &table.rows;
+    each_mut!(q, par, |(ep, slot, mut body, mut kb, speed)| {
+        let team = teams
+            .get(rows[ep.0 as usize].team_entity)
+            .expect("a running episode has its team");
+        let action = &team.actions[slot.0 as usize];
         move_body(cfg, &mut body, &mut kb, action, speed.0);
     });
 }

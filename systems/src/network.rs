@@ -335,26 +335,75 @@ impl CompiledNetwork {
     /// The mode that drives the agent this step, from the activated state, without a draw:
     /// under softmax arbitration, the most probable mode (see [`NetCode::choose_mode`]).
     #[inline]
-    pub fn choose_mode(&self, state: &[f32], task_index: usize) -> usize {
+    pub fn choose_mode(&self, state: impl NodeValues, task_index: usize) -> usize {
         self.code().choose_mode(state, task_index)
     }
 
     /// The mode that drives the agent this step, drawing from the agent's generator under
     /// softmax arbitration (see [`NetCode::draw_mode`]).
     #[inline]
-    pub fn draw_mode(&self, state: &[f32], task_index: usize, rng: &mut impl rand::Rng) -> usize {
+    pub fn draw_mode(
+        &self,
+        state: impl NodeValues,
+        task_index: usize,
+        rng: &mut impl rand::Rng,
+    ) -> usize {
         self.code().draw_mode(state, task_index, rng)
     }
 
     /// `(turn, thrust)` of mode `m` from the activated state.
     #[inline]
-    pub fn mode_outputs(&self, state: &[f32], m: usize) -> (f32, f32) {
+    pub fn mode_outputs(&self, state: impl NodeValues, m: usize) -> (f32, f32) {
         self.code().mode_outputs(state, m)
     }
 
     /// Output values in trace order: per mode turn, thrust, and preference if any.
-    pub fn reported_outputs(&self, state: &[f32]) -> Vec<f32> {
-        self.reported.iter().map(|&i| state[i as usize]).collect()
+    pub fn reported_outputs(&self, state: impl NodeValues) -> Vec<f32> {
+        self.reported
+            .iter()
+            .map(|&i| state.value(i as usize))
+            .collect()
+    }
+}
+
+/// Agents activated together by [`NetCode::activate_lanes`]: the four monsters of a team.
+pub const LANES: usize = 4;
+
+/// Read access to one agent's node values: its own array, or its lane of a team's
+/// interleaved array.
+pub trait NodeValues: Copy {
+    fn value(self, node: usize) -> f32;
+}
+
+impl NodeValues for &[f32] {
+    #[inline]
+    fn value(self, node: usize) -> f32 {
+        self[node]
+    }
+}
+
+impl<const N: usize> NodeValues for &[f32; N] {
+    #[inline]
+    fn value(self, node: usize) -> f32 {
+        self[node]
+    }
+}
+
+impl NodeValues for &Vec<f32> {
+    #[inline]
+    fn value(self, node: usize) -> f32 {
+        self[node]
+    }
+}
+
+/// One lane of an interleaved state (see [`NetCode::activate_lanes`]).
+#[derive(Clone, Copy)]
+pub struct Lane<'a>(pub &'a [[f32; LANES]], pub usize);
+
+impl NodeValues for Lane<'_> {
+    #[inline]
+    fn value(self, node: usize) -> f32 {
+        self.0[node][self.1]
     }
 }
 
@@ -433,6 +482,35 @@ impl<'a> NetCode<'a> {
         }
     }
 
+    /// [`NetCode::activate`] for [`LANES`] agents that share this network, their node values
+    /// interleaved (`state[node][lane]`). Each lane computes exactly what `activate` computes
+    /// for it, the same products summed in the same order, so the results are the same bits;
+    /// the lanes only share the loop, which hides the latency of each node's serial sum and
+    /// `tanh` behind the other lanes' work.
+    #[inline]
+    pub fn activate_lanes(self, state: &mut [[f32; LANES]], inputs: &[[f32; LANES]]) {
+        let c = self.0;
+        let n_inputs = c[0] as usize;
+        let n_nodes = c[1] as usize;
+        let links_at = c[4] as usize;
+        let modes_at = c[5] as usize;
+        debug_assert_eq!(state.len(), n_nodes);
+        state[..n_inputs].copy_from_slice(&inputs[..n_inputs]);
+        let starts = &c[HEADER..links_at];
+        let links = &c[links_at..modes_at];
+        for (j, range) in starts.windows(2).enumerate() {
+            let mut sum = [0.0f32; LANES];
+            for pair in links[2 * range[0] as usize..2 * range[1] as usize].chunks_exact(2) {
+                let w = f32::from_bits(pair[1]);
+                let src = state[pair[0] as usize];
+                for l in 0..LANES {
+                    sum[l] += w * src[l];
+                }
+            }
+            state[n_inputs + j] = crate::math::tanh_lanes(sum);
+        }
+    }
+
     #[inline]
     fn mode(self, m: usize) -> (usize, usize, Option<usize>) {
         let at = self.0[5] as usize + 3 * m;
@@ -445,13 +523,13 @@ impl<'a> NetCode<'a> {
     }
 
     #[inline]
-    fn preference(self, state: &[f32], m: usize) -> f32 {
-        self.mode(m).2.map_or(0.0, |p| state[p])
+    fn preference(self, state: impl NodeValues, m: usize) -> f32 {
+        self.mode(m).2.map_or(0.0, |p| state.value(p))
     }
 
     /// The mode with the highest preference (ties: the lower mode; NaN never wins).
     #[inline]
-    fn best_mode(self, state: &[f32]) -> usize {
+    fn best_mode(self, state: impl NodeValues) -> usize {
         let n_modes = self.0[2] as usize;
         let mut best = 0;
         let mut best_pref = f32::NEG_INFINITY;
@@ -470,7 +548,7 @@ impl<'a> NetCode<'a> {
     /// softmax arbitration this is the most probable mode, what [`NetCode::draw_mode`] picks
     /// most often; the world always draws.
     #[inline]
-    pub fn choose_mode(self, state: &[f32], task_index: usize) -> usize {
+    pub fn choose_mode(self, state: impl NodeValues, task_index: usize) -> usize {
         if self.0[3] == ARB_MULTITASK {
             return task_index.min(self.0[2] as usize - 1);
         }
@@ -491,7 +569,12 @@ impl<'a> NetCode<'a> {
     ///
     /// `exp` is [`crate::math::exp`], pure arithmetic, so a draw is the same on every platform.
     #[inline]
-    pub fn draw_mode(self, state: &[f32], task_index: usize, rng: &mut impl rand::Rng) -> usize {
+    pub fn draw_mode(
+        self,
+        state: impl NodeValues,
+        task_index: usize,
+        rng: &mut impl rand::Rng,
+    ) -> usize {
         match self.0[3] {
             ARB_MULTITASK => task_index.min(self.0[2] as usize - 1),
             ARB_SOFTMAX => self.softmax_mode(state, rng),
@@ -501,7 +584,7 @@ impl<'a> NetCode<'a> {
 
     // Out of line, so the preference path of the think loop stays as small as before.
     #[inline(never)]
-    fn softmax_mode(self, state: &[f32], rng: &mut impl rand::Rng) -> usize {
+    fn softmax_mode(self, state: impl NodeValues, rng: &mut impl rand::Rng) -> usize {
         let n_modes = self.0[2] as usize;
         if n_modes == 1 {
             return 0;
@@ -542,9 +625,9 @@ impl<'a> NetCode<'a> {
 
     /// `(turn, thrust)` of mode `m` from the activated state.
     #[inline]
-    pub fn mode_outputs(self, state: &[f32], m: usize) -> (f32, f32) {
+    pub fn mode_outputs(self, state: impl NodeValues, m: usize) -> (f32, f32) {
         let (t, th, _) = self.mode(m);
-        (state[t], state[th])
+        (state.value(t), state.value(th))
     }
 }
 

@@ -3,7 +3,7 @@
 //! stage runs every declared sensor of the task for each monster in one parallel pass: the
 //! stage is bound by memory traffic, and one pass over the monsters costs a quarter of four.
 
-use crate::components::{Body, EpisodeId, Monster, Senses, TeamSlot};
+use crate::components::{Body, EpisodeId, Team, TeamSenses};
 use crate::config::BattleConfig;
 use crate::geometry::{
     bearing, dist2, rotate, rotation, segment_meets_disc, segments_meet, unit, wrap,
@@ -55,18 +55,6 @@ pub const BATTLE_SENSORS: [SensorDecl; 4] = [
         sense: |c, out| ray_inputs(c.cfg, c.rays, c.row, c.slot, c.me, out),
     },
 ];
-
-type SenseQuery<'w, 's> = Query<
-    'w,
-    's,
-    (
-        &'static EpisodeId,
-        &'static TeamSlot,
-        &'static Body,
-        &'static mut Senses,
-    ),
-    With<Monster>,
->;
 
 #[inline]
 fn flag(b: bool) -> f32 {
@@ -179,9 +167,38 @@ pub fn all_inputs(
     out
 }
 
-/// The sense stage: every declared sensor, for every living monster.
+/// One team's senses: every declared sensor for each living monster of `row`, from the
+/// monster's view in the row (its start-of-step state), written into its lane.
+pub fn sense_team(cfg: &BattleConfig, rays: &[Vec2; 5], row: &EpisodeRow, senses: &mut TeamSenses) {
+    for slot in 0..4 {
+        let m = &row.monsters[slot];
+        if !m.alive {
+            continue;
+        }
+        let me = Body {
+            pos: m.pos,
+            heading: m.heading,
+        };
+        let ctx = SenseContext {
+            cfg,
+            rays,
+            row,
+            slot,
+            me: &me,
+        };
+        let mut out = [0.0; crate::N_INPUTS];
+        for sensor in &BATTLE_SENSORS {
+            (sensor.sense)(&ctx, &mut out);
+        }
+        for (lane, v) in senses.0.iter_mut().zip(out) {
+            lane[slot] = v;
+        }
+    }
+}
+
+/// The sense stage: every declared sensor, for every living monster, team by team.
 pub fn sense(
-    mut q: SenseQuery,
+    mut q: Query<(&EpisodeId, &mut TeamSenses), With<Team>>,
     table: Res<EpisodeTable>,
     cfg: Res<crate::Config>,
     par: Res<Parallel>,
@@ -189,16 +206,7 @@ pub fn sense(
     let rows = &table.rows;
     let cfg = &cfg.0;
     let rays = &ray_rotations(cfg);
-    each_mut!(q, par, |(ep, slot, body, mut senses)| {
-        let ctx = SenseContext {
-            cfg,
-            rays,
-            row: &rows[ep.0 as usize],
-            slot: slot.0 as usize,
-            me: body,
-        };
-        for sensor in &BATTLE_SENSORS {
-            (sensor.sense)(&ctx, &mut senses.0);
-        }
+    each_mut!(q, par, |(ep, mut senses)| {
+        sense_team(cfg, rays, &rows[ep.0 as usize], &mut senses);
     });
 }

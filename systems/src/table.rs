@@ -70,6 +70,8 @@ pub struct EpisodeRow {
     pub death_step: [Option<u32>; 4],
     pub monster_entities: [Entity; 4],
     pub opponent_entity: Entity,
+    /// The entity carrying the team's senses and brains.
+    pub team_entity: Entity,
 }
 
 /// Every episode of the batch, indexed by [`EpisodeId`](crate::EpisodeId).

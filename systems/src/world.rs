@@ -109,7 +109,15 @@ fn step_stages() -> Vec<Stage> {
             (opponents::decide_fighter, opponents::decide_prey).chain(),
         ),
         // 4. Move every agent; the fighter's swing advances.
-        stage("move", (motion::move_agents, opponents::swing_bats).chain()),
+        stage(
+            "move",
+            (
+                motion::move_monsters,
+                motion::move_opponents,
+                opponents::swing_bats,
+            )
+                .chain(),
+        ),
         stage("snapshot_moved", snapshot_moved),
         // 5-6. Bat and contact hits, opponent respawn.
         stage("strike", combat::strike),
@@ -185,6 +193,7 @@ fn settle(
         ),
         With<Opponent>,
     >,
+    teams: Query<&TeamBrain, With<Team>>,
     mut table: ResMut<EpisodeTable>,
     mut finished: ResMut<Finished>,
     mut traces: ResMut<Traces>,
@@ -209,7 +218,10 @@ fn settle(
             row.events.deaths[s] = true;
             let out =
                 finished.outcomes[ep.0 as usize].get_or_insert_with(|| blank_outcome(row.task));
-            take_record(out, s, record);
+            let team = teams
+                .get(row.team_entity)
+                .expect("a running episode has its team");
+            take_record(out, s, record, team);
             commands.entity(e).despawn();
         }
     }
@@ -249,16 +261,20 @@ fn settle(
         let Some(end) = row.end else { continue };
         finished.running -= 1;
         let out = finished.outcomes[i].get_or_insert_with(|| blank_outcome(row.task));
+        let team = teams
+            .get(row.team_entity)
+            .expect("a running episode has its team");
         for s in 0..4 {
             if row.monsters[s].alive {
                 let e = row.monster_entities[s];
                 let (.., record) = monsters.get(e).expect("a living monster is in the world");
-                take_record(out, s, record);
+                take_record(out, s, record, team);
                 commands.entity(e).despawn();
             }
             out.time_alive[s] = row.death_step[s].unwrap_or(cfg.steps);
         }
         commands.entity(opp_e).despawn();
+        commands.entity(row.team_entity).despawn();
         out.steps_run = row.steps_run;
         out.end = end;
         out.damage_dealt = row.damage_dealt;
@@ -276,10 +292,10 @@ fn settle(
     }
 }
 
-fn take_record(out: &mut EpisodeOutcome, slot: usize, record: &MonsterRecord) {
+fn take_record(out: &mut EpisodeOutcome, slot: usize, record: &MonsterRecord, team: &TeamBrain) {
     out.damage_taken[slot] = record.damage_taken;
-    out.mode_usage[slot] = record.mode_usage.clone();
-    out.non_finite_outputs += record.non_finite_outputs;
+    out.mode_usage[slot] = team.mode_usage[slot].clone();
+    out.non_finite_outputs += team.non_finite_outputs[slot];
 }
 
 /// The Flight escape rule: the prey is not strictly inside the living monsters' box grown by the margin.
@@ -394,10 +410,7 @@ fn state_frame(row: &EpisodeRow) -> Frame {
 
 /// Opens this step's trace frame: the start-of-step state and what each monster sensed and chose.
 fn trace_inputs(
-    monsters: Query<
-        (&EpisodeId, &TeamSlot, &Senses, &Brain, &Action),
-        (With<Monster>, With<Traced>),
-    >,
+    teams: Query<(&EpisodeId, &TeamSenses, &TeamBrain), (With<Team>, With<Traced>)>,
     nets: Res<Networks>,
     table: Res<EpisodeTable>,
     mut traces: ResMut<Traces>,
@@ -410,15 +423,19 @@ fn trace_inputs(
             tr.frames.push(state_frame(&table.rows[i]));
         }
     }
-    for (ep, slot, senses, brain, action) in &monsters {
+    for (ep, senses, brain) in &teams {
+        let row = &table.rows[ep.0 as usize];
         let Some(tr) = traces.traces[ep.0 as usize].as_mut() else {
             continue;
         };
         let f = tr.frames.last_mut().expect("frame pushed above");
-        let m = &mut f.monsters[slot.0 as usize];
-        m.inputs = Some(senses.0.to_vec());
-        m.outputs = Some(nets.nets[brain.net as usize].reported_outputs(&brain.state));
-        m.mode = Some(action.mode);
+        for slot in (0..4).filter(|&s| row.monsters[s].alive) {
+            let m = &mut f.monsters[slot];
+            let net = &nets.nets[brain.nets[slot] as usize];
+            m.inputs = Some(senses.slot(slot).to_vec());
+            m.outputs = Some(brain.reported_outputs(net, slot));
+            m.mode = Some(brain.actions[slot].mode);
+        }
     }
 }
 
@@ -513,7 +530,6 @@ impl Batch {
             let mut monster_entities = [Entity::PLACEHOLDER; 4];
             let mut views = [MonsterView::default(); 4];
             for s in 0..4 {
-                let net = &networks[spec.networks[s] as usize];
                 let body = Body {
                     pos: start_pos(cfg, s),
                     heading: start_heading(cfg, s),
@@ -526,17 +542,7 @@ impl Batch {
                     Speed(cfg.monster_speed),
                     Health(cfg.health),
                     Knockback::default(),
-                    Action::default(),
-                    Senses::default(),
-                    Brain {
-                        net: spec.networks[s],
-                        state: vec![0.0; net.n_nodes()],
-                    },
-                    MonsterRecord {
-                        mode_usage: vec![0; net.modes().len()],
-                        ..Default::default()
-                    },
-                    MonsterRng::new(spec.seed, s),
+                    MonsterRecord::default(),
                 ));
                 if spec.trace {
                     m.insert(Traced);
@@ -551,6 +557,30 @@ impl Batch {
                     invulnerable: false,
                 };
             }
+            let nets = spec.networks;
+            let net = |s: usize| &networks[nets[s] as usize];
+            let state = if nets.iter().all(|&n| n == nets[0]) {
+                TeamState::Lanes(vec![[0.0; 4]; net(0).n_nodes()])
+            } else {
+                TeamState::Slots(std::array::from_fn(|s| vec![0.0; net(s).n_nodes()]))
+            };
+            let mut team = world.spawn((
+                Team,
+                ep,
+                TeamSenses::default(),
+                TeamBrain {
+                    nets,
+                    state,
+                    rngs: std::array::from_fn(|s| MonsterRng::new(spec.seed, s)),
+                    actions: [Action::default(); 4],
+                    mode_usage: std::array::from_fn(|s| vec![0; net(s).modes().len()]),
+                    non_finite_outputs: [0; 4],
+                },
+            ));
+            if spec.trace {
+                team.insert(Traced);
+            }
+            let team_entity = team.id();
             rows.push(EpisodeRow {
                 task: spec.task,
                 level_speed: spec.level_speed,
@@ -574,6 +604,7 @@ impl Batch {
                 death_step: [None; 4],
                 monster_entities,
                 opponent_entity,
+                team_entity,
             });
             traces.push(spec.trace.then(|| Trace {
                 task: spec.task.name().to_string(),
@@ -660,11 +691,11 @@ impl Batch {
             + size_of::<Speed>()
             + size_of::<Health>()
             + size_of::<Knockback>()
-            + size_of::<Action>()
-            + size_of::<Senses>()
-            + size_of::<Brain>()
             + size_of::<MonsterRecord>()
-            + size_of::<MonsterRng>()
+            + size_of::<Entity>();
+        let team = size_of::<EpisodeId>()
+            + size_of::<TeamSenses>()
+            + size_of::<TeamBrain>()
             + size_of::<Entity>();
         let opponent = size_of::<EpisodeId>()
             + size_of::<Body>()
@@ -686,6 +717,7 @@ impl Batch {
                 / nets.len()
         };
         4 * (monster + mean_state)
+            + team
             + opponent
             + size_of::<EpisodeRow>()
             + size_of::<Option<EpisodeOutcome>>()

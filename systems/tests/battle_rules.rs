@@ -77,6 +77,7 @@ fn row(task: Task, monsters: [MonsterView; 4], mut opponent: OpponentView) -> Ep
         death_step: [None; 4],
         monster_entities: [Entity::PLACEHOLDER; 4],
         opponent_entity: Entity::PLACEHOLDER,
+        team_entity: Entity::PLACEHOLDER,
     }
 }
 

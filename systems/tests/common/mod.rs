@@ -639,7 +639,12 @@ pub fn random_spec(rng: &mut impl Rng, n_nets: usize, trace: bool) -> EpisodeSpe
         } else {
             rng.random_range(0.0..=1.0)
         },
-        networks: std::array::from_fn(|_| rng.random_range(0..n_nets as u32)),
+        // Half the teams share one network (the world activates them in lanes), half mix.
+        networks: if rng.random_bool(0.5) {
+            [rng.random_range(0..n_nets as u32); 4]
+        } else {
+            std::array::from_fn(|_| rng.random_range(0..n_nets as u32))
+        },
         seed: rng.random(),
         trace,
     }
