@@ -598,11 +598,13 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
             "per episode     {} bytes of components and table (networks aside)",
             stats.bytes_per_episode
         );
-        println!("time per stage:");
+        // Thread-seconds: each world steps on one thread, and the stages of all worlds add up.
+        let staged: f64 = stats.stage_seconds.iter().map(|(_, s)| s).sum();
+        println!("time per stage (thread-seconds, summed over worlds):");
         for (name, s) in &stats.stage_seconds {
             println!(
                 "  {name:<16} {s:>8.3} s  {:>5.1}%",
-                100.0 * s / stats.run_seconds.max(1e-12)
+                100.0 * s / staged.max(1e-12)
             );
         }
     }

@@ -36,7 +36,7 @@ pub use table::{EndReason, EpisodeRow, EpisodeTable, MonsterView, OpponentView};
 pub use trace::{Frame, MonsterFrame, OpponentFrame, Trace, TraceEvent};
 pub use world::{
     Batch, BatchStats, EpisodeOutcome, EpisodeSpec, MAX_WORLD_EPISODES, MIN_PARALLEL_EPISODES,
-    escaped, objectives, run_batch, run_batch_in_worlds,
+    batch_threads, escaped, objectives, run_batch, run_batch_in_worlds, world_sizes,
 };
 
 pub use glam::Vec2;

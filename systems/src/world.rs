@@ -734,8 +734,10 @@ pub const MIN_PARALLEL_EPISODES: usize = 512;
 /// Episodes are independent, so the results are the same either way (tested).
 pub const MAX_WORLD_EPISODES: usize = 4096;
 
-/// Plays a batch to the end: one world per [`MAX_WORLD_EPISODES`] episodes, one after another;
-/// outcomes in the order of `episodes`.
+/// Plays a batch to the end; outcomes in the order of `episodes`. The batch is played as worlds
+/// of at most [`MAX_WORLD_EPISODES`] episodes. With `parallel`, the worlds are shared out to the
+/// threads of [`crate::init_threads`], each world stepping on one thread (see
+/// [`run_batch_in_worlds`]).
 pub fn run_batch(
     cfg: &BattleConfig,
     networks: Arc<Vec<CompiledNetwork>>,
@@ -745,7 +747,37 @@ pub fn run_batch(
     run_batch_in_worlds(cfg, networks, episodes, parallel, MAX_WORLD_EPISODES)
 }
 
-/// [`run_batch`] with a chosen world size (at least 1).
+/// The threads a parallel batch uses: the compute task pool's size, or 1 before there is one.
+pub fn batch_threads() -> usize {
+    bevy_tasks::ComputeTaskPool::try_get().map_or(1, |p| p.thread_num().max(1))
+}
+
+/// The world sizes a batch of `n` episodes is cut into: at most `world_episodes` each; on
+/// `threads > 1` threads, a multiple of `threads` worlds of equal size (within one episode), so
+/// every thread gets the same share.
+pub fn world_sizes(n: usize, world_episodes: usize, threads: usize) -> Vec<usize> {
+    let w = world_episodes.max(1);
+    if n == 0 {
+        return Vec::new();
+    }
+    let mut k = n.div_ceil(w);
+    if threads > 1 {
+        k = k.div_ceil(threads) * threads;
+        k = k.min(n);
+    }
+    let (base, extra) = (n / k, n % k);
+    (0..k).map(|i| base + usize::from(i < extra)).collect()
+}
+
+/// [`run_batch`] with a chosen largest world size (at least 1).
+///
+/// Sequentially, the worlds are played one after another. With `parallel` and more than one
+/// thread, each thread takes the next world not yet played and steps it alone, with no
+/// hand-over inside a step; this is how two threads approach twice the speed of one (handing
+/// each stage of a step to the pool cost more than the lighter stages themselves). Episodes are
+/// independent, so the outcomes are the same bits however the batch is cut and shared (tested).
+/// On threads, `BatchStats::run_seconds` is the wall time of the whole batch (worlds built
+/// included); build and stage seconds are summed over worlds, so they are thread-seconds.
 pub fn run_batch_in_worlds(
     cfg: &BattleConfig,
     networks: Arc<Vec<CompiledNetwork>>,
@@ -753,15 +785,55 @@ pub fn run_batch_in_worlds(
     parallel: bool,
     world_episodes: usize,
 ) -> Result<(Vec<EpisodeOutcome>, BatchStats), FieldError> {
+    // Every episode is checked before any is played.
+    validate(cfg, &networks, episodes)?;
+    let threads = if parallel { batch_threads() } else { 1 };
+    let sizes = world_sizes(episodes.len(), world_episodes, threads);
+    let mut chunks = Vec::with_capacity(sizes.len());
+    let mut at = 0;
+    for n in &sizes {
+        chunks.push(&episodes[at..at + n]);
+        at += n;
+    }
+    let play =
+        |chunk: &[EpisodeSpec]| Batch::new(cfg, networks.clone(), chunk, false).map(Batch::run);
+    let t0 = Instant::now();
+    let results: Vec<Result<(Vec<EpisodeOutcome>, BatchStats), FieldError>> =
+        if threads > 1 && chunks.len() > 1 {
+            let next = std::sync::atomic::AtomicUsize::new(0);
+            let slots: Vec<std::sync::Mutex<Option<_>>> =
+                chunks.iter().map(|_| std::sync::Mutex::new(None)).collect();
+            std::thread::scope(|scope| {
+                for _ in 0..threads.min(chunks.len()) {
+                    scope.spawn(|| {
+                        loop {
+                            let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                            let Some(chunk) = chunks.get(i) else { break };
+                            let r = play(chunk);
+                            *slots[i].lock().expect("no world panicked") = Some(r);
+                        }
+                    });
+                }
+            });
+            slots
+                .into_iter()
+                .map(|m| {
+                    m.into_inner()
+                        .expect("no world panicked")
+                        .expect("every world was played")
+                })
+                .collect()
+        } else {
+            chunks.iter().map(|c| play(c)).collect()
+        };
+    let wall = t0.elapsed().as_secs_f64();
     let mut outcomes = Vec::with_capacity(episodes.len());
     let mut total = BatchStats {
         episodes: episodes.len(),
         ..BatchStats::default()
     };
-    // Every episode is checked before any is played.
-    validate(cfg, &networks, episodes)?;
-    for chunk in episodes.chunks(world_episodes.max(1)) {
-        let (mut outs, stats) = Batch::new(cfg, networks.clone(), chunk, parallel)?.run();
+    for r in results {
+        let (mut outs, stats) = r?;
         outcomes.append(&mut outs);
         total.steps = total.steps.max(stats.steps);
         total.monster_steps += stats.monster_steps;
@@ -775,6 +847,10 @@ pub fn run_batch_in_worlds(
                 acc.1 += s;
             }
         }
+    }
+    if threads > 1 && chunks.len() > 1 {
+        // Wall time of the whole batch; the worlds were built on the threads, in it.
+        total.run_seconds = wall;
     }
     Ok((outcomes, total))
 }

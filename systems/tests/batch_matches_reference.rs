@@ -153,3 +153,45 @@ fn outcomes_do_not_depend_on_how_a_batch_is_cut_into_worlds() {
     let err = run_batch_in_worlds(&cfg, nets, &bad, true, 64).unwrap_err();
     assert_eq!(err.field, "episodes[250].level_speed");
 }
+
+#[test]
+fn one_world_stepping_its_stages_on_the_pool_matches_one_thread_and_the_reference() {
+    // `run_batch` shares worlds out to threads, each world on one thread; a single `Batch` can
+    // also hand each stage to the compute task pool. Both must give the same bits.
+    init_threads(2);
+    let cfg = BattleConfig {
+        steps: 300,
+        ..BattleConfig::default()
+    };
+    let (descs, nets) = setup(60, 41);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(42);
+    let n = 2 * mmevo_systems::MIN_PARALLEL_EPISODES;
+    let specs: Vec<EpisodeSpec> = (0..n)
+        .map(|_| random_spec(&mut rng, descs.len(), false))
+        .collect();
+    let (pooled, _) = mmevo_systems::Batch::new(&cfg, nets.clone(), &specs, true)
+        .unwrap()
+        .run();
+    let (alone, _) = run_batch(&cfg, nets.clone(), &specs, false).unwrap();
+    assert_eq!(pooled, alone);
+    for (spec, out) in specs.iter().zip(&pooled).step_by(7) {
+        check(&cfg, &descs, spec, out);
+    }
+}
+
+#[test]
+fn batches_are_cut_into_equal_worlds_a_multiple_of_the_threads() {
+    use mmevo_systems::world_sizes;
+    assert_eq!(world_sizes(10_000, 4096, 1), vec![3334, 3333, 3333]);
+    assert_eq!(world_sizes(10_000, 4096, 2), vec![2500; 4]);
+    assert_eq!(world_sizes(156, 4096, 2), vec![78, 78]);
+    assert_eq!(world_sizes(3, 4096, 4), vec![1, 1, 1]);
+    assert_eq!(world_sizes(0, 4096, 2), Vec::<usize>::new());
+    assert_eq!(world_sizes(5, 1, 1), vec![1; 5]);
+    for (n, w, t) in [(1, 1, 1), (999, 64, 3), (4097, 4096, 2), (12, 5, 8)] {
+        let s = world_sizes(n, w, t);
+        assert_eq!(s.iter().sum::<usize>(), n);
+        assert!(s.iter().all(|&x| x >= 1 && x <= w));
+        assert!(s.iter().max().unwrap() - s.iter().min().unwrap() <= 1);
+    }
+}
