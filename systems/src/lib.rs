@@ -10,6 +10,7 @@ mod combat;
 mod components;
 mod config;
 pub mod geometry;
+pub mod lanes;
 pub mod math;
 mod motion;
 mod network;

@@ -1,0 +1,356 @@
+//! Four-lane arithmetic for the team stages: one lane per team slot. Every operation is the
+//! scalar IEEE operation applied lane by lane (plain loops over four values, which the compiler
+//! turns into vector instructions), so a lane function gives exactly the bits of its scalar
+//! counterpart when it performs the same operations in the same order. The tests hold each lane
+//! function to its scalar one.
+
+// Lane loops index several arrays by the lane: the plain form is the clearest and vectorizes.
+#![allow(clippy::needless_range_loop)]
+
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+/// Four `f32`, one per team slot.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct F4(pub [f32; 4]);
+
+/// A per-lane condition, as all-ones or all-zeros words (the form vector compares produce).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct M4(pub [u32; 4]);
+
+macro_rules! lanewise {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl $tr for F4 {
+            type Output = F4;
+            #[inline(always)]
+            fn $f(self, o: F4) -> F4 {
+                let mut r = [0.0; 4];
+                for l in 0..4 {
+                    r[l] = self.0[l] $op o.0[l];
+                }
+                F4(r)
+            }
+        }
+    };
+}
+lanewise!(Add, add, +);
+lanewise!(Sub, sub, -);
+lanewise!(Mul, mul, *);
+lanewise!(Div, div, /);
+
+impl Neg for F4 {
+    type Output = F4;
+    #[inline(always)]
+    fn neg(self) -> F4 {
+        let mut r = self.0;
+        for x in &mut r {
+            *x = -*x;
+        }
+        F4(r)
+    }
+}
+
+macro_rules! compare {
+    ($name:ident, $op:tt) => {
+        #[inline(always)]
+        pub fn $name(self, o: F4) -> M4 {
+            let mut r = [0u32; 4];
+            for l in 0..4 {
+                r[l] = if self.0[l] $op o.0[l] { u32::MAX } else { 0 };
+            }
+            M4(r)
+        }
+    };
+}
+
+impl F4 {
+    #[inline(always)]
+    pub fn splat(x: f32) -> F4 {
+        F4([x; 4])
+    }
+    #[inline(always)]
+    pub fn abs(self) -> F4 {
+        let mut r = self.0;
+        for x in &mut r {
+            *x = x.abs();
+        }
+        F4(r)
+    }
+    compare!(lt, <);
+    compare!(le, <=);
+    compare!(gt, >);
+    compare!(ge, >=);
+    compare!(eq, ==);
+    #[inline(always)]
+    pub fn is_nan(self) -> M4 {
+        let mut r = [0u32; 4];
+        for l in 0..4 {
+            r[l] = if self.0[l].is_nan() { u32::MAX } else { 0 };
+        }
+        M4(r)
+    }
+}
+
+impl M4 {
+    /// Lane by lane: `a` where the condition holds, else `b`.
+    #[inline(always)]
+    pub fn select(self, a: F4, b: F4) -> F4 {
+        let mut r = [0.0; 4];
+        for l in 0..4 {
+            r[l] = f32::from_bits((self.0[l] & a.0[l].to_bits()) | (!self.0[l] & b.0[l].to_bits()));
+        }
+        F4(r)
+    }
+    #[inline(always)]
+    pub fn and(self, o: M4) -> M4 {
+        let mut r = self.0;
+        for l in 0..4 {
+            r[l] &= o.0[l];
+        }
+        M4(r)
+    }
+    #[inline(always)]
+    pub fn or(self, o: M4) -> M4 {
+        let mut r = self.0;
+        for l in 0..4 {
+            r[l] |= o.0[l];
+        }
+        M4(r)
+    }
+    #[inline(always)]
+    pub fn all(self) -> bool {
+        self.0.iter().all(|&m| m != 0)
+    }
+    #[inline(always)]
+    pub fn any(self) -> bool {
+        self.0.iter().any(|&m| m != 0)
+    }
+    /// The condition as given per lane.
+    #[inline(always)]
+    pub fn from_bools(b: [bool; 4]) -> M4 {
+        let mut r = [0u32; 4];
+        for l in 0..4 {
+            r[l] = if b[l] { u32::MAX } else { 0 };
+        }
+        M4(r)
+    }
+    /// 1.0 where the condition holds, else 0.0 (a sensor flag).
+    #[inline(always)]
+    pub fn flag(self) -> F4 {
+        self.select(F4::splat(1.0), F4::splat(0.0))
+    }
+}
+
+/// [`crate::math::atan2`] in four lanes: the same operations, every lane computing both sides
+/// of each choice and selecting after.
+#[inline(always)]
+pub fn atan2(y: F4, x: F4) -> F4 {
+    use std::f32::consts::{FRAC_PI_2, PI};
+    let zero = F4::splat(0.0);
+    let ax = x.abs();
+    let ay = y.abs();
+    let origin = ax.eq(zero).and(ay.eq(zero));
+    let swap = ay.gt(ax);
+    let z = swap.select(ax, ay) / swap.select(ay, ax);
+    let z2 = z * z;
+    let c = F4::splat;
+    let p = c(0.999_996_1)
+        + z2 * (c(-0.333_173_66)
+            + z2 * (c(0.198_077_97)
+                + z2 * (c(-0.132_332_77)
+                    + z2 * (c(0.079_622_58) + z2 * (c(-0.033_603_34) + z2 * c(0.006_811_521))))));
+    let mut a = z * p;
+    a = swap.select(c(FRAC_PI_2) - a, a);
+    a = x.lt(zero).select(c(PI) - a, a);
+    a = y.lt(zero).select(-a, a);
+    origin.select(zero, a)
+}
+
+/// [`crate::geometry::wrap`] in four lanes: angles already in (-pi, pi] come back unchanged
+/// (the common case, checked for all four at once); otherwise each lane is wrapped alone.
+#[inline(always)]
+pub fn wrap(a: F4) -> F4 {
+    use std::f32::consts::PI;
+    if F4::splat(-PI).lt(a).and(a.le(F4::splat(PI))).all() {
+        return a;
+    }
+    let mut r = a.0;
+    for x in &mut r {
+        *x = crate::geometry::wrap(*x);
+    }
+    F4(r)
+}
+
+/// [`crate::geometry::bearing`] of the point `(qx, qy)` from four agents.
+#[inline(always)]
+pub fn bearing(x: F4, y: F4, heading: F4, qx: F4, qy: F4) -> F4 {
+    wrap(atan2(qy - y, qx - x) - heading)
+}
+
+/// [`crate::geometry::dist2`] from four agents to `(qx, qy)`.
+#[inline(always)]
+pub fn dist2(x: F4, y: F4, qx: F4, qy: F4) -> F4 {
+    let dx = qx - x;
+    let dy = qy - y;
+    dx * dx + dy * dy
+}
+
+/// `f32::min` in four lanes (NaN ignored, as `f32::min` does).
+#[inline(always)]
+pub fn min(a: F4, b: F4) -> F4 {
+    let m = a.lt(b).select(a, b);
+    let m = a.is_nan().select(b, m);
+    b.is_nan().select(a, m)
+}
+
+/// `f32::max` in four lanes (NaN ignored, as `f32::max` does).
+#[inline(always)]
+pub fn max(a: F4, b: F4) -> F4 {
+    let m = a.gt(b).select(a, b);
+    let m = a.is_nan().select(b, m);
+    b.is_nan().select(a, m)
+}
+
+/// `f32::clamp` in four lanes (NaN stays NaN).
+#[inline(always)]
+pub fn clamp(x: F4, lo: f32, hi: f32) -> F4 {
+    let (lo, hi) = (F4::splat(lo), F4::splat(hi));
+    x.lt(lo).select(lo, x.gt(hi).select(hi, x))
+}
+
+/// A point per lane.
+#[derive(Clone, Copy, Debug)]
+pub struct P4 {
+    pub x: F4,
+    pub y: F4,
+}
+
+impl P4 {
+    #[inline(always)]
+    pub fn splat(p: glam::Vec2) -> P4 {
+        P4 {
+            x: F4::splat(p.x),
+            y: F4::splat(p.y),
+        }
+    }
+    #[inline(always)]
+    fn sub(self, o: P4) -> P4 {
+        P4 {
+            x: self.x - o.x,
+            y: self.y - o.y,
+        }
+    }
+}
+
+#[inline(always)]
+fn cross(a: P4, b: P4) -> F4 {
+    a.x * b.y - a.y * b.x
+}
+
+/// [`crate::geometry::segment_meets_disc`] in four lanes.
+#[inline(always)]
+pub fn segment_meets_disc(a: P4, b: P4, c: P4, r: f32) -> M4 {
+    let ab = b.sub(a);
+    let ac = c.sub(a);
+    let len2 = ab.x * ab.x + ab.y * ab.y;
+    let zero = F4::splat(0.0);
+    let t = len2
+        .gt(zero)
+        .select(clamp((ac.x * ab.x + ac.y * ab.y) / len2, 0.0, 1.0), zero);
+    let closest = P4 {
+        x: a.x + ab.x * t,
+        y: a.y + ab.y * t,
+    };
+    dist2(closest.x, closest.y, c.x, c.y).le(F4::splat(r * r))
+}
+
+#[inline(always)]
+fn on_segment(p: P4, q: P4, x: P4) -> M4 {
+    x.x.ge(min(p.x, q.x))
+        .and(x.x.le(max(p.x, q.x)))
+        .and(x.y.ge(min(p.y, q.y)))
+        .and(x.y.le(max(p.y, q.y)))
+}
+
+/// [`crate::geometry::segments_meet`] in four lanes.
+#[inline(always)]
+pub fn segments_meet(p1: P4, p2: P4, q1: P4, q2: P4) -> M4 {
+    let d1 = cross(q2.sub(q1), p1.sub(q1));
+    let d2 = cross(q2.sub(q1), p2.sub(q1));
+    let d3 = cross(p2.sub(p1), q1.sub(p1));
+    let d4 = cross(p2.sub(p1), q2.sub(p1));
+    let z = F4::splat(0.0);
+    let opposite = |a: F4, b: F4| a.gt(z).and(b.lt(z)).or(a.lt(z).and(b.gt(z)));
+    let proper = opposite(d1, d2).and(opposite(d3, d4));
+    let touch = d1
+        .eq(z)
+        .and(on_segment(q1, q2, p1))
+        .or(d2.eq(z).and(on_segment(q1, q2, p2)))
+        .or(d3.eq(z).and(on_segment(p1, p2, q1)))
+        .or(d4.eq(z).and(on_segment(p1, p2, q2)));
+    proper.or(touch)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry;
+    use glam::Vec2;
+    use rand::{Rng, SeedableRng};
+
+    fn specials() -> Vec<f32> {
+        vec![
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            1e-30,
+            -1e-30,
+            1e30,
+            -1e30,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            std::f32::consts::PI,
+            -std::f32::consts::PI,
+        ]
+    }
+
+    fn same(a: f32, b: f32) -> bool {
+        a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+    }
+
+    #[test]
+    fn lane_atan2_wrap_and_bearing_give_the_scalar_bits() {
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(5);
+        let sp = specials();
+        for i in 0..200_000 {
+            let pick = |rng: &mut rand_pcg::Pcg64Mcg, i: usize| -> f32 {
+                if i % 7 == 0 {
+                    sp[rng.random_range(0..sp.len())]
+                } else if i % 3 == 0 {
+                    rng.random_range(-20.0..20.0)
+                } else {
+                    rng.random_range(-1000.0..1000.0)
+                }
+            };
+            let y = F4(std::array::from_fn(|_| pick(&mut rng, i)));
+            let x = F4(std::array::from_fn(|_| pick(&mut rng, i)));
+            let a = atan2(y, x);
+            let w = wrap(y);
+            let h = F4(std::array::from_fn(|_| rng.random_range(-4.0..4.0)));
+            let b = bearing(x, y, h, F4::splat(y.0[0]), F4::splat(x.0[1]));
+            for l in 0..4 {
+                assert!(
+                    same(a.0[l], crate::math::atan2(y.0[l], x.0[l])),
+                    "atan2({}, {})",
+                    y.0[l],
+                    x.0[l]
+                );
+                assert!(same(w.0[l], geometry::wrap(y.0[l])), "wrap({})", y.0[l]);
+                let sb =
+                    geometry::bearing(Vec2::new(x.0[l], y.0[l]), h.0[l], Vec2::new(y.0[0], x.0[1]));
+                assert!(same(b.0[l], sb), "bearing lane {l}");
+            }
+        }
+    }
+}
