@@ -7,7 +7,7 @@ use crate::run::RunOptions;
 use clap::{Args, Parser, Subcommand};
 use mmevo_systems::{
     BattleConfig, CompiledNetwork, EpisodeSpec, N_INPUTS, NetworkDesc, Task, init_threads,
-    random_network, run_batch,
+    random_network, run_batch, run_batch_in_worlds,
 };
 use rand::SeedableRng;
 use std::path::{Path, PathBuf};
@@ -218,6 +218,9 @@ pub struct BenchArgs {
     /// memory-bound worst case). The default, 104, is what one generation holds (mu + lambda).
     #[arg(long, default_value_t = 104)]
     pub networks: usize,
+    /// Most episodes in one world; a batch is cut into equal worlds, a multiple of the threads.
+    #[arg(long, default_value_t = mmevo_systems::MAX_WORLD_EPISODES)]
+    pub world_episodes: usize,
     /// Seed of the random networks and episodes.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -560,8 +563,12 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
             trace: false,
         })
         .collect();
-    let (_, stats) = run_batch(&cfg, Arc::new(nets), &specs, threads > 1)
-        .map_err(|e| UserError(e.to_string()))?;
+    if a.world_episodes == 0 {
+        return Err(UserError("--world-episodes: must be at least 1".into()));
+    }
+    let (_, stats) =
+        run_batch_in_worlds(&cfg, Arc::new(nets), &specs, threads > 1, a.world_episodes)
+            .map_err(|e| UserError(e.to_string()))?;
     let rate = stats.monster_steps as f64 / stats.run_seconds;
     let peak = peak_memory_bytes();
     if a.json {

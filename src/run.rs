@@ -28,9 +28,10 @@ const CHECKPOINT_MAGIC: &str = "mmevo-checkpoint-v1";
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Checkpoint {
     pub state: RunState,
-    /// Bytes of `generations.csv` and `timing.csv` that belong to the checkpointed generations.
+    /// Bytes of `generations.csv` that belong to the checkpointed generations. (`timing.csv` is
+    /// cut by generation number instead: its byte length depends on the machine's timings, and
+    /// the checkpoint must be the same bytes on every machine and thread count.)
     pub generations_len: u64,
-    pub timing_len: u64,
     /// Bytes of `goals.csv` that belong to the checkpointed generations (0: none recorded).
     #[serde(default)]
     pub goals_len: u64,
@@ -179,6 +180,34 @@ fn truncate_to(path: &Path, len: u64) -> std::io::Result<()> {
     f.sync_data()
 }
 
+/// Keeps the header of `timing.csv` and its rows up to generation `generation`, dropping rows
+/// of generations after the checkpoint and any torn last line. A missing file is left missing.
+fn truncate_timing(path: &Path, generation: u32) -> std::io::Result<()> {
+    let bytes = match std::fs::read(path) {
+        Ok(b) => b,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(e),
+    };
+    let mut keep = 0;
+    for (i, line) in bytes.split_inclusive(|&b| b == b'\n').enumerate() {
+        let complete = line.ends_with(b"\n");
+        let in_range = i == 0
+            || line
+                .split(|&b| b == b',')
+                .next()
+                .and_then(|g| std::str::from_utf8(g).ok()?.parse::<u32>().ok())
+                .is_some_and(|g| g <= generation);
+        if !complete || !in_range {
+            break;
+        }
+        keep += line.len();
+    }
+    if keep < bytes.len() {
+        truncate_to(path, keep as u64)?;
+    }
+    Ok(())
+}
+
 fn file_len(path: &Path) -> u64 {
     std::fs::metadata(path).map_or(0, |m| m.len())
 }
@@ -282,9 +311,7 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
         ));
     }
     truncate_to(&gen_path, cp.generations_len).map_err(|e| io_err(&gen_path, e))?;
-    if file_len(&timing_path) >= cp.timing_len {
-        truncate_to(&timing_path, cp.timing_len).map_err(|e| io_err(&timing_path, e))?;
-    }
+    truncate_timing(&timing_path, cp.state.generation).map_err(|e| io_err(&timing_path, e))?;
     let goals_path = dir.join(GOALS_FILE);
     if !goals_path.exists() {
         // A run from before goals.csv existed.
@@ -338,7 +365,6 @@ fn record(
     let cp = Checkpoint {
         state: st.clone(),
         generations_len: file_len(&gen_path),
-        timing_len: file_len(&timing_path),
         goals_len: file_len(&goals_path),
     };
     write_checkpoint(dir, &cp).map_err(|e| io_err(&dir.join(CHECKPOINT_FILE), e))

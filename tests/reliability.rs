@@ -19,6 +19,15 @@ fn config(name: &str, text: &str) -> PathBuf {
     p
 }
 
+/// How long to let a process run before killing it, in milliseconds, given how long the whole
+/// job took uninterrupted: between a twelfth and a third of it, so every job is killed several
+/// times at different moments however fast this machine is, and still finishes.
+fn kill_window(whole: Duration) -> std::ops::Range<u64> {
+    let ms = whole.as_millis() as u64;
+    let lo = (ms / 12).max(5);
+    lo..(ms / 3).max(lo + 1)
+}
+
 fn run_to_end(cfg: &Path, out: &Path, threads: usize) {
     let st = Command::new(bin())
         .args([
@@ -70,7 +79,9 @@ fn killed_at_random_moments_and_resumed_a_run_is_byte_identical_to_an_uninterrup
         "(seed: 9, generations: 25, population: 24, teams: homogeneous, selection: nsga2, battle: (steps: 300))",
     );
     let whole = tmp("kill-whole");
+    let t0 = Instant::now();
     run_to_end(&cfg, &whole, 2);
+    let window = kill_window(t0.elapsed());
     let parts = tmp("kill-parts");
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(77);
     let mut kills = 0;
@@ -99,7 +110,7 @@ fn killed_at_random_moments_and_resumed_a_run_is_byte_identical_to_an_uninterrup
             .spawn()
             .unwrap();
         first = false;
-        let wait = Duration::from_millis(rng.random_range(20..400));
+        let wait = Duration::from_millis(rng.random_range(window.clone()));
         std::thread::sleep(wait);
         match child.try_wait().unwrap() {
             Some(status) => {
@@ -128,6 +139,16 @@ fn killed_at_random_moments_and_resumed_a_run_is_byte_identical_to_an_uninterrup
         kills >= 3,
         "only {kills} kills: the run is too short for this test to mean anything"
     );
+    // timing.csv holds machine timings, so its bytes differ; but after the resumes it still has
+    // one row per generation, in order, like the uninterrupted run's.
+    let generations = |d: &Path| -> Vec<String> {
+        std::fs::read_to_string(d.join("timing.csv"))
+            .unwrap()
+            .lines()
+            .map(|l| l.split(',').next().unwrap().to_string())
+            .collect()
+    };
+    assert_eq!(generations(&whole), generations(&parts), "timing.csv rows");
     let (a, b) = (files(&whole), files(&parts));
     assert_eq!(
         a.iter().map(|f| &f.0).collect::<Vec<_>>(),
@@ -250,6 +271,7 @@ fn a_killed_experiment_rerun_to_the_end_is_byte_identical_to_an_uninterrupted_on
         ]
     };
     let whole = tmp("exp-whole");
+    let t0 = Instant::now();
     assert!(
         Command::new(bin())
             .args(args(&whole))
@@ -257,6 +279,7 @@ fn a_killed_experiment_rerun_to_the_end_is_byte_identical_to_an_uninterrupted_on
             .unwrap()
             .success()
     );
+    let window = kill_window(t0.elapsed());
     let parts = tmp("exp-parts");
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(5);
     let mut kills = 0;
@@ -272,7 +295,7 @@ fn a_killed_experiment_rerun_to_the_end_is_byte_identical_to_an_uninterrupted_on
             .stderr(Stdio::null())
             .spawn()
             .unwrap();
-        std::thread::sleep(Duration::from_millis(rng.random_range(20..300)));
+        std::thread::sleep(Duration::from_millis(rng.random_range(window.clone())));
         match child.try_wait().unwrap() {
             Some(status) => {
                 assert!(status.success(), "experiment failed: {status}");

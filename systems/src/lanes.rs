@@ -4,139 +4,263 @@
 //! counterpart when it performs the same operations in the same order. The tests hold each lane
 //! function to its scalar one.
 
-// Lane loops index several arrays by the lane: the plain form is the clearest and vectorizes.
-#![allow(clippy::needless_range_loop)]
-
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
-/// Four `f32`, one per team slot.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct F4(pub [f32; 4]);
+#[cfg(target_arch = "x86_64")]
+use std::arch::x86_64::*;
+
+/// Four `f32`, one per team slot. On x86-64 an SSE register; elsewhere an array.
+#[derive(Clone, Copy, Debug)]
+pub struct F4(
+    #[cfg(target_arch = "x86_64")] __m128,
+    #[cfg(not(target_arch = "x86_64"))] [f32; 4],
+);
 
 /// A per-lane condition, as all-ones or all-zeros words (the form vector compares produce).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct M4(pub [u32; 4]);
+#[derive(Clone, Copy, Debug)]
+pub struct M4(
+    #[cfg(target_arch = "x86_64")] __m128,
+    #[cfg(not(target_arch = "x86_64"))] [u32; 4],
+);
 
-macro_rules! lanewise {
-    ($tr:ident, $f:ident, $op:tt) => {
-        impl $tr for F4 {
-            type Output = F4;
-            #[inline(always)]
-            fn $f(self, o: F4) -> F4 {
-                let mut r = [0.0; 4];
-                for l in 0..4 {
-                    r[l] = self.0[l] $op o.0[l];
+// SAFETY (for every `unsafe` block in the x86-64 half of this module): the intrinsics used are
+// SSE and SSE2 instructions, part of the x86-64 baseline that every x86-64 processor executes
+// (this code is compiled for x86-64 only), and none of them touches memory. `[f32; 4]`,
+// `[u32; 4]` and `__m128` have the same size (16 bytes) and every bit pattern is a valid value
+// of each, so transmuting between them is sound.
+#[cfg(target_arch = "x86_64")]
+mod imp {
+    use super::*;
+
+    macro_rules! binop {
+        ($tr:ident, $f:ident, $intr:ident) => {
+            impl $tr for F4 {
+                type Output = F4;
+                #[inline(always)]
+                fn $f(self, o: F4) -> F4 {
+                    F4(unsafe { $intr(self.0, o.0) })
                 }
-                F4(r)
             }
-        }
-    };
-}
-lanewise!(Add, add, +);
-lanewise!(Sub, sub, -);
-lanewise!(Mul, mul, *);
-lanewise!(Div, div, /);
+        };
+    }
+    binop!(Add, add, _mm_add_ps);
+    binop!(Sub, sub, _mm_sub_ps);
+    binop!(Mul, mul, _mm_mul_ps);
+    binop!(Div, div, _mm_div_ps);
 
-impl Neg for F4 {
-    type Output = F4;
-    #[inline(always)]
-    fn neg(self) -> F4 {
-        let mut r = self.0;
-        for x in &mut r {
-            *x = -*x;
+    impl Neg for F4 {
+        type Output = F4;
+        #[inline(always)]
+        fn neg(self) -> F4 {
+            F4(unsafe { _mm_xor_ps(self.0, _mm_set1_ps(-0.0)) })
         }
-        F4(r)
+    }
+
+    macro_rules! compare {
+        ($name:ident, $intr:ident) => {
+            /// The IEEE comparison (false where either side is NaN), lane by lane.
+            #[inline(always)]
+            pub fn $name(self, o: F4) -> M4 {
+                M4(unsafe { $intr(self.0, o.0) })
+            }
+        };
+    }
+
+    impl F4 {
+        #[inline(always)]
+        pub fn new(a: [f32; 4]) -> F4 {
+            F4(unsafe { std::mem::transmute::<[f32; 4], __m128>(a) })
+        }
+        #[inline(always)]
+        pub fn splat(x: f32) -> F4 {
+            F4(unsafe { _mm_set1_ps(x) })
+        }
+        #[inline(always)]
+        pub fn to_array(self) -> [f32; 4] {
+            unsafe { std::mem::transmute::<__m128, [f32; 4]>(self.0) }
+        }
+        #[inline(always)]
+        pub fn abs(self) -> F4 {
+            F4(unsafe { _mm_andnot_ps(_mm_set1_ps(-0.0), self.0) })
+        }
+        compare!(lt, _mm_cmplt_ps);
+        compare!(le, _mm_cmple_ps);
+        compare!(gt, _mm_cmpgt_ps);
+        compare!(ge, _mm_cmpge_ps);
+        compare!(eq, _mm_cmpeq_ps);
+        #[inline(always)]
+        pub fn is_nan(self) -> M4 {
+            M4(unsafe { _mm_cmpunord_ps(self.0, self.0) })
+        }
+    }
+
+    impl M4 {
+        #[inline(always)]
+        pub fn none() -> M4 {
+            M4(unsafe { _mm_setzero_ps() })
+        }
+        #[inline(always)]
+        pub fn from_bools(b: [bool; 4]) -> M4 {
+            let w = b.map(|x| if x { u32::MAX } else { 0 });
+            M4(unsafe { std::mem::transmute::<[u32; 4], __m128>(w) })
+        }
+        /// Lane by lane: `a` where the condition holds, else `b`.
+        #[inline(always)]
+        pub fn select(self, a: F4, b: F4) -> F4 {
+            F4(unsafe { _mm_or_ps(_mm_and_ps(self.0, a.0), _mm_andnot_ps(self.0, b.0)) })
+        }
+        #[inline(always)]
+        pub fn and(self, o: M4) -> M4 {
+            M4(unsafe { _mm_and_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        pub fn or(self, o: M4) -> M4 {
+            M4(unsafe { _mm_or_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn bits(self) -> i32 {
+            unsafe { _mm_movemask_ps(self.0) }
+        }
+        #[inline(always)]
+        pub fn all(self) -> bool {
+            self.bits() == 0b1111
+        }
+        #[inline(always)]
+        pub fn any(self) -> bool {
+            self.bits() != 0
+        }
+        #[inline(always)]
+        pub fn lane(self, l: usize) -> bool {
+            self.bits() & (1 << l) != 0
+        }
     }
 }
 
-macro_rules! compare {
-    ($name:ident, $op:tt) => {
-        #[inline(always)]
-        pub fn $name(self, o: F4) -> M4 {
-            let mut r = [0u32; 4];
-            for l in 0..4 {
-                r[l] = if self.0[l] $op o.0[l] { u32::MAX } else { 0 };
+#[cfg(not(target_arch = "x86_64"))]
+mod imp {
+    use super::*;
+
+    macro_rules! binop {
+        ($tr:ident, $f:ident, $op:tt) => {
+            impl $tr for F4 {
+                type Output = F4;
+                #[inline(always)]
+                fn $f(self, o: F4) -> F4 {
+                    F4(std::array::from_fn(|l| self.0[l] $op o.0[l]))
+                }
             }
-            M4(r)
+        };
+    }
+    binop!(Add, add, +);
+    binop!(Sub, sub, -);
+    binop!(Mul, mul, *);
+    binop!(Div, div, /);
+
+    impl Neg for F4 {
+        type Output = F4;
+        #[inline(always)]
+        fn neg(self) -> F4 {
+            F4(self.0.map(|x| -x))
         }
-    };
+    }
+
+    macro_rules! compare {
+        ($name:ident, $op:tt) => {
+            /// The IEEE comparison (false where either side is NaN), lane by lane.
+            #[inline(always)]
+            pub fn $name(self, o: F4) -> M4 {
+                M4(std::array::from_fn(|l| if self.0[l] $op o.0[l] { u32::MAX } else { 0 }))
+            }
+        };
+    }
+
+    impl F4 {
+        #[inline(always)]
+        pub fn new(a: [f32; 4]) -> F4 {
+            F4(a)
+        }
+        #[inline(always)]
+        pub fn splat(x: f32) -> F4 {
+            F4([x; 4])
+        }
+        #[inline(always)]
+        pub fn to_array(self) -> [f32; 4] {
+            self.0
+        }
+        #[inline(always)]
+        pub fn abs(self) -> F4 {
+            F4(self.0.map(f32::abs))
+        }
+        compare!(lt, <);
+        compare!(le, <=);
+        compare!(gt, >);
+        compare!(ge, >=);
+        compare!(eq, ==);
+        #[inline(always)]
+        pub fn is_nan(self) -> M4 {
+            M4(self.0.map(|x| if x.is_nan() { u32::MAX } else { 0 }))
+        }
+    }
+
+    impl M4 {
+        #[inline(always)]
+        pub fn none() -> M4 {
+            M4([0; 4])
+        }
+        #[inline(always)]
+        pub fn from_bools(b: [bool; 4]) -> M4 {
+            M4(b.map(|x| if x { u32::MAX } else { 0 }))
+        }
+        /// Lane by lane: `a` where the condition holds, else `b`.
+        #[inline(always)]
+        pub fn select(self, a: F4, b: F4) -> F4 {
+            F4(std::array::from_fn(|l| {
+                f32::from_bits((self.0[l] & a.0[l].to_bits()) | (!self.0[l] & b.0[l].to_bits()))
+            }))
+        }
+        #[inline(always)]
+        pub fn and(self, o: M4) -> M4 {
+            M4(std::array::from_fn(|l| self.0[l] & o.0[l]))
+        }
+        #[inline(always)]
+        pub fn or(self, o: M4) -> M4 {
+            M4(std::array::from_fn(|l| self.0[l] | o.0[l]))
+        }
+        #[inline(always)]
+        pub fn all(self) -> bool {
+            self.0.iter().all(|&m| m != 0)
+        }
+        #[inline(always)]
+        pub fn any(self) -> bool {
+            self.0.iter().any(|&m| m != 0)
+        }
+        #[inline(always)]
+        pub fn lane(self, l: usize) -> bool {
+            self.0[l] != 0
+        }
+    }
 }
 
 impl F4 {
+    /// Lane `l`.
     #[inline(always)]
-    pub fn splat(x: f32) -> F4 {
-        F4([x; 4])
-    }
-    #[inline(always)]
-    pub fn abs(self) -> F4 {
-        let mut r = self.0;
-        for x in &mut r {
-            *x = x.abs();
-        }
-        F4(r)
-    }
-    compare!(lt, <);
-    compare!(le, <=);
-    compare!(gt, >);
-    compare!(ge, >=);
-    compare!(eq, ==);
-    #[inline(always)]
-    pub fn is_nan(self) -> M4 {
-        let mut r = [0u32; 4];
-        for l in 0..4 {
-            r[l] = if self.0[l].is_nan() { u32::MAX } else { 0 };
-        }
-        M4(r)
+    pub fn lane(self, l: usize) -> f32 {
+        self.to_array()[l]
     }
 }
 
 impl M4 {
-    /// Lane by lane: `a` where the condition holds, else `b`.
-    #[inline(always)]
-    pub fn select(self, a: F4, b: F4) -> F4 {
-        let mut r = [0.0; 4];
-        for l in 0..4 {
-            r[l] = f32::from_bits((self.0[l] & a.0[l].to_bits()) | (!self.0[l] & b.0[l].to_bits()));
-        }
-        F4(r)
-    }
-    #[inline(always)]
-    pub fn and(self, o: M4) -> M4 {
-        let mut r = self.0;
-        for l in 0..4 {
-            r[l] &= o.0[l];
-        }
-        M4(r)
-    }
-    #[inline(always)]
-    pub fn or(self, o: M4) -> M4 {
-        let mut r = self.0;
-        for l in 0..4 {
-            r[l] |= o.0[l];
-        }
-        M4(r)
-    }
-    #[inline(always)]
-    pub fn all(self) -> bool {
-        self.0.iter().all(|&m| m != 0)
-    }
-    #[inline(always)]
-    pub fn any(self) -> bool {
-        self.0.iter().any(|&m| m != 0)
-    }
-    /// The condition as given per lane.
-    #[inline(always)]
-    pub fn from_bools(b: [bool; 4]) -> M4 {
-        let mut r = [0u32; 4];
-        for l in 0..4 {
-            r[l] = if b[l] { u32::MAX } else { 0 };
-        }
-        M4(r)
-    }
     /// 1.0 where the condition holds, else 0.0 (a sensor flag).
     #[inline(always)]
     pub fn flag(self) -> F4 {
         self.select(F4::splat(1.0), F4::splat(0.0))
+    }
+    /// Every lane but `l`.
+    #[inline(always)]
+    pub fn all_but(l: usize) -> M4 {
+        let mut b = [true; 4];
+        b[l] = false;
+        M4::from_bools(b)
     }
 }
 
@@ -173,11 +297,7 @@ pub fn wrap(a: F4) -> F4 {
     if F4::splat(-PI).lt(a).and(a.le(F4::splat(PI))).all() {
         return a;
     }
-    let mut r = a.0;
-    for x in &mut r {
-        *x = crate::geometry::wrap(*x);
-    }
-    F4(r)
+    F4::new(a.to_array().map(crate::geometry::wrap))
 }
 
 /// [`crate::geometry::bearing`] of the point `(qx, qy)` from four agents.
@@ -333,23 +453,30 @@ mod tests {
                     rng.random_range(-1000.0..1000.0)
                 }
             };
-            let y = F4(std::array::from_fn(|_| pick(&mut rng, i)));
-            let x = F4(std::array::from_fn(|_| pick(&mut rng, i)));
+            let y = F4::new(std::array::from_fn(|_| pick(&mut rng, i)));
+            let x = F4::new(std::array::from_fn(|_| pick(&mut rng, i)));
             let a = atan2(y, x);
             let w = wrap(y);
-            let h = F4(std::array::from_fn(|_| rng.random_range(-4.0..4.0)));
-            let b = bearing(x, y, h, F4::splat(y.0[0]), F4::splat(x.0[1]));
+            let h = F4::new(std::array::from_fn(|_| rng.random_range(-4.0..4.0)));
+            let b = bearing(x, y, h, F4::splat(y.lane(0)), F4::splat(x.lane(1)));
+            let (a, w, b, x, y, h) = (
+                a.to_array(),
+                w.to_array(),
+                b.to_array(),
+                x.to_array(),
+                y.to_array(),
+                h.to_array(),
+            );
             for l in 0..4 {
                 assert!(
-                    same(a.0[l], crate::math::atan2(y.0[l], x.0[l])),
+                    same(a[l], crate::math::atan2(y[l], x[l])),
                     "atan2({}, {})",
-                    y.0[l],
-                    x.0[l]
+                    y[l],
+                    x[l]
                 );
-                assert!(same(w.0[l], geometry::wrap(y.0[l])), "wrap({})", y.0[l]);
-                let sb =
-                    geometry::bearing(Vec2::new(x.0[l], y.0[l]), h.0[l], Vec2::new(y.0[0], x.0[1]));
-                assert!(same(b.0[l], sb), "bearing lane {l}");
+                assert!(same(w[l], geometry::wrap(y[l])), "wrap({})", y[l]);
+                let sb = geometry::bearing(Vec2::new(x[l], y[l]), h[l], Vec2::new(y[0], x[1]));
+                assert!(same(b[l], sb), "bearing lane {l}");
             }
         }
     }

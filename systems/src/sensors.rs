@@ -133,17 +133,17 @@ pub fn opponent_lanes(c: &TeamContext, out: &mut [[f32; 4]; crate::N_INPUTS]) {
     );
     let pi = F4::splat(PI);
     out[0] = [1.0; 4];
-    out[1] = (lanes::wrap(oh - c.heading) / pi).0;
-    out[2] = (lanes::bearing(c.x, c.y, c.heading, ox, oy) / pi).0;
+    out[1] = (lanes::wrap(oh - c.heading) / pi).to_array();
+    out[2] = (lanes::bearing(c.x, c.y, c.heading, ox, oy) / pi).to_array();
     out[7] = [flag(opp.knockback > 0); 4];
     let facing = lanes::bearing(ox, oy, oh, c.x, c.y).abs();
-    out[8] = facing.lt(F4::splat(FRAC_PI_2)).flag().0;
+    out[8] = facing.lt(F4::splat(FRAC_PI_2)).flag().to_array();
     let reach = c.cfg.bat_length + c.cfg.radius;
     let d2 = lanes::dist2(c.x, c.y, ox, oy);
     let bat = if opp.has_bat { 1.0 } else { 0.0 };
-    out[9] = (d2.le(F4::splat(reach * reach)).flag() * F4::splat(bat)).0;
+    out[9] = (d2.le(F4::splat(reach * reach)).flag() * F4::splat(bat)).to_array();
     let far = (2.0 * reach) * (2.0 * reach);
-    out[10] = (d2.le(F4::splat(far)).flag() * F4::splat(bat)).0;
+    out[10] = (d2.le(F4::splat(far)).flag() * F4::splat(bat)).to_array();
 }
 
 /// [`teammate_inputs`] for the four slots of a team.
@@ -156,9 +156,10 @@ pub fn teammate_lanes(c: &TeamContext, out: &mut [[f32; 4]; crate::N_INPUTS]) {
             out[15 + j] = [0.0; 4];
             continue;
         }
-        let mut heading = (lanes::wrap(F4::splat(m.heading) - c.heading) / pi).0;
+        let mut heading = (lanes::wrap(F4::splat(m.heading) - c.heading) / pi).to_array();
         let mut angle =
-            (lanes::bearing(c.x, c.y, c.heading, F4::splat(m.pos.x), F4::splat(m.pos.y)) / pi).0;
+            (lanes::bearing(c.x, c.y, c.heading, F4::splat(m.pos.x), F4::splat(m.pos.y)) / pi)
+                .to_array();
         // A monster is not its own teammate.
         heading[j] = 0.0;
         angle[j] = 0.0;
@@ -203,15 +204,13 @@ pub fn ray_lanes(c: &TeamContext, out: &mut [[f32; 4]; crate::N_INPUTS]) {
         let d2 = lanes::dist2(c.x, c.y, F4::splat(opp.pos.x), F4::splat(opp.pos.y));
         alive.and(d2.le(F4::splat(bat_reach * bat_reach)))
     } else {
-        M4([0; 4])
+        M4::none()
     };
-    let mut mates = [M4([0; 4]); 4];
+    let mut mates = [M4::none(); 4];
     let mut any = opp_near.or(bat_near);
     for (j, m) in row.monsters.iter().enumerate() {
         if m.alive {
-            let mut not_me = [u32::MAX; 4];
-            not_me[j] = 0;
-            mates[j] = alive.and(M4(not_me)).and(near(m.pos));
+            mates[j] = alive.and(M4::all_but(j)).and(near(m.pos));
             any = any.or(mates[j]);
         }
     }
@@ -228,13 +227,13 @@ pub fn ray_lanes(c: &TeamContext, out: &mut [[f32; 4]; crate::N_INPUTS]) {
     };
     let (mut fx, mut fy) = ([1.0f32; 4], [0.0f32; 4]);
     for s in 0..4 {
-        if any.0[s] != 0 {
-            let f = unit(c.heading.0[s]);
+        if any.lane(s) {
+            let f = unit(c.heading.lane(s));
             fx[s] = f.x;
             fy[s] = f.y;
         }
     }
-    let (fx, fy) = (F4(fx), F4(fy));
+    let (fx, fy) = (F4::new(fx), F4::new(fy));
     let opp_p = P4::splat(opp.pos);
     let len = F4::splat(cfg.ray_length);
     for (k, r) in c.rays.iter().enumerate() {
@@ -247,8 +246,8 @@ pub fn ray_lanes(c: &TeamContext, out: &mut [[f32; 4]; crate::N_INPUTS]) {
         out[23 + k] = opp_near
             .and(segment_meets_disc(me, end, opp_p, cfg.radius))
             .flag()
-            .0;
-        let mut mate = M4([0; 4]);
+            .to_array();
+        let mut mate = M4::none();
         for (j, m) in row.monsters.iter().enumerate() {
             if mates[j].any() {
                 mate = mate.or(mates[j].and(segment_meets_disc(
@@ -259,12 +258,12 @@ pub fn ray_lanes(c: &TeamContext, out: &mut [[f32; 4]; crate::N_INPUTS]) {
                 )));
             }
         }
-        out[28 + k] = mate.flag().0;
+        out[28 + k] = mate.flag().to_array();
         if bat_near.any() {
             out[33 + k] = bat_near
                 .and(segments_meet(me, end, opp_p, bat_tip))
                 .flag()
-                .0;
+                .to_array();
         }
     }
 }
@@ -349,9 +348,9 @@ pub fn sense_team(cfg: &BattleConfig, rays: &[Vec2; 5], row: &EpisodeRow, senses
         cfg,
         rays,
         row,
-        x: F4(x),
-        y: F4(y),
-        heading: F4(heading),
+        x: F4::new(x),
+        y: F4::new(y),
+        heading: F4::new(heading),
     };
     let mut scalar = false;
     for sensor in &BATTLE_SENSORS {

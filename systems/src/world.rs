@@ -728,11 +728,13 @@ impl Batch {
 pub const MIN_PARALLEL_EPISODES: usize = 512;
 
 /// Most episodes one world holds in [`run_batch`]. A step streams every component and table
-/// row of the world through the cache; past a few thousand episodes that stops fitting and
-/// throughput per episode falls (measured here: about 30% lower at 100,000 episodes in one
-/// world than at 1,000). Larger batches are therefore played as consecutive worlds of this size.
-/// Episodes are independent, so the results are the same either way (tested).
-pub const MAX_WORLD_EPISODES: usize = 4096;
+/// row of the world through the cache, stage after stage, so a world whose data stays in the
+/// core's cache between stages steps fastest. Measured here (`mmevo bench --episodes 10000
+/// --world-episodes W`, one thread, one run of commands): 3.0 M monster-steps/s at W = 4096,
+/// 3.3 M at 1024, 3.6 M at 128, 3.7 M at 64, 3.5 M at 32. Larger batches are therefore played
+/// as many small worlds. Episodes are independent, so the results are the same either way
+/// (tested).
+pub const MAX_WORLD_EPISODES: usize = 64;
 
 /// Plays a batch to the end; outcomes in the order of `episodes`. The batch is played as worlds
 /// of at most [`MAX_WORLD_EPISODES`] episodes. With `parallel`, the worlds are shared out to the
