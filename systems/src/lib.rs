@@ -32,7 +32,10 @@ pub use network::{
     MAX_LINKS, MAX_MODES, MAX_NODES, MAX_WEIGHT, ModeDesc, NetCode, NetworkDesc, NodeDesc,
     NodeKind, NodeValues, check_sizes, random_network,
 };
-pub use opponents::{advance_swing, fighter_action, nearest_monster, prey_action, turn_towards};
+pub use opponents::{
+    advance_swing, fighter_action, fighter_action_lanes, nearest_monster, prey_action,
+    prey_action_lanes, turn_towards,
+};
 pub use table::{EndReason, EpisodeRow, EpisodeTable, MonsterView, OpponentView};
 pub use trace::{Frame, MonsterFrame, OpponentFrame, Trace, TraceEvent};
 pub use world::{

@@ -1,8 +1,6 @@
 //! The move stage: agents in control turn then move; knocked-back agents are pushed.
 
-use crate::components::{
-    Action, Body, EpisodeId, Knockback, Monster, Opponent, Speed, Team, TeamBrain, TeamSlot,
-};
+use crate::components::{Action, Body, EpisodeId, Knockback, Monster, Opponent, Speed, TeamSlot};
 use crate::config::BattleConfig;
 use crate::geometry::{unit, wrap};
 use crate::table::EpisodeTable;
@@ -51,10 +49,10 @@ pub fn move_opponents(
     });
 }
 
-/// Monsters move by the action their team's think stage chose for their slot.
+/// Monsters move by the action their team's think stage chose for their slot (copied into the
+/// episode's row).
 pub fn move_monsters(
     mut q: Query<(&EpisodeId, &TeamSlot, &mut Body, &mut Knockback, &Speed), With<Monster>>,
-    teams: Query<&TeamBrain, With<Team>>,
     table: Res<EpisodeTable>,
     cfg: Res<crate::Config>,
     par: Res<Parallel>,
@@ -62,10 +60,7 @@ pub fn move_monsters(
     let cfg = &cfg.0;
     let rows = &table.rows;
     each_mut!(q, par, |(ep, slot, mut body, mut kb, speed)| {
-        let team = teams
-            .get(rows[ep.0 as usize].team_entity)
-            .expect("a running episode has its team");
-        let action = &team.actions[slot.0 as usize];
+        let action = &rows[ep.0 as usize].actions[slot.0 as usize];
         move_body(cfg, &mut body, &mut kb, action, speed.0);
     });
 }

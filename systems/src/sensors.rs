@@ -243,10 +243,12 @@ pub fn ray_lanes(c: &TeamContext, out: &mut [[f32; 4]; crate::N_INPUTS]) {
             x: c.x + (fx * rx - fy * ry) * len,
             y: c.y + (fy * rx + fx * ry) * len,
         };
-        out[23 + k] = opp_near
-            .and(segment_meets_disc(me, end, opp_p, cfg.radius))
-            .flag()
-            .to_array();
+        if opp_near.any() {
+            out[23 + k] = opp_near
+                .and(segment_meets_disc(me, end, opp_p, cfg.radius))
+                .flag()
+                .to_array();
+        }
         let mut mate = M4::none();
         for (j, m) in row.monsters.iter().enumerate() {
             if mates[j].any() {
@@ -464,6 +466,7 @@ mod tests {
             monster_entities: [Entity::PLACEHOLDER; 4],
             opponent_entity: Entity::PLACEHOLDER,
             team_entity: Entity::PLACEHOLDER,
+            actions: Default::default(),
         }
     }
 

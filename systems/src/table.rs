@@ -72,6 +72,8 @@ pub struct EpisodeRow {
     pub opponent_entity: Entity,
     /// The entity carrying the team's senses and brains.
     pub team_entity: Entity,
+    /// The actions the team's think stage chose this step, by slot (copied from its brain).
+    pub actions: [crate::components::Action; 4],
 }
 
 /// Every episode of the batch, indexed by [`EpisodeId`](crate::EpisodeId).

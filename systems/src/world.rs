@@ -102,6 +102,7 @@ fn step_stages() -> Vec<Stage> {
         stage("sense", sensors::sense),
         // 2. Think.
         stage("think", brain::think),
+        stage("snapshot_actions", snapshot_actions),
         stage("trace_inputs", trace_inputs),
         // 3. Decide the opponent's action from the same state.
         stage(
@@ -127,6 +128,17 @@ fn step_stages() -> Vec<Stage> {
         // 7-9. Deaths, end checks, flags for the next step.
         stage("settle", settle),
     ]
+}
+
+/// Copies each team's chosen actions into the table for the move stage.
+fn snapshot_actions(
+    teams: Query<(&EpisodeId, &TeamBrain), With<Team>>,
+    mut table: ResMut<EpisodeTable>,
+) {
+    let rows = &mut table.rows;
+    for (ep, brain) in &teams {
+        rows[ep.0 as usize].actions = brain.actions;
+    }
 }
 
 /// Copies post-move state into the table for the strike stage.
@@ -605,6 +617,7 @@ impl Batch {
                 monster_entities,
                 opponent_entity,
                 team_entity,
+                actions: Default::default(),
             });
             traces.push(spec.trace.then(|| Trace {
                 task: spec.task.name().to_string(),

@@ -78,6 +78,7 @@ fn row(task: Task, monsters: [MonsterView; 4], mut opponent: OpponentView) -> Ep
         monster_entities: [Entity::PLACEHOLDER; 4],
         opponent_entity: Entity::PLACEHOLDER,
         team_entity: Entity::PLACEHOLDER,
+        actions: Default::default(),
     }
 }
 
