@@ -1,4 +1,5 @@
-//! Throughput of the world: one step of a large batch, and one whole episode.
+//! Throughput of the world: one step of a large batch (one world, stages on the task pool), one
+//! whole episode, and a whole batch as `mmevo bench` plays it (small worlds, one per thread).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use mmevo::cli::evolved_size_network;
@@ -69,5 +70,31 @@ fn whole_episode(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, step_of_a_large_batch, whole_episode);
+/// The path `mmevo bench` and evaluation take: a whole batch of 10,000 episodes cut into small
+/// worlds shared out to the threads, each world stepping on one thread.
+fn whole_batch(c: &mut Criterion) {
+    let threads = init_threads(0);
+    let cfg = BattleConfig::default();
+    let n = 10_000;
+    let nets = nets(104);
+    let specs: Vec<EpisodeSpec> = (0..n)
+        .map(|i| EpisodeSpec {
+            networks: [(i % 104) as u32; 4],
+            ..specs(1, Task::Fight)[0].clone()
+        })
+        .enumerate()
+        .map(|(i, mut s)| {
+            s.seed = i as u64;
+            s
+        })
+        .collect();
+    let mut group = c.benchmark_group(format!("world_batch_{threads}_threads"));
+    group.sample_size(10);
+    group.bench_function("fight_10000_episodes_600_steps", |b| {
+        b.iter(|| run_batch(&cfg, nets.clone(), &specs, threads > 1).unwrap())
+    });
+    group.finish();
+}
+
+criterion_group!(benches, step_of_a_large_batch, whole_episode, whole_batch);
 criterion_main!(benches);
