@@ -460,19 +460,28 @@ impl<'a> NetCode<'a> {
         code
     }
 
+    /// What an activation reads: inputs, nodes, every non-input node's link start (and the end
+    /// marker), and the links as (source, weight bits) pairs.
+    #[inline(always)]
+    fn layout(self) -> (usize, usize, &'a [u32], &'a [u32]) {
+        let c = self.0;
+        let links_at = c[4] as usize;
+        let modes_at = c[5] as usize;
+        (
+            c[0] as usize,
+            c[1] as usize,
+            &c[HEADER..links_at],
+            &c[links_at..modes_at],
+        )
+    }
+
     /// One pass: inputs are copied into the state, then every other node in order computes
     /// `tanh(sum of weight * source value)`, links summed in description order.
     #[inline]
     pub fn activate(self, state: &mut [f32], inputs: &[f32]) {
-        let c = self.0;
-        let n_inputs = c[0] as usize;
-        let n_nodes = c[1] as usize;
-        let links_at = c[4] as usize;
-        let modes_at = c[5] as usize;
+        let (n_inputs, n_nodes, starts, links) = self.layout();
         debug_assert_eq!(state.len(), n_nodes);
         state[..n_inputs].copy_from_slice(&inputs[..n_inputs]);
-        let starts = &c[HEADER..links_at];
-        let links = &c[links_at..modes_at];
         for (j, range) in starts.windows(2).enumerate() {
             let mut sum = 0.0f32;
             for pair in links[2 * range[0] as usize..2 * range[1] as usize].chunks_exact(2) {
@@ -489,15 +498,9 @@ impl<'a> NetCode<'a> {
     /// `tanh` behind the other lanes' work.
     #[inline]
     pub fn activate_lanes(self, state: &mut [[f32; LANES]], inputs: &[[f32; LANES]]) {
-        let c = self.0;
-        let n_inputs = c[0] as usize;
-        let n_nodes = c[1] as usize;
-        let links_at = c[4] as usize;
-        let modes_at = c[5] as usize;
+        let (n_inputs, n_nodes, starts, links) = self.layout();
         debug_assert_eq!(state.len(), n_nodes);
         state[..n_inputs].copy_from_slice(&inputs[..n_inputs]);
-        let starts = &c[HEADER..links_at];
-        let links = &c[links_at..modes_at];
         for (j, range) in starts.windows(2).enumerate() {
             let mut sum = [0.0f32; LANES];
             for pair in links[2 * range[0] as usize..2 * range[1] as usize].chunks_exact(2) {

@@ -434,40 +434,29 @@ mod tests {
             invulnerable: false,
         });
         let contact = rng.random_bool(0.3).then(|| rng.random_range(0..4u8));
-        EpisodeRow {
-            task: if rng.random_bool(0.5) {
-                Task::Fight
-            } else {
-                Task::Flight
-            },
-            level_speed: 1.0,
-            seed: 0,
-            running: true,
-            steps_run: 1,
-            end: None,
-            monsters,
-            opponent: OpponentView {
-                pos: Vec2::new(coord(rng), coord(rng)),
-                heading: rng.random_range(-3.2..3.2),
-                hp: 50,
-                knockback: rng.random_range(0..2),
-                invulnerable: false,
-                has_bat: rng.random_bool(0.5),
-                swing_phase: rng.random_range(0..4),
-                sweep: None,
-            },
-            events: StepEvents {
-                bat_hit: std::array::from_fn(|_| rng.random_bool(0.2)),
-                contact,
-                ..StepEvents::default()
-            },
-            damage_dealt: 0,
-            death_step: [None; 4],
-            monster_entities: [Entity::PLACEHOLDER; 4],
-            opponent_entity: Entity::PLACEHOLDER,
-            team_entity: Entity::PLACEHOLDER,
-            actions: Default::default(),
-        }
+        let task = if rng.random_bool(0.5) {
+            Task::Fight
+        } else {
+            Task::Flight
+        };
+        let opponent = OpponentView {
+            pos: Vec2::new(coord(rng), coord(rng)),
+            heading: rng.random_range(-3.2..3.2),
+            hp: 50,
+            knockback: rng.random_range(0..2),
+            invulnerable: false,
+            has_bat: rng.random_bool(0.5),
+            swing_phase: rng.random_range(0..4),
+            sweep: None,
+        };
+        let mut row = EpisodeRow::new(task, monsters, opponent);
+        row.steps_run = 1;
+        row.events = StepEvents {
+            bat_hit: std::array::from_fn(|_| rng.random_bool(0.2)),
+            contact,
+            ..StepEvents::default()
+        };
+        row
     }
 
     #[test]

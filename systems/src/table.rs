@@ -76,6 +76,30 @@ pub struct EpisodeRow {
     pub actions: [crate::components::Action; 4],
 }
 
+impl EpisodeRow {
+    /// A running episode's row at step 0 with these monsters and this opponent: no events yet,
+    /// nothing dealt, no entities (for sensors and rules used outside a world, and tests).
+    pub fn new(task: Task, monsters: [MonsterView; 4], opponent: OpponentView) -> EpisodeRow {
+        EpisodeRow {
+            task,
+            level_speed: 1.0,
+            seed: 0,
+            running: true,
+            steps_run: 0,
+            end: None,
+            monsters,
+            opponent,
+            events: StepEvents::default(),
+            damage_dealt: 0,
+            death_step: [None; 4],
+            monster_entities: [Entity::PLACEHOLDER; 4],
+            opponent_entity: Entity::PLACEHOLDER,
+            team_entity: Entity::PLACEHOLDER,
+            actions: Default::default(),
+        }
+    }
+}
+
 /// Every episode of the batch, indexed by [`EpisodeId`](crate::EpisodeId).
 #[derive(Resource, Default)]
 pub struct EpisodeTable {

@@ -63,23 +63,7 @@ fn opponent(x: f32, y: f32, heading: f32) -> OpponentView {
 
 fn row(task: Task, monsters: [MonsterView; 4], mut opponent: OpponentView) -> EpisodeRow {
     opponent.has_bat = task == Task::Fight;
-    EpisodeRow {
-        task,
-        level_speed: 1.0,
-        seed: 0,
-        running: true,
-        steps_run: 0,
-        end: None,
-        monsters,
-        opponent,
-        events: StepEvents::default(),
-        damage_dealt: 0,
-        death_step: [None; 4],
-        monster_entities: [Entity::PLACEHOLDER; 4],
-        opponent_entity: Entity::PLACEHOLDER,
-        team_entity: Entity::PLACEHOLDER,
-        actions: Default::default(),
-    }
+    EpisodeRow::new(task, monsters, opponent)
 }
 
 fn body_of(m: &MonsterView) -> Body {
