@@ -170,3 +170,35 @@ fn bench_prints_the_json_fields() {
     assert_eq!(v["episodes"], 20);
     assert_eq!(v["steps"], 50);
 }
+
+#[test]
+fn bench_refuses_zero_episodes_or_worlds_naming_the_flag() {
+    for (flag, args) in [
+        ("--episodes", vec!["bench", "--episodes", "0"]),
+        (
+            "--world-episodes",
+            vec!["bench", "--episodes", "10", "--world-episodes", "0"],
+        ),
+    ] {
+        let (code, _, err) = mmevo(&args);
+        assert_eq!(code, 2, "{flag}: {err}");
+        assert!(err.contains(flag) && err.contains("at least 1"), "{err}");
+    }
+    // Any world size plays the same episodes: the monster-steps agree.
+    let steps = |w: &str| {
+        let (code, out, err) = mmevo(&[
+            "bench",
+            "--episodes",
+            "30",
+            "--steps",
+            "80",
+            "--json",
+            "--world-episodes",
+            w,
+        ]);
+        assert_eq!(code, 0, "{err}");
+        let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+        v["monster_steps"].as_u64().unwrap()
+    };
+    assert_eq!(steps("1"), steps("64"));
+}
