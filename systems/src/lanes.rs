@@ -289,13 +289,32 @@ pub fn atan2(y: F4, x: F4) -> F4 {
     origin.select(zero, a)
 }
 
-/// [`crate::geometry::wrap`] in four lanes: angles already in (-pi, pi] come back unchanged
-/// (the common case, checked for all four at once); otherwise each lane is wrapped alone.
+/// [`crate::geometry::wrap`] in four lanes. Angles already in (-pi, pi] come back unchanged
+/// (checked for all four at once). Otherwise, for angles within 8 turns, the scalar function's
+/// two loops (subtract a turn while above pi, then add one while at or below -pi) run as up to
+/// two masked steps each, which covers every difference of two wrapped angles; if any lane would
+/// need more, or is beyond 8 turns (where the scalar function takes a remainder first), or is
+/// infinite, each lane is wrapped by the scalar function.
 #[inline(always)]
 pub fn wrap(a: F4) -> F4 {
-    use std::f32::consts::PI;
-    if F4::splat(-PI).lt(a).and(a.le(F4::splat(PI))).all() {
+    use std::f32::consts::{PI, TAU};
+    let (pi, neg_pi, tau) = (F4::splat(PI), F4::splat(-PI), F4::splat(TAU));
+    if neg_pi.lt(a).and(a.le(pi)).all() {
         return a;
+    }
+    if !a.abs().gt(F4::splat(8.0 * TAU)).any() {
+        let mut x = a;
+        for _ in 0..2 {
+            x = x.gt(pi).select(x - tau, x);
+        }
+        if x.le(pi).or(x.is_nan()).all() {
+            for _ in 0..2 {
+                x = x.le(neg_pi).select(x + tau, x);
+            }
+            if neg_pi.lt(x).or(x.is_nan()).all() {
+                return x;
+            }
+        }
     }
     F4::new(a.to_array().map(crate::geometry::wrap))
 }
@@ -437,6 +456,37 @@ mod tests {
 
     fn same(a: f32, b: f32) -> bool {
         a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+    }
+
+    #[test]
+    fn lane_wrap_of_angle_differences_gives_the_scalar_bits() {
+        // Differences of two wrapped angles (the sensors' case), near the boundaries too.
+        use std::f32::consts::{PI, TAU};
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(8);
+        let edges = [
+            PI,
+            -PI,
+            PI + 1e-6,
+            -PI - 1e-6,
+            3.0 * PI,
+            -3.0 * PI,
+            TAU,
+            -TAU,
+            0.0,
+        ];
+        for i in 0..400_000 {
+            let v = F4::new(std::array::from_fn(|l| {
+                if (i + l) % 11 == 0 {
+                    edges[rng.random_range(0..edges.len())]
+                } else {
+                    rng.random_range(-PI..PI) - rng.random_range(-PI..PI)
+                }
+            }));
+            let w = wrap(v).to_array();
+            for (l, x) in v.to_array().into_iter().enumerate() {
+                assert!(same(w[l], geometry::wrap(x)), "wrap({x})");
+            }
+        }
     }
 
     #[test]
