@@ -105,34 +105,29 @@ pub fn think_team(nets: &Networks, row: &EpisodeRow, senses: &TeamSenses, brain:
             TeamState::Slots(s) => s.iter_mut().for_each(|s| s.fill(0.0)),
         }
     }
+    // The monster in `slot` drives with `a`; its mode counts only in steps it is in control.
+    let mut chose = |slot: usize, (a, bad): (Action, u32)| {
+        actions[slot] = a;
+        if row.monsters[slot].knockback == 0 {
+            mode_usage[slot][a.mode as usize] += 1;
+            non_finite_outputs[slot] += bad;
+        }
+    };
+    let alive = |slot: &usize| row.monsters[*slot].alive;
     match state {
         TeamState::Lanes(s) => {
             let net = nets.code(slots[0]);
             net.activate_lanes(s, &senses.0);
-            for slot in 0..4 {
-                if row.monsters[slot].alive {
-                    let (a, bad) = act(net, Lane(s, slot), task_index, &mut rngs[slot].0);
-                    actions[slot] = a;
-                    if row.monsters[slot].knockback == 0 {
-                        mode_usage[slot][a.mode as usize] += 1;
-                        non_finite_outputs[slot] += bad;
-                    }
-                }
+            for slot in (0..4).filter(alive) {
+                chose(slot, act(net, Lane(s, slot), task_index, &mut rngs[slot].0));
             }
         }
         TeamState::Slots(s) => {
-            for slot in 0..4 {
-                if row.monsters[slot].alive {
-                    let inputs = senses.slot(slot);
-                    let net = nets.code(slots[slot]);
-                    let (a, bad) =
-                        think_one(net, &mut s[slot], &inputs, task_index, &mut rngs[slot].0);
-                    actions[slot] = a;
-                    if row.monsters[slot].knockback == 0 {
-                        mode_usage[slot][a.mode as usize] += 1;
-                        non_finite_outputs[slot] += bad;
-                    }
-                }
+            for slot in (0..4).filter(alive) {
+                let net = nets.code(slots[slot]);
+                let inputs = senses.slot(slot);
+                let rng = &mut rngs[slot].0;
+                chose(slot, think_one(net, &mut s[slot], &inputs, task_index, rng));
             }
         }
     }

@@ -121,15 +121,11 @@ impl TeamBrain {
     }
 }
 
-/// What a monster accumulates over its trial. The world keeps `damage_taken` on the monster;
-/// the think stage counts the other two on the team brain, and they are joined at the end.
+/// What a monster accumulates over its trial on its own entity: the damage it took. (What its
+/// network did, steps per mode and non-finite outputs, is counted on its team's [`TeamBrain`].)
 #[derive(Component, Clone, Debug, Default, PartialEq)]
 pub struct MonsterRecord {
     pub damage_taken: i32,
-    /// Steps in which each mode drove this monster (steps in control only).
-    pub mode_usage: Vec<u32>,
-    /// Network outputs that were not finite and were counted as 0.
-    pub non_finite_outputs: u32,
 }
 
 /// What happened in the current step around an opponent: written by the strike stage.

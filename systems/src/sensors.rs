@@ -339,6 +339,17 @@ pub fn all_inputs(
 /// monsters' views in the row (their start-of-step state). Sensors with a lane version run once
 /// for the team; the others once per living monster.
 pub fn sense_team(cfg: &BattleConfig, rays: &[Vec2; 5], row: &EpisodeRow, senses: &mut TeamSenses) {
+    sense_team_with(&BATTLE_SENSORS, cfg, rays, row, senses)
+}
+
+/// [`sense_team`] with a given list of sensors.
+pub fn sense_team_with(
+    sensors: &[SensorDecl],
+    cfg: &BattleConfig,
+    rays: &[Vec2; 5],
+    row: &EpisodeRow,
+    senses: &mut TeamSenses,
+) {
     let ms = &row.monsters;
     let (mut x, mut y, mut heading) = ([0.0; 4], [0.0; 4], [0.0; 4]);
     for s in 0..4 {
@@ -355,7 +366,7 @@ pub fn sense_team(cfg: &BattleConfig, rays: &[Vec2; 5], row: &EpisodeRow, senses
         heading: F4::new(heading),
     };
     let mut scalar = false;
-    for sensor in &BATTLE_SENSORS {
+    for sensor in sensors {
         match sensor.lanes {
             Some(f) => f(&team, &mut senses.0),
             None => scalar = true,
@@ -380,7 +391,7 @@ pub fn sense_team(cfg: &BattleConfig, rays: &[Vec2; 5], row: &EpisodeRow, senses
             me: &me,
         };
         let mut out = [0.0; crate::N_INPUTS];
-        for sensor in BATTLE_SENSORS.iter().filter(|s| s.lanes.is_none()) {
+        for sensor in sensors.iter().filter(|s| s.lanes.is_none()) {
             (sensor.sense)(&ctx, &mut out);
             for r in sensor.ranges {
                 for i in r.clone() {
@@ -465,11 +476,17 @@ mod tests {
         let rays = ray_rotations(&cfg);
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(9);
         let mut checked = 0;
+        let mut scalar_checked = 0;
         let mut fired = [0u32; 3];
         for _ in 0..20_000 {
             let row = random_row(&mut rng);
             let mut senses = TeamSenses::default();
             sense_team(&cfg, &rays, &row, &mut senses);
+            // The same sensors declared without their team versions: the per-monster path a
+            // new sensor takes.
+            let scalar_only = BATTLE_SENSORS.map(|d| SensorDecl { lanes: None, ..d });
+            let mut by_monster = TeamSenses::default();
+            sense_team_with(&scalar_only, &cfg, &rays, &row, &mut by_monster);
             for slot in (0..4).filter(|&s| row.monsters[s].alive) {
                 let me = Body {
                     pos: row.monsters[slot].pos,
@@ -477,6 +494,14 @@ mod tests {
                 };
                 let want = all_inputs(&cfg, &row, slot, &me);
                 let got = senses.slot(slot);
+                let one_by_one = by_monster.slot(slot);
+                assert!(
+                    want.iter()
+                        .zip(one_by_one)
+                        .all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "the per-monster path differs for slot {slot}"
+                );
+                scalar_checked += 1;
                 for i in 0..crate::N_INPUTS {
                     assert_eq!(
                         got[i].to_bits(),
@@ -493,6 +518,7 @@ mod tests {
             }
         }
         assert!(checked > 50_000);
+        assert_eq!(scalar_checked, checked);
         // Every kind of ray input fired often: the opponent, a teammate, the bat.
         assert!(fired.iter().all(|&n| n > 1000), "{fired:?}");
     }
