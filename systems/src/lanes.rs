@@ -495,9 +495,9 @@ mod tests {
         let sp = specials();
         for i in 0..200_000 {
             let pick = |rng: &mut rand_pcg::Pcg64Mcg, i: usize| -> f32 {
-                if i % 7 == 0 {
+                if i.is_multiple_of(7) {
                     sp[rng.random_range(0..sp.len())]
-                } else if i % 3 == 0 {
+                } else if i.is_multiple_of(3) {
                     rng.random_range(-20.0..20.0)
                 } else {
                     rng.random_range(-1000.0..1000.0)

@@ -204,7 +204,7 @@ mod tests {
                 ..BattleConfig::default()
             };
             let spread = [3.0, 50.0, 500.0][i % 3];
-            let mut p = |rng: &mut rand_pcg::Pcg64Mcg| {
+            let p = |rng: &mut rand_pcg::Pcg64Mcg| {
                 Vec2::new(
                     rng.random_range(-spread..spread),
                     rng.random_range(-spread..spread),

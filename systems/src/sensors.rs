@@ -429,7 +429,7 @@ mod tests {
         // Mostly close together, so rays and ranges fire; sometimes far apart or on top of
         // each other; headings sometimes outside (-pi, pi] before wrapping.
         let spread = [5.0, 60.0, 400.0][rng.random_range(0..3)];
-        let mut coord = |rng: &mut dyn rand::RngCore| -> f32 {
+        let coord = |rng: &mut dyn rand::RngCore| -> f32 {
             if rng.random_bool(0.05) {
                 0.0
             } else {

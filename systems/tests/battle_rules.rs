@@ -8,7 +8,6 @@
 // Slot-indexed loops read closest to the spec's tables.
 #![allow(clippy::needless_range_loop)]
 
-use bevy_ecs::entity::Entity;
 use glam::Vec2;
 use mmevo_systems::geometry::{angle_of, bearing, segment_meets_disc, segments_meet, unit, wrap};
 use mmevo_systems::sensors::{all_inputs, flag_inputs, opponent_inputs};

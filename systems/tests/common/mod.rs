@@ -3,6 +3,9 @@
 //! The batched world must match it bit for bit.
 
 #![allow(dead_code)]
+// The reference follows the spec's wording: slots by index, and the swing rule's cases one by
+// one even where two of them do the same thing.
+#![allow(clippy::needless_range_loop, clippy::if_same_then_else)]
 
 use glam::Vec2;
 use mmevo_systems::geometry::{bearing, segment_meets_disc, segments_meet, wrap};
