@@ -689,11 +689,6 @@ fn replay(a: ReplayArgs) -> Result<(), UserError> {
         a.trial.seed,
         &a.out,
     )?;
-    let objs: Vec<String> = trace
-        .objectives
-        .iter()
-        .map(|(k, v)| format!("{k} {v}"))
-        .collect();
     println!(
         "{}: {:?} of a {} episode at speed {}, seed {} ({} steps, end {}; {})",
         path.display(),
@@ -703,7 +698,7 @@ fn replay(a: ReplayArgs) -> Result<(), UserError> {
         trace.seed,
         trace.steps_run,
         trace.end,
-        objs.join(", ")
+        crate::replay::objectives_text(&trace)
     );
     Ok(())
 }

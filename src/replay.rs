@@ -178,13 +178,18 @@ impl Format {
     }
 }
 
-/// A title line for a trace.
-pub fn caption(trace: &Trace, label: &str) -> String {
+/// A trace's objectives as `name value, name value, ...`.
+pub fn objectives_text(trace: &Trace) -> String {
     let objs: Vec<String> = trace
         .objectives
         .iter()
         .map(|(k, v)| format!("{k} {v}"))
         .collect();
+    objs.join(", ")
+}
+
+/// A title line for a trace.
+pub fn caption(trace: &Trace, label: &str) -> String {
     format!(
         "{label} | {} speed {} seed {} | {} steps, end {} | {}",
         trace.task,
@@ -192,7 +197,7 @@ pub fn caption(trace: &Trace, label: &str) -> String {
         trace.seed,
         trace.steps_run,
         trace.end,
-        objs.join(", ")
+        objectives_text(trace)
     )
 }
 

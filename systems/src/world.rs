@@ -509,6 +509,17 @@ impl Batch {
     ) -> Result<Batch, FieldError> {
         let t0 = Instant::now();
         validate(cfg, &networks, episodes)?;
+        Ok(Batch::build(cfg, networks, episodes, parallel, t0))
+    }
+
+    /// Builds the world of episodes already validated; `t0` is when building began.
+    fn build(
+        cfg: &BattleConfig,
+        networks: Arc<Vec<CompiledNetwork>>,
+        episodes: &[EpisodeSpec],
+        parallel: bool,
+        t0: Instant,
+    ) -> Batch {
         let mut world = World::new();
         let mut rows = Vec::with_capacity(episodes.len());
         let mut traces = Vec::with_capacity(episodes.len());
@@ -645,12 +656,12 @@ impl Batch {
         world.insert_resource(Parallel(
             parallel && episodes.len() >= MIN_PARALLEL_EPISODES,
         ));
-        Ok(Batch {
+        Batch {
             world,
             stages: step_stages(),
             build_seconds: t0.elapsed().as_secs_f64(),
             episodes: episodes.len(),
-        })
+        }
     }
 
     /// Episodes still running.
@@ -810,37 +821,38 @@ pub fn run_batch_in_worlds(
         chunks.push(&episodes[at..at + n]);
         at += n;
     }
-    let play =
-        |chunk: &[EpisodeSpec]| Batch::new(cfg, networks.clone(), chunk, false).map(Batch::run);
+    // Validated above, once for the whole batch.
+    let play = |chunk: &[EpisodeSpec]| {
+        Batch::build(cfg, networks.clone(), chunk, false, Instant::now()).run()
+    };
     let t0 = Instant::now();
-    let results: Vec<Result<(Vec<EpisodeOutcome>, BatchStats), FieldError>> =
-        if threads > 1 && chunks.len() > 1 {
-            let next = std::sync::atomic::AtomicUsize::new(0);
-            let slots: Vec<std::sync::Mutex<Option<_>>> =
-                chunks.iter().map(|_| std::sync::Mutex::new(None)).collect();
-            std::thread::scope(|scope| {
-                for _ in 0..threads.min(chunks.len()) {
-                    scope.spawn(|| {
-                        loop {
-                            let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                            let Some(chunk) = chunks.get(i) else { break };
-                            let r = play(chunk);
-                            *slots[i].lock().expect("no world panicked") = Some(r);
-                        }
-                    });
-                }
-            });
-            slots
-                .into_iter()
-                .map(|m| {
-                    m.into_inner()
-                        .expect("no world panicked")
-                        .expect("every world was played")
-                })
-                .collect()
-        } else {
-            chunks.iter().map(|c| play(c)).collect()
-        };
+    let results: Vec<(Vec<EpisodeOutcome>, BatchStats)> = if threads > 1 && chunks.len() > 1 {
+        let next = std::sync::atomic::AtomicUsize::new(0);
+        let slots: Vec<std::sync::Mutex<Option<_>>> =
+            chunks.iter().map(|_| std::sync::Mutex::new(None)).collect();
+        std::thread::scope(|scope| {
+            for _ in 0..threads.min(chunks.len()) {
+                scope.spawn(|| {
+                    loop {
+                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        let Some(chunk) = chunks.get(i) else { break };
+                        let r = play(chunk);
+                        *slots[i].lock().expect("no world panicked") = Some(r);
+                    }
+                });
+            }
+        });
+        slots
+            .into_iter()
+            .map(|m| {
+                m.into_inner()
+                    .expect("no world panicked")
+                    .expect("every world was played")
+            })
+            .collect()
+    } else {
+        chunks.iter().map(|c| play(c)).collect()
+    };
     let wall = t0.elapsed().as_secs_f64();
     let mut outcomes = Vec::with_capacity(episodes.len());
     let mut total = BatchStats {
@@ -848,7 +860,7 @@ pub fn run_batch_in_worlds(
         ..BatchStats::default()
     };
     for r in results {
-        let (mut outs, stats) = r?;
+        let (mut outs, stats) = r;
         outcomes.append(&mut outs);
         total.steps = total.steps.max(stats.steps);
         total.monster_steps += stats.monster_steps;
