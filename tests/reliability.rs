@@ -86,7 +86,6 @@ fn killed_at_random_moments_and_resumed_a_run_is_byte_identical_to_an_uninterrup
     let parts = tmp("kill-parts");
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(77);
     let mut kills = 0;
-    let mut first = true;
     let started = Instant::now();
     loop {
         assert!(
@@ -94,7 +93,9 @@ fn killed_at_random_moments_and_resumed_a_run_is_byte_identical_to_an_uninterrup
             "the run never finished"
         );
         let mut cmd = Command::new(bin());
-        if first {
+        // Until the run has written its config, there is nothing to resume: a process killed that
+        // early is started again, as a user would.
+        if !parts.join("config.ron").exists() {
             cmd.args([
                 "run",
                 cfg.to_str().unwrap(),
@@ -110,7 +111,6 @@ fn killed_at_random_moments_and_resumed_a_run_is_byte_identical_to_an_uninterrup
             .stderr(Stdio::null())
             .spawn()
             .unwrap();
-        first = false;
         let wait = Duration::from_millis(rng.random_range(window.clone()));
         std::thread::sleep(wait);
         match child.try_wait().unwrap() {
