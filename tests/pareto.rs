@@ -3,11 +3,11 @@
 use std::process::Command;
 
 fn pareto(text: &str, args: &[&str]) -> (i32, String, String) {
-    let p = std::env::temp_dir().join(format!(
-        "mmevo-pareto-{}-{}.csv",
-        std::process::id(),
-        args.join("_")
-    ));
+    // One file per call: tests run in parallel, and two calls with the same arguments must not
+    // share (or half-read) one file.
+    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let n = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let p = std::env::temp_dir().join(format!("mmevo-pareto-{}-{n}.csv", std::process::id()));
     std::fs::write(&p, text).unwrap();
     let mut all = vec!["pareto", p.to_str().unwrap()];
     all.extend_from_slice(args);
