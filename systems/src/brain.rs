@@ -1,7 +1,7 @@
 //! The think stage: every living monster's network is activated and a mode chosen.
 
 use crate::components::{Action, EpisodeId, Team, TeamBrain, TeamSenses, TeamState};
-use crate::network::{CompiledNetwork, LANES, Lane, NetCode, NodeValues};
+use crate::network::{CompiledNetwork, GroupScratch, LANES, Lane, NetCode, NodeValues};
 use crate::table::{EpisodeRow, EpisodeTable};
 use crate::{Parallel, each_mut};
 use bevy_ecs::prelude::*;
@@ -90,6 +90,27 @@ fn act(
 /// network state; the dead are gone). Knocked-back monsters still think (their state advances)
 /// but their outputs are ignored by the move stage and their mode is not counted.
 pub fn think_team(nets: &Networks, row: &EpisodeRow, senses: &TeamSenses, brain: &mut TeamBrain) {
+    reset_on_respawn(row, brain);
+    if let TeamState::Lanes(s) = &mut brain.state {
+        nets.code(brain.nets[0]).activate_lanes(s, &senses.0);
+    }
+    choose_actions(nets, row, senses, brain);
+}
+
+/// On the step after the opponent's respawn, every node value goes back to zero.
+#[inline]
+fn reset_on_respawn(row: &EpisodeRow, brain: &mut TeamBrain) {
+    if row.events.respawn {
+        match &mut brain.state {
+            TeamState::Lanes(s) => s.fill([0.0; LANES]),
+            TeamState::Slots(s) => s.iter_mut().for_each(|s| s.fill(0.0)),
+        }
+    }
+}
+
+/// The rest of a team's think once a shared-network team is activated (a team of mixed
+/// networks activates slot by slot here): each living monster's mode and action.
+fn choose_actions(nets: &Networks, row: &EpisodeRow, senses: &TeamSenses, brain: &mut TeamBrain) {
     let task_index = row.task.index();
     let TeamBrain {
         nets: slots,
@@ -99,12 +120,6 @@ pub fn think_team(nets: &Networks, row: &EpisodeRow, senses: &TeamSenses, brain:
         mode_usage,
         non_finite_outputs,
     } = brain;
-    if row.events.respawn {
-        match state {
-            TeamState::Lanes(s) => s.fill([0.0; LANES]),
-            TeamState::Slots(s) => s.iter_mut().for_each(|s| s.fill(0.0)),
-        }
-    }
     // The monster in `slot` drives with `a`; its mode counts only in steps it is in control.
     let mut chose = |slot: usize, (a, bad): (Action, u32)| {
         actions[slot] = a;
@@ -117,7 +132,6 @@ pub fn think_team(nets: &Networks, row: &EpisodeRow, senses: &TeamSenses, brain:
     match state {
         TeamState::Lanes(s) => {
             let net = nets.code(slots[0]);
-            net.activate_lanes(s, &senses.0);
             for slot in (0..4).filter(alive) {
                 chose(slot, act(net, Lane(s, slot), task_index, &mut rngs[slot].0));
             }
@@ -133,16 +147,88 @@ pub fn think_team(nets: &Networks, row: &EpisodeRow, senses: &TeamSenses, brain:
     }
 }
 
-/// The think stage: every team with a monster alive.
+/// How many shared-network teams the think stage activates in one loop.
+pub const THINK_GROUP: usize = crate::wide::WIDE / LANES;
+
+/// A team waiting in the think stage for others of its network.
+struct Waiting<'a> {
+    net: u32,
+    row: &'a EpisodeRow,
+    senses: &'a TeamSenses,
+    brain: &'a mut TeamBrain,
+}
+
+fn lane_state(brain: &mut TeamBrain) -> &mut [[f32; LANES]] {
+    match &mut brain.state {
+        TeamState::Lanes(s) => s,
+        TeamState::Slots(_) => unreachable!("only shared-network teams wait to be grouped"),
+    }
+}
+
+/// Activates up to [`THINK_GROUP`] teams of one network together.
+fn activate_together<'a>(net: NetCode<'_>, group: &mut [Waiting<'a>], scratch: &mut GroupScratch) {
+    let n = group.len();
+    let mut inputs: [&'a [[f32; LANES]]; THINK_GROUP] = [&[]; THINK_GROUP];
+    for (x, w) in inputs.iter_mut().zip(group.iter()) {
+        let senses: &'a TeamSenses = w.senses;
+        *x = &senses.0[..];
+    }
+    let mut states: [&mut [[f32; LANES]]; THINK_GROUP] = Default::default();
+    for (s, w) in states.iter_mut().zip(group.iter_mut()) {
+        *s = lane_state(w.brain);
+    }
+    net.activate_group(&mut states[..n], &inputs[..n], scratch);
+}
+
+/// The think stage: every team with a monster alive. Stepped on one thread, teams whose four
+/// slots share a network are activated [`THINK_GROUP`] at a time with others of the same
+/// network ([`NetCode::activate_group`]); each team's values are those of [`think_team`], bit
+/// for bit, whatever its group (tested), so the grouping is only a matter of speed.
 pub fn think(
     mut q: Query<(&EpisodeId, &TeamSenses, &mut TeamBrain), With<Team>>,
     nets: Res<Networks>,
     table: Res<EpisodeTable>,
     par: Res<Parallel>,
+    mut scratch: Local<GroupScratch>,
 ) {
     let nets = &*nets;
     let rows = &table.rows;
-    each_mut!(q, par, |(ep, senses, mut brain)| {
-        think_team(nets, &rows[ep.0 as usize], senses, &mut brain);
-    });
+    if par.0 {
+        each_mut!(q, par, |(ep, senses, mut brain)| {
+            think_team(nets, &rows[ep.0 as usize], senses, &mut brain);
+        });
+        return;
+    }
+    let mut waiting: Vec<Waiting<'_>> = Vec::with_capacity(q.iter().len());
+    for (ep, senses, brain) in q.iter_mut() {
+        let row = &rows[ep.0 as usize];
+        let brain = brain.into_inner();
+        reset_on_respawn(row, brain);
+        match brain.state {
+            TeamState::Lanes(_) => waiting.push(Waiting {
+                net: brain.nets[0],
+                row,
+                senses,
+                brain,
+            }),
+            TeamState::Slots(_) => choose_actions(nets, row, senses, brain),
+        }
+    }
+    // Teams of one network side by side (the sort is stable and the keys are mostly in order).
+    waiting.sort_by_key(|w| w.net);
+    let mut rest = &mut waiting[..];
+    while !rest.is_empty() {
+        let net = rest[0].net;
+        let same = rest
+            .iter()
+            .take(THINK_GROUP)
+            .take_while(|w| w.net == net)
+            .count();
+        let (group, tail) = rest.split_at_mut(same);
+        activate_together(nets.code(net), group, &mut scratch);
+        for w in group.iter_mut() {
+            choose_actions(nets, w.row, w.senses, w.brain);
+        }
+        rest = tail;
+    }
 }

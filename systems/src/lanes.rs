@@ -1,8 +1,12 @@
-//! Four-lane arithmetic for the team stages: one lane per team slot. Every operation is the
+//! Lane arithmetic for the team stages: one lane per team slot ([`F4`]), or per slot of a block
+//! of teams ([`Wv`]). Every operation is the
 //! scalar IEEE operation applied lane by lane (plain loops over four values, which the compiler
 //! turns into vector instructions), so a lane function gives exactly the bits of its scalar
 //! counterpart when it performs the same operations in the same order. The tests hold each lane
 //! function to its scalar one.
+
+// Index loops over lanes are the form the compiler vectorises.
+#![allow(clippy::needless_range_loop)]
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
@@ -264,19 +268,272 @@ impl M4 {
     }
 }
 
-/// [`crate::math::atan2`] in four lanes: the same operations, every lane computing both sides
+/// What the lane functions below need of a lane type: the IEEE operations lane by lane. Two
+/// types have it: [`F4`] (one team, an SSE register on x86-64) and [`Wv`] (any number of lanes,
+/// plain arrays the compiler vectorises, for blocks of teams).
+pub trait Lanes:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+{
+    type Mask: Mask<Lanes = Self>;
+    fn splat(x: f32) -> Self;
+    fn abs(self) -> Self;
+    fn lt(self, o: Self) -> Self::Mask;
+    fn le(self, o: Self) -> Self::Mask;
+    fn gt(self, o: Self) -> Self::Mask;
+    fn ge(self, o: Self) -> Self::Mask;
+    fn eq(self, o: Self) -> Self::Mask;
+    fn is_nan(self) -> Self::Mask;
+    /// `f` applied to every lane (the scalar fallback).
+    fn map(self, f: impl Fn(f32) -> f32) -> Self;
+}
+
+/// A per-lane condition of a [`Lanes`] type.
+pub trait Mask: Copy {
+    type Lanes;
+    /// Lane by lane: `a` where the condition holds, else `b`.
+    fn select(self, a: Self::Lanes, b: Self::Lanes) -> Self::Lanes;
+    fn and(self, o: Self) -> Self;
+    fn or(self, o: Self) -> Self;
+    fn all(self) -> bool;
+    fn any(self) -> bool;
+}
+
+impl Lanes for F4 {
+    type Mask = M4;
+    #[inline(always)]
+    fn splat(x: f32) -> F4 {
+        F4::splat(x)
+    }
+    #[inline(always)]
+    fn abs(self) -> F4 {
+        F4::abs(self)
+    }
+    #[inline(always)]
+    fn lt(self, o: F4) -> M4 {
+        F4::lt(self, o)
+    }
+    #[inline(always)]
+    fn le(self, o: F4) -> M4 {
+        F4::le(self, o)
+    }
+    #[inline(always)]
+    fn gt(self, o: F4) -> M4 {
+        F4::gt(self, o)
+    }
+    #[inline(always)]
+    fn ge(self, o: F4) -> M4 {
+        F4::ge(self, o)
+    }
+    #[inline(always)]
+    fn eq(self, o: F4) -> M4 {
+        F4::eq(self, o)
+    }
+    #[inline(always)]
+    fn is_nan(self) -> M4 {
+        F4::is_nan(self)
+    }
+    #[inline(always)]
+    fn map(self, f: impl Fn(f32) -> f32) -> F4 {
+        F4::new(self.to_array().map(f))
+    }
+}
+
+impl Mask for M4 {
+    type Lanes = F4;
+    #[inline(always)]
+    fn select(self, a: F4, b: F4) -> F4 {
+        M4::select(self, a, b)
+    }
+    #[inline(always)]
+    fn and(self, o: M4) -> M4 {
+        M4::and(self, o)
+    }
+    #[inline(always)]
+    fn or(self, o: M4) -> M4 {
+        M4::or(self, o)
+    }
+    #[inline(always)]
+    fn all(self) -> bool {
+        M4::all(self)
+    }
+    #[inline(always)]
+    fn any(self) -> bool {
+        M4::any(self)
+    }
+}
+
+/// `W` lanes of `f32` as a plain array: every operation is a loop the compiler turns into
+/// vector instructions of whatever width the enclosing function is compiled for
+/// ([`crate::wide`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Wv<const W: usize>(pub [f32; W]);
+
+/// A per-lane condition of [`Wv`], as all-ones or all-zeros words (the form vector compares
+/// produce, so conditions stay in vector registers).
+#[derive(Clone, Copy, Debug)]
+pub struct Wm<const W: usize>(pub [u32; W]);
+
+macro_rules! wide_binop {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl<const W: usize> $tr for Wv<W> {
+            type Output = Wv<W>;
+            #[inline(always)]
+            fn $f(self, o: Wv<W>) -> Wv<W> {
+                let mut r = self.0;
+                for l in 0..W {
+                    r[l] = self.0[l] $op o.0[l];
+                }
+                Wv(r)
+            }
+        }
+    };
+}
+wide_binop!(Add, add, +);
+wide_binop!(Sub, sub, -);
+wide_binop!(Mul, mul, *);
+wide_binop!(Div, div, /);
+
+impl<const W: usize> Neg for Wv<W> {
+    type Output = Wv<W>;
+    #[inline(always)]
+    fn neg(self) -> Wv<W> {
+        self.map(|x| -x)
+    }
+}
+
+macro_rules! wide_compare {
+    ($name:ident, $op:tt) => {
+        /// The IEEE comparison (false where either side is NaN), lane by lane.
+        #[inline(always)]
+        fn $name(self, o: Wv<W>) -> Wm<W> {
+            let mut r = [0; W];
+            for l in 0..W {
+                r[l] = if self.0[l] $op o.0[l] { u32::MAX } else { 0 };
+            }
+            Wm(r)
+        }
+    };
+}
+
+impl<const W: usize> Lanes for Wv<W> {
+    type Mask = Wm<W>;
+    #[inline(always)]
+    fn splat(x: f32) -> Wv<W> {
+        Wv([x; W])
+    }
+    #[inline(always)]
+    fn abs(self) -> Wv<W> {
+        self.map(f32::abs)
+    }
+    wide_compare!(lt, <);
+    wide_compare!(le, <=);
+    wide_compare!(gt, >);
+    wide_compare!(ge, >=);
+    wide_compare!(eq, ==);
+    #[inline(always)]
+    fn is_nan(self) -> Wm<W> {
+        self.ne_self()
+    }
+    #[inline(always)]
+    fn map(self, f: impl Fn(f32) -> f32) -> Wv<W> {
+        let mut r = self.0;
+        for v in &mut r {
+            *v = f(*v);
+        }
+        Wv(r)
+    }
+}
+
+impl<const W: usize> Wv<W> {
+    #[inline(always)]
+    #[allow(clippy::eq_op)] // x != x is the NaN test
+    fn ne_self(self) -> Wm<W> {
+        let mut r = [0; W];
+        for l in 0..W {
+            r[l] = if self.0[l] != self.0[l] { u32::MAX } else { 0 };
+        }
+        Wm(r)
+    }
+}
+
+impl<const W: usize> Mask for Wm<W> {
+    type Lanes = Wv<W>;
+    #[inline(always)]
+    fn select(self, a: Wv<W>, b: Wv<W>) -> Wv<W> {
+        let mut r = b.0;
+        for l in 0..W {
+            let m = self.0[l];
+            r[l] = f32::from_bits((m & a.0[l].to_bits()) | (!m & b.0[l].to_bits()));
+        }
+        Wv(r)
+    }
+    #[inline(always)]
+    fn and(self, o: Wm<W>) -> Wm<W> {
+        let mut r = self.0;
+        for l in 0..W {
+            r[l] = self.0[l] & o.0[l];
+        }
+        Wm(r)
+    }
+    #[inline(always)]
+    fn or(self, o: Wm<W>) -> Wm<W> {
+        let mut r = self.0;
+        for l in 0..W {
+            r[l] = self.0[l] | o.0[l];
+        }
+        Wm(r)
+    }
+    #[inline(always)]
+    fn all(self) -> bool {
+        self.0.iter().fold(u32::MAX, |a, &b| a & b) != 0
+    }
+    #[inline(always)]
+    fn any(self) -> bool {
+        self.0.iter().fold(0, |a, &b| a | b) != 0
+    }
+}
+
+impl<const W: usize> Wm<W> {
+    /// No lane.
+    #[inline(always)]
+    pub fn none() -> Wm<W> {
+        Wm([0; W])
+    }
+    /// The lanes where `b` holds.
+    #[inline(always)]
+    pub fn from_bools(b: [bool; W]) -> Wm<W> {
+        Wm(b.map(|x| if x { u32::MAX } else { 0 }))
+    }
+    /// Whether lane `l` holds.
+    #[inline(always)]
+    pub fn lane(self, l: usize) -> bool {
+        self.0[l] != 0
+    }
+    /// 1.0 where the condition holds, else 0.0 (a sensor flag).
+    #[inline(always)]
+    pub fn flag(self) -> [f32; W] {
+        self.select(Wv([1.0; W]), Wv([0.0; W])).0
+    }
+}
+
+/// [`crate::math::atan2`] lane by lane: the same operations, every lane computing both sides
 /// of each choice and selecting after.
 #[inline(always)]
-pub fn atan2(y: F4, x: F4) -> F4 {
+pub fn atan2<L: Lanes>(y: L, x: L) -> L {
     use std::f32::consts::{FRAC_PI_2, PI};
-    let zero = F4::splat(0.0);
+    let zero = L::splat(0.0);
     let ax = x.abs();
     let ay = y.abs();
     let origin = ax.eq(zero).and(ay.eq(zero));
     let swap = ay.gt(ax);
     let z = swap.select(ax, ay) / swap.select(ay, ax);
     let z2 = z * z;
-    let c = F4::splat;
+    let c = L::splat;
     let p = c(0.999_996_1)
         + z2 * (c(-0.333_173_66)
             + z2 * (c(0.198_077_97)
@@ -289,20 +546,20 @@ pub fn atan2(y: F4, x: F4) -> F4 {
     origin.select(zero, a)
 }
 
-/// [`crate::geometry::wrap`] in four lanes. Angles already in (-pi, pi] come back unchanged
-/// (checked for all four at once). Otherwise, for angles within 8 turns, the scalar function's
+/// [`crate::geometry::wrap`] lane by lane. Angles already in (-pi, pi] come back unchanged
+/// (checked for all lanes at once). Otherwise, for angles within 8 turns, the scalar function's
 /// two loops (subtract a turn while above pi, then add one while at or below -pi) run as up to
 /// two masked steps each, which covers every difference of two wrapped angles; if any lane would
 /// need more, or is beyond 8 turns (where the scalar function takes a remainder first), or is
 /// infinite, each lane is wrapped by the scalar function.
 #[inline(always)]
-pub fn wrap(a: F4) -> F4 {
+pub fn wrap<L: Lanes>(a: L) -> L {
     use std::f32::consts::{PI, TAU};
-    let (pi, neg_pi, tau) = (F4::splat(PI), F4::splat(-PI), F4::splat(TAU));
+    let (pi, neg_pi, tau) = (L::splat(PI), L::splat(-PI), L::splat(TAU));
     if neg_pi.lt(a).and(a.le(pi)).all() {
         return a;
     }
-    if !a.abs().gt(F4::splat(8.0 * TAU)).any() {
+    if !a.abs().gt(L::splat(8.0 * TAU)).any() {
         let mut x = a;
         for _ in 0..2 {
             x = x.gt(pi).select(x - tau, x);
@@ -316,64 +573,67 @@ pub fn wrap(a: F4) -> F4 {
             }
         }
     }
-    F4::new(a.to_array().map(crate::geometry::wrap))
+    a.map(crate::geometry::wrap)
 }
 
-/// [`crate::geometry::bearing`] of the point `(qx, qy)` from four agents.
+/// [`crate::geometry::bearing`] of the point `(qx, qy)` from agents at `(x, y)`.
 #[inline(always)]
-pub fn bearing(x: F4, y: F4, heading: F4, qx: F4, qy: F4) -> F4 {
+pub fn bearing<L: Lanes>(x: L, y: L, heading: L, qx: L, qy: L) -> L {
     wrap(atan2(qy - y, qx - x) - heading)
 }
 
-/// [`crate::geometry::dist2`] from four agents to `(qx, qy)`.
+/// [`crate::geometry::dist2`] from agents at `(x, y)` to `(qx, qy)`.
 #[inline(always)]
-pub fn dist2(x: F4, y: F4, qx: F4, qy: F4) -> F4 {
+pub fn dist2<L: Lanes>(x: L, y: L, qx: L, qy: L) -> L {
     let dx = qx - x;
     let dy = qy - y;
     dx * dx + dy * dy
 }
 
-/// `f32::min` in four lanes (NaN ignored, as `f32::min` does).
+/// `f32::min` lane by lane (NaN ignored, as `f32::min` does).
 #[inline(always)]
-pub fn min(a: F4, b: F4) -> F4 {
+pub fn min<L: Lanes>(a: L, b: L) -> L {
     let m = a.lt(b).select(a, b);
     let m = a.is_nan().select(b, m);
     b.is_nan().select(a, m)
 }
 
-/// `f32::max` in four lanes (NaN ignored, as `f32::max` does).
+/// `f32::max` lane by lane (NaN ignored, as `f32::max` does).
 #[inline(always)]
-pub fn max(a: F4, b: F4) -> F4 {
+pub fn max<L: Lanes>(a: L, b: L) -> L {
     let m = a.gt(b).select(a, b);
     let m = a.is_nan().select(b, m);
     b.is_nan().select(a, m)
 }
 
-/// `f32::clamp` in four lanes (NaN stays NaN).
+/// `f32::clamp` lane by lane (NaN stays NaN).
 #[inline(always)]
-pub fn clamp(x: F4, lo: f32, hi: f32) -> F4 {
-    let (lo, hi) = (F4::splat(lo), F4::splat(hi));
+pub fn clamp<L: Lanes>(x: L, lo: f32, hi: f32) -> L {
+    let (lo, hi) = (L::splat(lo), L::splat(hi));
     x.lt(lo).select(lo, x.gt(hi).select(hi, x))
 }
 
 /// A point per lane.
 #[derive(Clone, Copy, Debug)]
-pub struct P4 {
-    pub x: F4,
-    pub y: F4,
+pub struct P<L> {
+    pub x: L,
+    pub y: L,
 }
 
-impl P4 {
+/// A point per slot of a team.
+pub type P4 = P<F4>;
+
+impl<L: Lanes> P<L> {
     #[inline(always)]
-    pub fn splat(p: glam::Vec2) -> P4 {
-        P4 {
-            x: F4::splat(p.x),
-            y: F4::splat(p.y),
+    pub fn splat(p: glam::Vec2) -> P<L> {
+        P {
+            x: L::splat(p.x),
+            y: L::splat(p.y),
         }
     }
     #[inline(always)]
-    fn sub(self, o: P4) -> P4 {
-        P4 {
+    fn sub(self, o: P<L>) -> P<L> {
+        P {
             x: self.x - o.x,
             y: self.y - o.y,
         }
@@ -381,45 +641,50 @@ impl P4 {
 }
 
 #[inline(always)]
-fn cross(a: P4, b: P4) -> F4 {
+fn cross<L: Lanes>(a: P<L>, b: P<L>) -> L {
     a.x * b.y - a.y * b.x
 }
 
-/// [`crate::geometry::segment_meets_disc`] in four lanes.
+/// [`crate::geometry::segment_meets_disc`] lane by lane.
 #[inline(always)]
-pub fn segment_meets_disc(a: P4, b: P4, c: P4, r: f32) -> M4 {
+pub fn segment_meets_disc<L: Lanes>(a: P<L>, b: P<L>, c: P<L>, r: f32) -> L::Mask {
     let ab = b.sub(a);
     let ac = c.sub(a);
     let len2 = ab.x * ab.x + ab.y * ab.y;
-    let zero = F4::splat(0.0);
+    let zero = L::splat(0.0);
     let t = len2
         .gt(zero)
         .select(clamp((ac.x * ab.x + ac.y * ab.y) / len2, 0.0, 1.0), zero);
-    let closest = P4 {
+    let closest = P {
         x: a.x + ab.x * t,
         y: a.y + ab.y * t,
     };
-    dist2(closest.x, closest.y, c.x, c.y).le(F4::splat(r * r))
+    dist2(closest.x, closest.y, c.x, c.y).le(L::splat(r * r))
 }
 
 #[inline(always)]
-fn on_segment(p: P4, q: P4, x: P4) -> M4 {
+fn on_segment<L: Lanes>(p: P<L>, q: P<L>, x: P<L>) -> L::Mask {
     x.x.ge(min(p.x, q.x))
         .and(x.x.le(max(p.x, q.x)))
         .and(x.y.ge(min(p.y, q.y)))
         .and(x.y.le(max(p.y, q.y)))
 }
 
-/// [`crate::geometry::segments_meet`] in four lanes.
+/// Whether `a` and `b` lie strictly on opposite sides of `z`.
 #[inline(always)]
-pub fn segments_meet(p1: P4, p2: P4, q1: P4, q2: P4) -> M4 {
+fn opposite<L: Lanes>(a: L, b: L, z: L) -> L::Mask {
+    a.gt(z).and(b.lt(z)).or(a.lt(z).and(b.gt(z)))
+}
+
+/// [`crate::geometry::segments_meet`] lane by lane.
+#[inline(always)]
+pub fn segments_meet<L: Lanes>(p1: P<L>, p2: P<L>, q1: P<L>, q2: P<L>) -> L::Mask {
     let d1 = cross(q2.sub(q1), p1.sub(q1));
     let d2 = cross(q2.sub(q1), p2.sub(q1));
     let d3 = cross(p2.sub(p1), q1.sub(p1));
     let d4 = cross(p2.sub(p1), q2.sub(p1));
-    let z = F4::splat(0.0);
-    let opposite = |a: F4, b: F4| a.gt(z).and(b.lt(z)).or(a.lt(z).and(b.gt(z)));
-    let proper = opposite(d1, d2).and(opposite(d3, d4));
+    let z = L::splat(0.0);
+    let proper = opposite(d1, d2, z).and(opposite(d3, d4, z));
     let touch = d1
         .eq(z)
         .and(on_segment(q1, q2, p1))

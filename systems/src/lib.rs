@@ -18,6 +18,7 @@ mod opponents;
 pub mod sensors;
 mod table;
 mod trace;
+pub mod wide;
 mod world;
 
 pub use brain::{Networks, sanitize, think_one, think_team};

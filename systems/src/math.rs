@@ -19,7 +19,7 @@ pub fn tanh(x: f32) -> f32 {
 /// every product stays small). Odd by construction: `-x` gives exactly `-tanh_pade(x)`.
 /// [`tanh`] and [`tanh_lanes`] both call it, so they agree bit for bit.
 #[inline(always)]
-fn tanh_pade(x: f32) -> f32 {
+pub(crate) fn tanh_pade(x: f32) -> f32 {
     let [p1, p2, p3, p4] = TANH_P;
     let [q1, q2, q3, q4] = TANH_Q;
     let x2 = x * x;

@@ -366,6 +366,14 @@ impl CompiledNetwork {
     }
 }
 
+/// Where [`NetCode::activate_group`] lays out a group's values; kept between calls so the think
+/// stage allocates nothing.
+#[derive(Default)]
+pub struct GroupScratch {
+    narrow: Vec<[f32; crate::wide::NARROW]>,
+    wide: Vec<[f32; crate::wide::WIDE]>,
+}
+
 /// Agents activated together by [`NetCode::activate_lanes`]: the four monsters of a team.
 pub const LANES: usize = 4;
 
@@ -463,7 +471,7 @@ impl<'a> NetCode<'a> {
     /// What an activation reads: inputs, nodes, every non-input node's link start (and the end
     /// marker), and the links as (source, weight bits) pairs.
     #[inline(always)]
-    fn layout(self) -> (usize, usize, &'a [u32], &'a [u32]) {
+    pub(crate) fn layout(self) -> (usize, usize, &'a [u32], &'a [u32]) {
         let c = self.0;
         let links_at = c[4] as usize;
         let modes_at = c[5] as usize;
@@ -511,6 +519,59 @@ impl<'a> NetCode<'a> {
                 }
             }
             state[n_inputs + j] = crate::math::tanh_lanes(sum);
+        }
+    }
+
+    /// [`NetCode::activate_lanes`] for up to sixteen teams that share this network, in one
+    /// many-lane activation ([`crate::wide::activate`], on the widest vectors the processor
+    /// has): the teams' inputs and node values are gathered into `scratch`, lane `4 * g + slot`
+    /// for team `g`, activated, and the node values scattered back. Each lane computes exactly
+    /// what `activate` computes for it, so the bits are the same (tested); unused lanes compute
+    /// from leftovers and are dropped. The input rows of `states` are left as they were: the
+    /// inputs are read from `inputs`, never from the state.
+    pub fn activate_group(
+        self,
+        states: &mut [&mut [[f32; LANES]]],
+        inputs: &[&[[f32; LANES]]],
+        scratch: &mut GroupScratch,
+    ) {
+        let teams = states.len();
+        assert!(inputs.len() == teams, "every team with its inputs");
+        if teams * LANES <= crate::wide::NARROW {
+            self.activate_group_in(states, inputs, &mut scratch.narrow)
+        } else {
+            self.activate_group_in(states, inputs, &mut scratch.wide)
+        }
+    }
+
+    fn activate_group_in<const W: usize>(
+        self,
+        states: &mut [&mut [[f32; LANES]]],
+        inputs: &[&[[f32; LANES]]],
+        scratch: &mut Vec<[f32; W]>,
+    ) {
+        let (n_inputs, n_nodes, _, _) = self.layout();
+        assert!(states.len() * LANES <= W, "at most {} teams", W / LANES);
+        if scratch.len() < n_nodes {
+            scratch.resize(n_nodes, [0.0; W]);
+        }
+        let scratch = &mut scratch[..n_nodes];
+        for (g, (state, input)) in states.iter().zip(inputs).enumerate() {
+            debug_assert_eq!(state.len(), n_nodes);
+            let at = g * LANES..(g + 1) * LANES;
+            for (v, x) in scratch[..n_inputs].iter_mut().zip(&input[..n_inputs]) {
+                v[at.clone()].copy_from_slice(x);
+            }
+            for (v, x) in scratch[n_inputs..].iter_mut().zip(&state[n_inputs..]) {
+                v[at.clone()].copy_from_slice(x);
+            }
+        }
+        crate::wide::activate(self, scratch);
+        for (g, state) in states.iter_mut().enumerate() {
+            let at = g * LANES..(g + 1) * LANES;
+            for (x, v) in state[n_inputs..].iter_mut().zip(&scratch[n_inputs..]) {
+                x.copy_from_slice(&v[at.clone()]);
+            }
         }
     }
 

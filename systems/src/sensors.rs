@@ -8,7 +8,7 @@ use crate::config::BattleConfig;
 use crate::geometry::{
     bearing, dist2, rotate, rotation, segment_meets_disc, segments_meet, unit, wrap,
 };
-use crate::lanes::{self, F4};
+use crate::lanes::{self, F4, Lanes, Mask, Wm, Wv};
 use crate::table::{EpisodeRow, EpisodeTable};
 use crate::{Parallel, each_mut};
 use bevy_ecs::prelude::*;
@@ -125,149 +125,290 @@ pub fn teammate_inputs(row: &EpisodeRow, slot: usize, me: &Body, out: &mut [f32]
 
 /// [`opponent_inputs`] for the four slots of a team.
 pub fn opponent_lanes(c: &TeamContext, out: &mut [[f32; 4]; crate::N_INPUTS]) {
-    let opp = &c.row.opponent;
-    let (ox, oy, oh) = (
-        F4::splat(opp.pos.x),
-        F4::splat(opp.pos.y),
-        F4::splat(opp.heading),
-    );
-    let pi = F4::splat(PI);
-    out[0] = [1.0; 4];
-    out[1] = (lanes::wrap(oh - c.heading) / pi).to_array();
-    out[2] = (lanes::bearing(c.x, c.y, c.heading, ox, oy) / pi).to_array();
-    out[7] = [flag(opp.knockback > 0); 4];
-    let facing = lanes::bearing(ox, oy, oh, c.x, c.y).abs();
-    out[8] = facing.lt(F4::splat(FRAC_PI_2)).flag().to_array();
-    let reach = c.cfg.bat_length + c.cfg.radius;
-    let d2 = lanes::dist2(c.x, c.y, ox, oy);
-    let bat = if opp.has_bat { 1.0 } else { 0.0 };
-    out[9] = (d2.le(F4::splat(reach * reach)).flag() * F4::splat(bat)).to_array();
-    let far = (2.0 * reach) * (2.0 * reach);
-    out[10] = (d2.le(F4::splat(far)).flag() * F4::splat(bat)).to_array();
+    opponent_block(&Block::new(c.cfg, c.rays, &[c.row]), out)
 }
 
 /// [`teammate_inputs`] for the four slots of a team.
 pub fn teammate_lanes(c: &TeamContext, out: &mut [[f32; 4]; crate::N_INPUTS]) {
-    let pi = F4::splat(PI);
-    for j in 0..4 {
-        let m = &c.row.monsters[j];
-        if !m.alive {
-            out[11 + j] = [0.0; 4];
-            out[15 + j] = [0.0; 4];
-            continue;
-        }
-        let mut heading = (lanes::wrap(F4::splat(m.heading) - c.heading) / pi).to_array();
-        let mut angle =
-            (lanes::bearing(c.x, c.y, c.heading, F4::splat(m.pos.x), F4::splat(m.pos.y)) / pi)
-                .to_array();
-        // A monster is not its own teammate.
-        heading[j] = 0.0;
-        angle[j] = 0.0;
-        out[11 + j] = heading;
-        out[15 + j] = angle;
-    }
+    teammate_block(&Block::new(c.cfg, c.rays, &[c.row]), out)
 }
 
 /// [`flag_inputs`] for the four slots of a team.
 pub fn flag_lanes(c: &TeamContext, out: &mut [[f32; 4]; crate::N_INPUTS]) {
-    let row = c.row;
-    let ev = &row.events;
-    out[3] = [flag(ev.bat_hit.iter().any(|&h| h)); 4];
-    out[4] = ev.bat_hit.map(flag);
-    out[5] = [flag(ev.contact.is_some()); 4];
-    for (s, v) in out[6].iter_mut().enumerate() {
-        *v = flag(ev.contact == Some(s as u8));
-    }
-    for j in 0..4 {
-        let hit = row.monsters[j].alive && ev.contact == Some(j as u8);
-        let mut lane = [flag(hit); 4];
-        lane[j] = 0.0;
-        out[19 + j] = lane;
-    }
+    flag_block(&Block::new(c.cfg, c.rays, &[c.row]), out)
 }
 
 /// [`ray_inputs`] for the four slots of a team. Lanes whose monster is dead are skipped like
 /// lanes with nothing in reach.
 pub fn ray_lanes(c: &TeamContext, out: &mut [[f32; 4]; crate::N_INPUTS]) {
-    use crate::lanes::{M4, P4, segment_meets_disc, segments_meet};
-    let (cfg, row) = (c.cfg, c.row);
-    let opp = &row.opponent;
-    let me = P4 { x: c.x, y: c.y };
-    let alive = M4::from_bools(row.monsters.each_ref().map(|m| m.alive));
+    ray_block(&Block::new(c.cfg, c.rays, &[c.row]), out)
+}
+
+/// Up to `W / 4` teams seen by the sense stage at once: lane `4 * g + s` is slot `s` of team
+/// `g` (`rows[g]`), with its start-of-step body and its opponent's. Lanes past the last team are
+/// dead monsters at the origin, and their inputs are dropped.
+pub struct Block<'a, const W: usize> {
+    pub cfg: &'a BattleConfig,
+    pub rays: &'a [Vec2; 5],
+    pub rows: &'a [&'a EpisodeRow],
+    pub x: Wv<W>,
+    pub y: Wv<W>,
+    pub heading: Wv<W>,
+    pub alive: Wm<W>,
+    pub ox: Wv<W>,
+    pub oy: Wv<W>,
+    pub oh: Wv<W>,
+}
+
+impl<'a, const W: usize> Block<'a, W> {
+    #[inline(always)]
+    pub fn new(cfg: &'a BattleConfig, rays: &'a [Vec2; 5], rows: &'a [&'a EpisodeRow]) -> Self {
+        assert!(
+            W.is_multiple_of(4) && !rows.is_empty() && rows.len() * 4 <= W,
+            "1 to W/4 teams"
+        );
+        let mut b = Block {
+            cfg,
+            rays,
+            rows,
+            x: Wv([0.0; W]),
+            y: Wv([0.0; W]),
+            heading: Wv([0.0; W]),
+            alive: Wm::none(),
+            ox: Wv([0.0; W]),
+            oy: Wv([0.0; W]),
+            oh: Wv([0.0; W]),
+        };
+        for (g, row) in rows.iter().enumerate() {
+            for (s, m) in row.monsters.iter().enumerate() {
+                let l = 4 * g + s;
+                b.x.0[l] = m.pos.x;
+                b.y.0[l] = m.pos.y;
+                b.heading.0[l] = m.heading;
+                b.alive.0[l] = if m.alive { u32::MAX } else { 0 };
+                b.ox.0[l] = row.opponent.pos.x;
+                b.oy.0[l] = row.opponent.pos.y;
+                b.oh.0[l] = row.opponent.heading;
+            }
+        }
+        b
+    }
+
+    /// The value `f(row, slot)` in every lane of a team (`false` past the last team).
+    #[inline(always)]
+    fn each(&self, f: impl Fn(&EpisodeRow, usize) -> bool) -> Wm<W> {
+        let mut m = [0; W];
+        for (g, row) in self.rows.iter().enumerate() {
+            for s in 0..4 {
+                m[4 * g + s] = if f(row, s) { u32::MAX } else { 0 };
+            }
+        }
+        Wm(m)
+    }
+
+    /// Teammate `j`'s start-of-step position and heading in the lanes of its team.
+    #[inline(always)]
+    fn mate(&self, j: usize) -> (Wv<W>, Wv<W>, Wv<W>) {
+        let (mut x, mut y, mut h) = ([0.0; W], [0.0; W], [0.0; W]);
+        for (g, row) in self.rows.iter().enumerate() {
+            let m = &row.monsters[j];
+            x[4 * g..4 * g + 4].fill(m.pos.x);
+            y[4 * g..4 * g + 4].fill(m.pos.y);
+            h[4 * g..4 * g + 4].fill(m.heading);
+        }
+        (Wv(x), Wv(y), Wv(h))
+    }
+}
+
+/// [`opponent_inputs`] for every lane of a block.
+#[inline(always)]
+pub fn opponent_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INPUTS]) {
+    let pi = Wv::splat(PI);
+    out[0] = [1.0; W];
+    out[1] = (lanes::wrap(b.oh - b.heading) / pi).0;
+    out[2] = (lanes::bearing(b.x, b.y, b.heading, b.ox, b.oy) / pi).0;
+    out[7] = b.each(|row, _| row.opponent.knockback > 0).flag();
+    let facing = lanes::bearing(b.ox, b.oy, b.oh, b.x, b.y).abs();
+    out[8] = facing.lt(Wv::splat(FRAC_PI_2)).flag();
+    let reach = b.cfg.bat_length + b.cfg.radius;
+    let d2 = lanes::dist2(b.x, b.y, b.ox, b.oy);
+    let bat = b.each(|row, _| row.opponent.has_bat);
+    out[9] = bat.and(d2.le(Wv::splat(reach * reach))).flag();
+    let far = (2.0 * reach) * (2.0 * reach);
+    out[10] = bat.and(d2.le(Wv::splat(far))).flag();
+}
+
+/// [`teammate_inputs`] for every lane of a block.
+#[inline(always)]
+pub fn teammate_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INPUTS]) {
+    let pi = Wv::splat(PI);
+    let zero = Wv::splat(0.0);
+    for j in 0..4 {
+        // A monster is not its own teammate.
+        let seen = b.each(|row, s| s != j && row.monsters[j].alive);
+        if !seen.any() {
+            out[11 + j] = [0.0; W];
+            out[15 + j] = [0.0; W];
+            continue;
+        }
+        let (mx, my, mh) = b.mate(j);
+        out[11 + j] = seen.select(lanes::wrap(mh - b.heading) / pi, zero).0;
+        out[15 + j] = seen
+            .select(lanes::bearing(b.x, b.y, b.heading, mx, my) / pi, zero)
+            .0;
+    }
+}
+
+/// [`flag_inputs`] for every lane of a block.
+#[inline(always)]
+pub fn flag_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INPUTS]) {
+    out[3] = b
+        .each(|row, _| row.events.bat_hit.iter().any(|&h| h))
+        .flag();
+    out[4] = b.each(|row, s| row.events.bat_hit[s]).flag();
+    out[5] = b.each(|row, _| row.events.contact.is_some()).flag();
+    out[6] = b.each(|row, s| row.events.contact == Some(s as u8)).flag();
+    for j in 0..4 {
+        out[19 + j] = b
+            .each(|row, s| s != j && row.monsters[j].alive && row.events.contact == Some(j as u8))
+            .flag();
+    }
+}
+
+/// [`ray_inputs`] for every lane of a block. Lanes whose monster is dead are skipped like lanes
+/// with nothing in reach.
+#[inline(always)]
+pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INPUTS]) {
+    use crate::lanes::{P, segment_meets_disc, segments_meet};
+    let cfg = b.cfg;
+    let me = P { x: b.x, y: b.y };
+    let opp = P { x: b.ox, y: b.oy };
     let reach = cfg.ray_length + cfg.radius + 1.0;
-    let near = |p: Vec2| {
-        lanes::dist2(c.x, c.y, F4::splat(p.x), F4::splat(p.y)).le(F4::splat(reach * reach))
-    };
-    let opp_near = alive.and(near(opp.pos));
+    let reach2 = Wv::splat(reach * reach);
+    let opp_near = b.alive.and(lanes::dist2(b.x, b.y, b.ox, b.oy).le(reach2));
     let bat_reach = cfg.ray_length + cfg.bat_length + 1.0;
-    let bat_near = if opp.has_bat {
-        let d2 = lanes::dist2(c.x, c.y, F4::splat(opp.pos.x), F4::splat(opp.pos.y));
-        alive.and(d2.le(F4::splat(bat_reach * bat_reach)))
-    } else {
-        M4::none()
-    };
-    let mut mates = [M4::none(); 4];
+    let bat_near = b
+        .alive
+        .and(b.each(|row, _| row.opponent.has_bat))
+        .and(lanes::dist2(b.x, b.y, b.ox, b.oy).le(Wv::splat(bat_reach * bat_reach)));
+    let mut mates = [Wm::none(); 4];
+    let mut mate_at = [P {
+        x: Wv([0.0; W]),
+        y: Wv([0.0; W]),
+    }; 4];
     let mut any = opp_near.or(bat_near);
-    for (j, m) in row.monsters.iter().enumerate() {
-        if m.alive {
-            mates[j] = alive.and(M4::all_but(j)).and(near(m.pos));
+    for j in 0..4 {
+        let seen = b
+            .alive
+            .and(b.each(|row, s| s != j && row.monsters[j].alive));
+        if seen.any() {
+            let (mx, my, _) = b.mate(j);
+            mates[j] = seen.and(lanes::dist2(b.x, b.y, mx, my).le(reach2));
+            mate_at[j] = P { x: mx, y: my };
             any = any.or(mates[j]);
         }
     }
     for v in &mut out[23..38] {
-        *v = [0.0; 4];
+        *v = [0.0; W];
     }
     if !any.any() {
         return;
     }
-    let bat_tip = if bat_near.any() {
-        P4::splat(opp.pos + unit(opp.heading + cfg.bat_angle(opp.swing_phase)) * cfg.bat_length)
-    } else {
-        P4::splat(opp.pos)
-    };
-    let (mut fx, mut fy) = ([1.0f32; 4], [0.0f32; 4]);
-    for s in 0..4 {
-        if any.lane(s) {
-            let f = unit(c.heading.lane(s));
-            fx[s] = f.x;
-            fy[s] = f.y;
+    // The bat's tip, for teams whose bat is in reach; the facing of lanes that look.
+    let (mut tx, mut ty) = (b.ox, b.oy);
+    for (g, row) in b.rows.iter().enumerate() {
+        let o = &row.opponent;
+        if bat_near.0[4 * g..4 * g + 4].iter().any(|&n| n != 0) {
+            let tip = o.pos + unit(o.heading + cfg.bat_angle(o.swing_phase)) * cfg.bat_length;
+            tx.0[4 * g..4 * g + 4].fill(tip.x);
+            ty.0[4 * g..4 * g + 4].fill(tip.y);
         }
     }
-    let (fx, fy) = (F4::new(fx), F4::new(fy));
-    let opp_p = P4::splat(opp.pos);
-    let len = F4::splat(cfg.ray_length);
-    for (k, r) in c.rays.iter().enumerate() {
-        // `rotate(facing, r) * ray_length`, added to the position, lane by lane.
-        let (rx, ry) = (F4::splat(r.x), F4::splat(r.y));
-        let end = P4 {
-            x: c.x + (fx * rx - fy * ry) * len,
-            y: c.y + (fy * rx + fx * ry) * len,
-        };
-        if opp_near.any() {
-            out[23 + k] = opp_near
-                .and(segment_meets_disc(me, end, opp_p, cfg.radius))
-                .flag()
-                .to_array();
+    let tip = P { x: tx, y: ty };
+    let (mut fx, mut fy) = ([1.0f32; W], [0.0f32; W]);
+    for l in 0..W {
+        if any.lane(l) {
+            let f = unit(b.heading.0[l]);
+            fx[l] = f.x;
+            fy[l] = f.y;
         }
-        let mut mate = M4::none();
-        for (j, m) in row.monsters.iter().enumerate() {
+    }
+    let (fx, fy) = (Wv(fx), Wv(fy));
+    let len = Wv::splat(cfg.ray_length);
+    let (look_opp, look_bat) = (opp_near.any(), bat_near.any());
+    for (k, r) in b.rays.iter().enumerate() {
+        // `rotate(facing, r) * ray_length`, added to the position, lane by lane.
+        let (rx, ry) = (Wv::splat(r.x), Wv::splat(r.y));
+        let end = P {
+            x: b.x + (fx * rx - fy * ry) * len,
+            y: b.y + (fy * rx + fx * ry) * len,
+        };
+        if look_opp {
+            out[23 + k] = opp_near
+                .and(segment_meets_disc(me, end, opp, cfg.radius))
+                .flag();
+        }
+        let mut mate = Wm::none();
+        for j in 0..4 {
             if mates[j].any() {
-                mate = mate.or(mates[j].and(segment_meets_disc(
-                    me,
-                    end,
-                    P4::splat(m.pos),
-                    cfg.radius,
-                )));
+                mate = mate.or(mates[j].and(segment_meets_disc(me, end, mate_at[j], cfg.radius)));
             }
         }
-        out[28 + k] = mate.flag().to_array();
-        if bat_near.any() {
-            out[33 + k] = bat_near
-                .and(segments_meet(me, end, opp_p, bat_tip))
-                .flag()
-                .to_array();
+        out[28 + k] = mate.flag();
+        if look_bat {
+            out[33 + k] = bat_near.and(segments_meet(me, end, opp, tip)).flag();
         }
     }
+}
+
+/// All four Battle sensors for every lane of a block.
+#[inline(always)]
+fn battle_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INPUTS]) {
+    opponent_block(b, out);
+    flag_block(b, out);
+    teammate_block(b, out);
+    ray_block(b, out);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn battle_block_avx512(b: &Block<BLOCK>, out: &mut [[f32; BLOCK]; crate::N_INPUTS]) {
+    battle_block(b, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn battle_block_avx2(b: &Block<BLOCK>, out: &mut [[f32; BLOCK]; crate::N_INPUTS]) {
+    battle_block(b, out)
+}
+
+/// Lanes of the sense stage's blocks: four teams.
+pub const BLOCK: usize = crate::wide::NARROW;
+
+/// All four Battle sensors for every lane of a block, on `path` (see [`crate::wide`]; a path
+/// this processor lacks falls back to the baseline). Every lane of a living monster gets the
+/// bits of its scalar sensors, on every path (tested).
+pub fn battle_block_on(
+    path: crate::wide::Path,
+    b: &Block<BLOCK>,
+    out: &mut [[f32; BLOCK]; crate::N_INPUTS],
+) {
+    use crate::wide::Path;
+    #[cfg(target_arch = "x86_64")]
+    {
+        if path == Path::Avx512 && std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: `battle_block_avx512` is safe code compiled with AVX-512 F enabled;
+            // calling it is sound exactly when the processor executes AVX-512 F instructions,
+            // which was checked on the line above.
+            return unsafe { battle_block_avx512(b, out) };
+        }
+        if path == Path::Avx2 && std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: as above, for AVX2, checked on the line above.
+            return unsafe { battle_block_avx2(b, out) };
+        }
+    }
+    let _ = path;
+    battle_block(b, out)
 }
 
 /// Inputs 23-37: what each of the 5 rays meets: the opponent, another monster, the bat.
@@ -402,7 +543,9 @@ pub fn sense_team_with(
     }
 }
 
-/// The sense stage: every declared sensor, for every living monster, team by team.
+/// The sense stage: every declared sensor, for every living monster. Stepped on one thread, the
+/// Battle sensors run for four teams at a time ([`battle_block_on`], on the widest vectors the
+/// processor has); on the pool, team by team ([`sense_team`]). Both give the same bits (tested).
 pub fn sense(
     mut q: Query<(&EpisodeId, &mut TeamSenses), With<Team>>,
     table: Res<EpisodeTable>,
@@ -412,9 +555,37 @@ pub fn sense(
     let rows = &table.rows;
     let cfg = &cfg.0;
     let rays = &ray_rotations(cfg);
-    each_mut!(q, par, |(ep, mut senses)| {
-        sense_team(cfg, rays, &rows[ep.0 as usize], &mut senses);
-    });
+    if par.0 {
+        each_mut!(q, par, |(ep, mut senses)| {
+            sense_team(cfg, rays, &rows[ep.0 as usize], &mut senses);
+        });
+        return;
+    }
+    const TEAMS: usize = BLOCK / 4;
+    let path = crate::wide::path();
+    let mut out = [[0.0f32; BLOCK]; crate::N_INPUTS];
+    let mut it = q.iter_mut();
+    loop {
+        let mut block: [Option<(&EpisodeRow, Mut<TeamSenses>)>; TEAMS] = Default::default();
+        let mut n = 0;
+        for slot in &mut block {
+            let Some((ep, senses)) = it.next() else { break };
+            *slot = Some((&rows[ep.0 as usize], senses));
+            n += 1;
+        }
+        if n == 0 {
+            break;
+        }
+        let team_rows: [&EpisodeRow; TEAMS] =
+            std::array::from_fn(|g| block[g.min(n - 1)].as_ref().expect("filled").0);
+        battle_block_on(path, &Block::new(cfg, rays, &team_rows[..n]), &mut out);
+        for (g, entry) in block.iter_mut().take(n).enumerate() {
+            let senses = &mut entry.as_mut().expect("filled").1;
+            for (dst, src) in senses.0.iter_mut().zip(&out) {
+                dst.copy_from_slice(&src[4 * g..4 * g + 4]);
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -521,5 +692,40 @@ mod tests {
         assert_eq!(scalar_checked, checked);
         // Every kind of ray input fired often: the opponent, a teammate, the bat.
         assert!(fired.iter().all(|&n| n > 1000), "{fired:?}");
+    }
+
+    #[test]
+    fn block_sensors_give_every_living_monster_the_bits_of_its_scalar_sensors_on_every_path() {
+        let cfg = BattleConfig::default();
+        let rays = ray_rotations(&cfg);
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(19);
+        let mut checked = 0;
+        for case in 0..6_000 {
+            let teams = 1 + case % (BLOCK / 4);
+            let rows: Vec<EpisodeRow> = (0..teams).map(|_| random_row(&mut rng)).collect();
+            let refs: Vec<&EpisodeRow> = rows.iter().collect();
+            for path in crate::wide::available_paths() {
+                let mut out = [[f32::NAN; BLOCK]; crate::N_INPUTS];
+                battle_block_on(path, &Block::new(&cfg, &rays, &refs), &mut out);
+                for (g, row) in rows.iter().enumerate() {
+                    for slot in (0..4).filter(|&s| row.monsters[s].alive) {
+                        let me = Body {
+                            pos: row.monsters[slot].pos,
+                            heading: row.monsters[slot].heading,
+                        };
+                        let want = all_inputs(&cfg, row, slot, &me);
+                        for i in 0..crate::N_INPUTS {
+                            assert_eq!(
+                                out[i][4 * g + slot].to_bits(),
+                                want[i].to_bits(),
+                                "{path:?}: input {i} of team {g} slot {slot}"
+                            );
+                        }
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked > 30_000, "{checked}");
     }
 }

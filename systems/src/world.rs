@@ -815,10 +815,16 @@ pub fn run_batch_in_worlds(
     validate(cfg, &networks, episodes)?;
     let threads = if parallel { batch_threads() } else { 1 };
     let sizes = world_sizes(episodes.len(), world_episodes, threads);
+    // Episodes of the same networks go to the same worlds, side by side, so the think stage
+    // finds teams to activate together (`brain::think`). The sort is stable, and the outcomes
+    // are put back in the batch's order below.
+    let mut order: Vec<usize> = (0..episodes.len()).collect();
+    order.sort_by_key(|&i| episodes[i].networks);
+    let sorted: Vec<EpisodeSpec> = order.iter().map(|&i| episodes[i].clone()).collect();
     let mut chunks = Vec::with_capacity(sizes.len());
     let mut at = 0;
     for n in &sizes {
-        chunks.push(&episodes[at..at + n]);
+        chunks.push(&sorted[at..at + n]);
         at += n;
     }
     // Validated above, once for the whole batch.
@@ -854,14 +860,14 @@ pub fn run_batch_in_worlds(
         chunks.iter().map(|c| play(c)).collect()
     };
     let wall = t0.elapsed().as_secs_f64();
-    let mut outcomes = Vec::with_capacity(episodes.len());
+    let mut played = Vec::with_capacity(episodes.len());
     let mut total = BatchStats {
         episodes: episodes.len(),
         ..BatchStats::default()
     };
     for r in results {
         let (mut outs, stats) = r;
-        outcomes.append(&mut outs);
+        played.append(&mut outs);
         total.steps = total.steps.max(stats.steps);
         total.monster_steps += stats.monster_steps;
         total.build_seconds += stats.build_seconds;
@@ -879,5 +885,13 @@ pub fn run_batch_in_worlds(
         // Wall time of the whole batch; the worlds were built on the threads, in it.
         total.run_seconds = wall;
     }
+    let mut outcomes: Vec<Option<EpisodeOutcome>> = vec![None; episodes.len()];
+    for (o, &i) in played.into_iter().zip(&order) {
+        outcomes[i] = Some(o);
+    }
+    let outcomes = outcomes
+        .into_iter()
+        .map(|o| o.expect("every episode was played once"))
+        .collect();
     Ok((outcomes, total))
 }

@@ -195,3 +195,33 @@ fn batches_are_cut_into_equal_worlds_a_multiple_of_the_threads() {
         assert!(s.iter().max().unwrap() - s.iter().min().unwrap() <= 1);
     }
 }
+
+#[test]
+fn teams_of_one_network_activated_in_groups_match_the_reference() {
+    // Few networks and many teams sharing each: the think stage activates up to 16 teams of a
+    // network together, and every group size from 1 to 16 comes up as episodes end. Softmax,
+    // preference and multitask networks all occur among the random ones.
+    init_threads(2);
+    let cfg = BattleConfig {
+        steps: 300,
+        ..BattleConfig::default()
+    };
+    let (descs, nets) = setup(5, 41);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(42);
+    let specs: Vec<EpisodeSpec> = (0..400)
+        .map(|i| {
+            let mut s = random_spec(&mut rng, descs.len(), i % 50 == 0);
+            if i % 8 != 0 {
+                s.networks = [rng.random_range(0..descs.len() as u32); 4];
+            }
+            s
+        })
+        .collect();
+    let (outs, _) = run_batch(&cfg, nets.clone(), &specs, false).unwrap();
+    for (spec, out) in specs.iter().zip(&outs) {
+        check(&cfg, &descs, spec, out);
+    }
+    // The same outcomes when worlds are small (groups are cut by world) and on the pool.
+    let (small, _) = run_batch_in_worlds(&cfg, nets.clone(), &specs, true, 5).unwrap();
+    assert_eq!(small, outs);
+}

@@ -1,0 +1,267 @@
+//! Many lanes at a time, on the widest vectors this processor has.
+//!
+//! The kernels here are plain loops over `[f32; W]` (16 or 64 lanes), written so the compiler turns each loop
+//! into vector instructions. Each is compiled three times: for AVX-512 (one 16-lane vector), for
+//! AVX2 (two 8-lane vectors) and for the x86-64 baseline, SSE2 (four 4-lane vectors; off x86-64,
+//! whatever the target has). [`path`] picks the widest the processor runs, once, at run time.
+//!
+//! Every path gives the same bits: each lane does the scalar operations in the scalar order, and
+//! IEEE addition, multiplication, division and comparison round the same on every path (Rust
+//! never fuses a multiplication and an addition unless asked). The tests hold every path the
+//! processor has to the scalar functions.
+
+// Index loops over lanes are the form the compiler vectorises.
+#![allow(clippy::needless_range_loop)]
+
+use crate::network::NetCode;
+
+/// Lanes of the narrow kernel: four teams of four monsters.
+pub const NARROW: usize = 16;
+/// Lanes of the wide kernel: sixteen teams. Each node's sum and `tanh` are a chain of dependent
+/// operations; sixteen lanes are one AVX-512 vector, so only with several vectors per chain
+/// does the processor have independent work to overlap with the chain's latency.
+pub const WIDE: usize = 64;
+
+/// A kernel's compilation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Path {
+    /// The target's baseline (SSE2 on x86-64).
+    Baseline,
+    /// AVX2 (x86-64 processors since 2013).
+    Avx2,
+    /// AVX-512 F (x86-64 server processors since 2017).
+    Avx512,
+}
+
+/// The widest path this processor runs, found once.
+pub fn path() -> Path {
+    static PATH: std::sync::OnceLock<Path> = std::sync::OnceLock::new();
+    *PATH.get_or_init(|| {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return Path::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Path::Avx2;
+            }
+        }
+        Path::Baseline
+    })
+}
+
+/// The paths this processor runs, narrowest first (for tests and benches).
+pub fn available_paths() -> Vec<Path> {
+    let mut v = vec![Path::Baseline];
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            v.push(Path::Avx2);
+        }
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            v.push(Path::Avx512);
+        }
+    }
+    v
+}
+
+/// [`crate::math::tanh`] of every lane: the Padé approximant of the argument clamped to
+/// [-7, 7] (which leaves the lanes that use it unchanged), then the saturated and NaN lanes
+/// selected, with no branch, so the loop vectorises.
+#[inline(always)]
+pub fn tanh<const W: usize>(x: [f32; W]) -> [f32; W] {
+    let mut out = [0.0f32; W];
+    for l in 0..W {
+        let v = x[l];
+        // NaN stays NaN through the clamp and the approximant; it is selected back below.
+        let c = v.clamp(-7.0, 7.0);
+        let r = crate::math::tanh_pade(c);
+        let saturated = 1.0f32.copysign(v);
+        let a = f32::from_bits(v.to_bits() & 0x7fff_ffff);
+        out[l] = if v.is_nan() {
+            v
+        } else if a >= 7.0 {
+            saturated
+        } else {
+            r
+        };
+    }
+    out
+}
+
+/// [`NetCode::activate`] for `W` agents that share `net`, their node values interleaved in
+/// `values[node][lane]` (the inputs already in place): every other node in order computes
+/// `tanh(sum of weight * source value)`, the products summed in description order in each lane.
+#[inline(always)]
+fn activate_kernel<const W: usize>(net: NetCode<'_>, values: &mut [[f32; W]]) {
+    let (n_inputs, n_nodes, starts, links) = net.layout();
+    let values = &mut values[..n_nodes];
+    for (j, range) in starts.windows(2).enumerate() {
+        let mut sum = [0.0f32; W];
+        for pair in links[2 * range[0] as usize..2 * range[1] as usize].chunks_exact(2) {
+            let w = f32::from_bits(pair[1]);
+            let v = &values[pair[0] as usize];
+            for l in 0..W {
+                sum[l] += w * v[l];
+            }
+        }
+        values[n_inputs + j] = tanh(sum);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn activate_avx512<const W: usize>(net: NetCode<'_>, values: &mut [[f32; W]]) {
+    activate_kernel(net, values)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn activate_avx2<const W: usize>(net: NetCode<'_>, values: &mut [[f32; W]]) {
+    activate_kernel(net, values)
+}
+
+/// One activation of `net` for `W` lanes (see `activate_kernel`), on `path`. A path this
+/// processor lacks falls back to the baseline.
+#[inline]
+pub fn activate_on<const W: usize>(path: Path, net: NetCode<'_>, values: &mut [[f32; W]]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if path == Path::Avx512 && std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: `activate_avx512` is safe code compiled with AVX-512 F enabled; calling it
+            // is sound exactly when the processor executes AVX-512 F instructions, which was
+            // checked on the line above.
+            return unsafe { activate_avx512(net, values) };
+        }
+        if path == Path::Avx2 && std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: as above, for AVX2, checked on the line above.
+            return unsafe { activate_avx2(net, values) };
+        }
+    }
+    let _ = path;
+    activate_kernel(net, values)
+}
+
+/// One activation on the widest path this processor runs.
+#[inline]
+pub fn activate<const W: usize>(net: NetCode<'_>, values: &mut [[f32; W]]) {
+    activate_on(path(), net, values)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn wide_tanh_gives_the_bits_of_tanh_in_every_lane_on_every_path() {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx512f")]
+        fn on_avx512(x: [f32; NARROW]) -> [f32; NARROW] {
+            tanh(x)
+        }
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        fn on_avx2(x: [f32; NARROW]) -> [f32; NARROW] {
+            tanh(x)
+        }
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
+        let special = [
+            0.0,
+            -0.0,
+            7.0,
+            -7.0,
+            6.999_999,
+            -6.999_999,
+            f32::NAN,
+            -f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::MIN_POSITIVE,
+            1e-30,
+            f32::MAX,
+            f32::MIN,
+            0.5,
+            -0.5,
+        ];
+        let mut batches = vec![special];
+        for _ in 0..25_000 {
+            batches.push(std::array::from_fn(|_| {
+                let s = [0.1f32, 2.0, 10.0][rng.random_range(0..3)];
+                rng.random_range(-s..s)
+            }));
+        }
+        for x in batches {
+            let want = x.map(crate::math::tanh).map(f32::to_bits);
+            assert_eq!(tanh(x).map(f32::to_bits), want, "baseline, {x:?}");
+            #[cfg(target_arch = "x86_64")]
+            for p in available_paths() {
+                // SAFETY: `available_paths` lists only what this processor executes.
+                let got = match p {
+                    Path::Avx512 => unsafe { on_avx512(x) },
+                    Path::Avx2 => unsafe { on_avx2(x) },
+                    Path::Baseline => tanh(x),
+                };
+                assert_eq!(got.map(f32::to_bits), want, "{p:?}, {x:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn wide_activation_gives_the_bits_of_one_agent_activations_on_every_path() {
+        check_activation::<NARROW>(11);
+        check_activation::<WIDE>(12);
+    }
+
+    fn check_activation<const WIDE: usize>(seed: u64) {
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+        let mut paths_seen = Vec::new();
+        for case in 0..120 {
+            let desc = crate::random_network(
+                &mut rng,
+                crate::N_INPUTS,
+                1 + case % 12,
+                20 + case % 90,
+                case % 15,
+            );
+            let net = desc
+                .compile(crate::N_INPUTS)
+                .expect("a valid random network");
+            let code = NetCode(net.code_words());
+            let n_nodes = net.n_nodes();
+            // Sixteen agents with their own inputs and recurrent state, stepped three times.
+            let mut one: Vec<Vec<f32>> = (0..WIDE)
+                .map(|_| (0..n_nodes).map(|_| rng.random_range(-1.0..1.0)).collect())
+                .collect();
+            for p in available_paths() {
+                paths_seen.push(p);
+                let mut wide: Vec<[f32; WIDE]> = (0..n_nodes)
+                    .map(|i| std::array::from_fn(|l| one[l][i]))
+                    .collect();
+                let mut reference = one.clone();
+                for _ in 0..3 {
+                    let inputs: Vec<[f32; WIDE]> = (0..crate::N_INPUTS)
+                        .map(|_| std::array::from_fn(|_| rng.random_range(-2.0..2.0)))
+                        .collect();
+                    wide[..crate::N_INPUTS].copy_from_slice(&inputs);
+                    activate_on(p, code, &mut wide);
+                    for (l, state) in reference.iter_mut().enumerate() {
+                        let x: Vec<f32> = inputs.iter().map(|v| v[l]).collect();
+                        code.activate(state, &x);
+                    }
+                    for (l, state) in reference.iter().enumerate() {
+                        for (i, v) in state.iter().enumerate() {
+                            assert_eq!(
+                                wide[i][l].to_bits(),
+                                v.to_bits(),
+                                "{p:?} node {i} lane {l}"
+                            );
+                        }
+                    }
+                }
+                one = reference;
+            }
+        }
+        assert!(paths_seen.contains(&path()));
+    }
+}
