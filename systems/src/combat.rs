@@ -33,7 +33,7 @@ pub fn bat_sweeps(cfg: &BattleConfig, opp: &OpponentView, (from, to): (u8, u8), 
 #[inline]
 pub fn start_pos(cfg: &BattleConfig, slot: usize) -> Vec2 {
     let a = slot as f32 * FRAC_PI_2;
-    Vec2::new(a.cos(), a.sin()) * cfg.spawn_distance
+    crate::geometry::unit(a) * cfg.spawn_distance
 }
 
 /// Start heading of team slot `i`: straight at the opponent's start (0, 0).

@@ -35,7 +35,7 @@ pub fn rotate(d: Vec2, r: Vec2) -> Vec2 {
 /// Direction of travel for a heading.
 #[inline]
 pub fn unit(heading: f32) -> Vec2 {
-    let (s, c) = heading.sin_cos();
+    let (s, c) = crate::math::sin_cos(heading);
     Vec2::new(c, s)
 }
 

@@ -183,6 +183,81 @@ pub fn exp(x: f64) -> f64 {
     }
 }
 
+/// `(sin x, cos x)` in f32, computed in f64 and rounded once: Cody-Waite reduction by pi/2
+/// (fdlibm's two-part constant), Taylor polynomials to degree 11 (sin) and 10 (cos) on
+/// [-pi/4, pi/4], and the quadrant's swap and signs. Pure arithmetic, so the same bits on every
+/// platform (libm's `sinf`/`cosf` differ between libraries and between a library's FMA and
+/// SSE2 builds); [`sin_cos_lanes`] gives the same bits lane by lane. Maximum absolute error
+/// against the exact values: [`SIN_COS_MAX_ERROR`] (tested), which is half an f32 ulp of 1 plus
+/// the polynomials' 1e-10. Beyond `|x| = 1e5`, where headings never go, it falls back to the
+/// f64 library functions; NaN and infinities give NaN.
+#[inline]
+pub fn sin_cos(x: f32) -> (f32, f32) {
+    if x.abs() > SIN_COS_REDUCED_MAX {
+        let (s, c) = (x as f64).sin_cos();
+        return (s as f32, c as f32);
+    }
+    sin_cos_reduced(x)
+}
+
+/// Largest `|x|` that [`sin_cos`] reduces itself.
+const SIN_COS_REDUCED_MAX: f32 = 1e5;
+
+/// Maximum absolute error of [`sin_cos`] promised above.
+pub const SIN_COS_MAX_ERROR: f64 = 3.0e-8;
+
+/// The polynomial path of [`sin_cos`], with no branch (so a loop over lanes vectorises).
+#[inline(always)]
+fn sin_cos_reduced(x: f32) -> (f32, f32) {
+    // Adding 1.5 * 2^52 rounds to an integer k (to nearest, ties to even) and leaves k's low
+    // bits, two's complement, at the bottom of the mantissa.
+    const ROUND: f64 = 6_755_399_441_055_744.0;
+    // pi/2 as a 33-bit head (k * head is exact for |k| < 2^20) and a tail (fdlibm's pio2_1,
+    // pio2_1t).
+    const PIO2_HI: f64 = 1.570_796_326_734_125_6;
+    const PIO2_LO: f64 = 6.077_100_506_506_192e-11;
+    let xd = x as f64;
+    let t = xd * std::f64::consts::FRAC_2_PI + ROUND;
+    let q = t.to_bits();
+    let k = t - ROUND;
+    let r = (xd - k * PIO2_HI) - k * PIO2_LO;
+    let r2 = r * r;
+    let sin = r + r
+        * r2
+        * (-1.0 / 6.0
+            + r2 * (1.0 / 120.0
+                + r2 * (-1.0 / 5_040.0 + r2 * (1.0 / 362_880.0 + r2 * (-1.0 / 39_916_800.0)))));
+    let cos = 1.0
+        + r2 * (-0.5
+            + r2 * (1.0 / 24.0
+                + r2 * (-1.0 / 720.0 + r2 * (1.0 / 40_320.0 + r2 * (-1.0 / 3_628_800.0)))));
+    // Quadrant k mod 4: (sin, cos), (cos, -sin), (-sin, -cos), (-cos, sin).
+    let odd = q & 1 != 0;
+    let (s, c) = if odd { (cos, sin) } else { (sin, cos) };
+    let s = if q & 2 != 0 { -s } else { s };
+    let c = if q.wrapping_add(1) & 2 != 0 { -c } else { c };
+    (s as f32, c as f32)
+}
+
+/// [`sin_cos`] of every lane, bit for bit (tested): the same operations, written so the loop
+/// vectorises; a block with a lane beyond the reduced range takes [`sin_cos`] lane by lane.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // index loops are the form the compiler vectorises
+pub fn sin_cos_lanes<const W: usize>(x: [f32; W]) -> ([f32; W], [f32; W]) {
+    let (mut s, mut c) = ([0.0f32; W], [0.0f32; W]);
+    let mut far = false;
+    for l in 0..W {
+        (s[l], c[l]) = sin_cos_reduced(x[l]);
+        far |= x[l].abs() > SIN_COS_REDUCED_MAX;
+    }
+    if far {
+        for l in 0..W {
+            (s[l], c[l]) = sin_cos(x[l]);
+        }
+    }
+    (s, c)
+}
+
 /// SplitMix64's finaliser: a good 64-bit mix, for deriving seeds.
 #[inline]
 pub fn mix64(mut z: u64) -> u64 {
@@ -198,6 +273,7 @@ pub const EXP_MAX_RELATIVE_ERROR: f64 = 1e-14;
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{Rng, SeedableRng};
 
     #[test]
     fn fast_exp_stays_within_its_stated_relative_error() {
@@ -306,5 +382,61 @@ mod tests {
         assert!((atan2(1.0, 0.0) - std::f32::consts::FRAC_PI_2).abs() < 1e-6);
         assert!((atan2(0.0, -1.0) - std::f32::consts::PI).abs() < 1e-6);
         assert!(atan2(f32::NAN, 1.0).is_nan());
+    }
+
+    #[test]
+    fn sin_cos_stays_within_its_stated_error() {
+        let mut worst = 0.0f64;
+        let mut check = |x: f32| {
+            let (s, c) = sin_cos(x);
+            let (es, ec) = (x as f64).sin_cos();
+            worst = worst.max((s as f64 - es).abs()).max((c as f64 - ec).abs());
+        };
+        for i in -2_000_000..=2_000_000 {
+            check(i as f32 * (4.0 * std::f32::consts::PI / 2_000_000.0));
+        }
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(5);
+        for _ in 0..1_000_000 {
+            check(rng.random_range(-1e5f32..1e5));
+        }
+        for x in [
+            0.0,
+            -0.0,
+            1e-30,
+            std::f32::consts::FRAC_PI_4,
+            1e5,
+            -1e5,
+            3e5,
+            1e20,
+        ] {
+            check(x);
+        }
+        assert!(worst < SIN_COS_MAX_ERROR, "worst {worst:e}");
+        eprintln!("sin_cos: worst error {worst:e}");
+        assert_eq!(sin_cos(0.0), (0.0, 1.0));
+        let (s, c) = sin_cos(f32::NAN);
+        assert!(s.is_nan() && c.is_nan());
+        let (s, c) = sin_cos(f32::INFINITY);
+        assert!(s.is_nan() && c.is_nan());
+    }
+
+    #[test]
+    fn sin_cos_lanes_gives_the_bits_of_sin_cos_in_every_lane() {
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(6);
+        for case in 0..50_000 {
+            let x: [f32; 16] = std::array::from_fn(|_| match case % 5 {
+                0 => rng.random_range(-4.0..4.0),
+                1 => rng.random_range(-1e5..1e5),
+                2 => rng.random_range(-1e7..1e7),
+                3 => [f32::NAN, f32::INFINITY, -0.0, 1e5][rng.random_range(0..4)],
+                _ => rng.random_range(-7.0..7.0),
+            });
+            let (s, c) = sin_cos_lanes(x);
+            for l in 0..16 {
+                let (ws, wc) = sin_cos(x[l]);
+                assert_eq!(s[l].to_bits(), ws.to_bits(), "sin {}", x[l]);
+                assert_eq!(c[l].to_bits(), wc.to_bits(), "cos {}", x[l]);
+            }
+        }
     }
 }

@@ -325,14 +325,8 @@ pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INP
         }
     }
     let tip = P { x: tx, y: ty };
-    let (mut fx, mut fy) = ([1.0f32; W], [0.0f32; W]);
-    for l in 0..W {
-        if any.lane(l) {
-            let f = unit(b.heading.0[l]);
-            fx[l] = f.x;
-            fy[l] = f.y;
-        }
-    }
+    // Every lane's facing, `unit(heading)`; lanes that see nothing drop theirs.
+    let (fy, fx) = crate::math::sin_cos_lanes(b.heading.0);
     let (fx, fy) = (Wv(fx), Wv(fy));
     let len = Wv::splat(cfg.ray_length);
     let (look_opp, look_bat) = (opp_near.any(), bat_near.any());

@@ -156,7 +156,7 @@ struct Agent {
 }
 
 fn dir(h: f32) -> Vec2 {
-    let (s, c) = h.sin_cos();
+    let (s, c) = mmevo_systems::math::sin_cos(h);
     Vec2::new(c, s)
 }
 
@@ -238,7 +238,8 @@ pub fn play(
         .collect();
     let start = |s: usize| {
         let a = s as f32 * FRAC_PI_2;
-        let p = Vec2::new(a.cos(), a.sin()) * cfg.spawn_distance;
+        let (s, c) = mmevo_systems::math::sin_cos(a);
+        let p = Vec2::new(c, s) * cfg.spawn_distance;
         (p, at(-p))
     };
     let mut opp = Agent {
