@@ -46,14 +46,14 @@ fn run_to_end(cfg: &Path, out: &Path, threads: usize) {
 
 #[test]
 fn runs_are_byte_identical_across_one_two_and_four_threads_in_separate_processes() {
-    // The third configuration's 600 episodes a generation are cut into many worlds, shared out
-    // to the threads in a different order on each thread count.
-    const _: () = assert!(600 >= 4 * mmevo::world::MAX_WORLD_EPISODES);
+    // The third configuration's 1,080 episodes a generation are cut into many worlds, shared
+    // out to the threads in a different order on each thread count.
+    const _: () = assert!(1080 >= 4 * mmevo::world::MAX_WORLD_EPISODES);
     for (i, text) in [
         "(seed: 3, generations: 5, population: 12, teams: homogeneous, selection: nsga2, battle: (steps: 120))",
         "(seed: 4, generations: 5, population: 16, teams: heterogeneous, selection: z_scores(weights: [2.0, 1.0, 0.5]), battle: (steps: 120))",
-        // 600 episodes a generation: many worlds on every thread.
-        "(seed: 5, generations: 2, population: 200, teams: homogeneous, selection: nsga2, battle: (steps: 60))",
+        // 1,080 episodes a generation: many worlds on every thread.
+        "(seed: 5, generations: 2, population: 360, teams: homogeneous, selection: nsga2, battle: (steps: 60))",
     ]
     .iter()
     .enumerate()

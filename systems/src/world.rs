@@ -753,12 +753,14 @@ pub const MIN_PARALLEL_EPISODES: usize = 512;
 
 /// Most episodes one world holds in [`run_batch`]. A step streams every component and table
 /// row of the world through the cache, stage after stage, so a world whose data stays in the
-/// core's cache between stages steps fastest. Measured here (`mmevo bench --episodes 10000
-/// --world-episodes W`, one thread, one run of commands): 3.0 M monster-steps/s at W = 4096,
-/// 3.3 M at 1024, 3.6 M at 128, 3.7 M at 64, 3.5 M at 32. Larger batches are therefore played
-/// as many small worlds. Episodes are independent, so the results are the same either way
-/// (tested).
-pub const MAX_WORLD_EPISODES: usize = 64;
+/// core's cache between stages steps fastest; but each world-step also pays a fixed cost per
+/// stage (a bevy schedule run and the stage timers), and the sense and think stages work on
+/// blocks and groups of teams, which fill better in larger worlds. Measured here (`mmevo bench
+/// --episodes 10000 --world-episodes W`, best of 4 or 5 interleaved runs): on one thread 5.8 M
+/// monster-steps/s at W = 64 and 128, 6.1 M at 256; on two threads 10.7 M at 64, 11.8 M at 256,
+/// 10.4 M at 512. (Before the stages worked on blocks, 64 was best: 3.7 M against 3.0 M at
+/// 4096.) Episodes are independent, so the results are the same either way (tested).
+pub const MAX_WORLD_EPISODES: usize = 256;
 
 /// Plays a batch to the end; outcomes in the order of `episodes`. The batch is played as worlds
 /// of at most [`MAX_WORLD_EPISODES`] episodes. With `parallel`, the worlds are shared out to the
