@@ -16,10 +16,46 @@ pub fn move_body(
     action: &Action,
     speed: f32,
 ) {
+    let stride = steer(cfg, body, kb, action, speed);
+    stride.apply(body, unit(body.heading));
+}
+
+/// How far an agent moves this step along its (new) heading, once [`steer`] has turned it.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Stride {
+    length: f32,
+    backwards: bool,
+}
+
+impl Stride {
+    /// Moves `body` by this stride along `dir`, `unit(body.heading)`.
+    #[inline(always)]
+    pub fn apply(self, body: &mut Body, dir: glam::Vec2) {
+        if self.backwards {
+            body.pos -= dir * self.length;
+        } else {
+            body.pos += dir * self.length;
+        }
+    }
+}
+
+/// The first half of [`move_body`]: the knockback counter and invulnerability, the turn, and
+/// the stride to take along the new heading.
+#[inline]
+pub fn steer(
+    cfg: &BattleConfig,
+    body: &mut Body,
+    kb: &mut Knockback,
+    action: &Action,
+    speed: f32,
+) -> Stride {
     if kb.counter > 0 {
         kb.invulnerable = true;
-        body.pos -= unit(body.heading) * cfg.knockback_speed;
         kb.counter -= 1;
+        Stride {
+            length: cfg.knockback_speed,
+            backwards: true,
+        }
     } else {
         kb.invulnerable = false;
         let turn = if action.turn.is_finite() {
@@ -33,7 +69,47 @@ pub fn move_body(
             0.0
         };
         body.heading = wrap(body.heading + turn * cfg.turn_rate);
-        body.pos += unit(body.heading) * (thrust * speed);
+        Stride {
+            length: thrust * speed,
+            backwards: false,
+        }
+    }
+}
+
+/// [`move_body`] for every agent of a query's items, sixteen at a time: each is steered, then
+/// the sixteen new headings' directions come from one vector [`crate::wide::sin_cos`] (the bits
+/// of `unit`, tested), then each moves.
+#[inline]
+fn move_in_blocks<'a>(
+    cfg: &BattleConfig,
+    mut items: impl Iterator<Item = (Mut<'a, Body>, Mut<'a, Knockback>, &'a Action, f32)>,
+) {
+    const N: usize = crate::wide::NARROW;
+    let path = crate::wide::path();
+    loop {
+        let mut bodies: [Option<(Mut<'a, Body>, Stride)>; N] = Default::default();
+        let mut headings = [0.0f32; N];
+        let mut n = 0;
+        for (slot, heading) in bodies.iter_mut().zip(&mut headings) {
+            let Some((mut body, mut kb, action, speed)) = items.next() else {
+                break;
+            };
+            let stride = steer(cfg, &mut body, &mut kb, action, speed);
+            *heading = body.heading;
+            *slot = Some((body, stride));
+            n += 1;
+        }
+        if n == 0 {
+            return;
+        }
+        let (sin, cos) = crate::wide::sin_cos_on(path, headings);
+        for (i, entry) in bodies.iter_mut().take(n).enumerate() {
+            let (body, stride) = entry.as_mut().expect("filled");
+            stride.apply(body, glam::Vec2::new(cos[i], sin[i]));
+        }
+        if n < N {
+            return;
+        }
     }
 }
 
@@ -44,9 +120,16 @@ pub fn move_opponents(
     par: Res<Parallel>,
 ) {
     let cfg = &cfg.0;
-    each_mut!(q, par, |(mut body, mut kb, action, speed)| {
-        move_body(cfg, &mut body, &mut kb, action, speed.0);
-    });
+    if par.0 {
+        each_mut!(q, par, |(mut body, mut kb, action, speed)| {
+            move_body(cfg, &mut body, &mut kb, action, speed.0);
+        });
+        return;
+    }
+    move_in_blocks(
+        cfg,
+        q.iter_mut().map(|(body, kb, action, speed)| (body, kb, action, speed.0)),
+    );
 }
 
 /// Monsters move by the action their team's think stage chose for their slot (copied into the
@@ -59,8 +142,17 @@ pub fn move_monsters(
 ) {
     let cfg = &cfg.0;
     let rows = &table.rows;
-    each_mut!(q, par, |(ep, slot, mut body, mut kb, speed)| {
-        let action = &rows[ep.0 as usize].actions[slot.0 as usize];
-        move_body(cfg, &mut body, &mut kb, action, speed.0);
-    });
+    if par.0 {
+        each_mut!(q, par, |(ep, slot, mut body, mut kb, speed)| {
+            let action = &rows[ep.0 as usize].actions[slot.0 as usize];
+            move_body(cfg, &mut body, &mut kb, action, speed.0);
+        });
+        return;
+    }
+    move_in_blocks(
+        cfg,
+        q.iter_mut().map(|(ep, slot, body, kb, speed)| {
+            (body, kb, &rows[ep.0 as usize].actions[slot.0 as usize], speed.0)
+        }),
+    );
 }

@@ -148,6 +148,39 @@ pub fn activate<const W: usize>(net: NetCode<'_>, values: &mut [[f32; W]]) {
     activate_on(path(), net, values)
 }
 
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn sin_cos_avx512(x: [f32; NARROW]) -> ([f32; NARROW], [f32; NARROW]) {
+    crate::math::sin_cos_lanes(x)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn sin_cos_avx2(x: [f32; NARROW]) -> ([f32; NARROW], [f32; NARROW]) {
+    crate::math::sin_cos_lanes(x)
+}
+
+/// [`crate::math::sin_cos`] of sixteen values on `path` (a path this processor lacks falls
+/// back to the baseline): the same bits on every path (tested).
+#[inline]
+pub fn sin_cos_on(path: Path, x: [f32; NARROW]) -> ([f32; NARROW], [f32; NARROW]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if path == Path::Avx512 && std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: `sin_cos_avx512` is safe code compiled with AVX-512 F enabled; calling it
+            // is sound exactly when the processor executes AVX-512 F instructions, which was
+            // checked on the line above.
+            return unsafe { sin_cos_avx512(x) };
+        }
+        if path == Path::Avx2 && std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: as above, for AVX2, checked on the line above.
+            return unsafe { sin_cos_avx2(x) };
+        }
+    }
+    let _ = path;
+    crate::math::sin_cos_lanes(x)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -263,5 +296,26 @@ mod tests {
             }
         }
         assert!(paths_seen.contains(&path()));
+    }
+
+    #[test]
+    fn wide_sin_cos_gives_the_bits_of_sin_cos_on_every_path() {
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(8);
+        for case in 0..20_000 {
+            let x: [f32; NARROW] = std::array::from_fn(|_| match case % 4 {
+                0 => rng.random_range(-7.0..7.0),
+                1 => rng.random_range(-1e5..1e5),
+                2 => rng.random_range(-1e7..1e7),
+                _ => [f32::NAN, f32::INFINITY, -0.0, 1e5][rng.random_range(0..4)],
+            });
+            for p in available_paths() {
+                let (s, c) = sin_cos_on(p, x);
+                for l in 0..NARROW {
+                    let (ws, wc) = crate::math::sin_cos(x[l]);
+                    assert_eq!(s[l].to_bits(), ws.to_bits(), "{p:?} sin {}", x[l]);
+                    assert_eq!(c[l].to_bits(), wc.to_bits(), "{p:?} cos {}", x[l]);
+                }
+            }
+        }
     }
 }
