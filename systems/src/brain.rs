@@ -124,7 +124,7 @@ fn choose_actions(nets: &Networks, row: &EpisodeRow, senses: &TeamSenses, brain:
     let mut chose = |slot: usize, (a, bad): (Action, u32)| {
         actions[slot] = a;
         if row.monsters[slot].knockback == 0 {
-            mode_usage[slot][a.mode as usize] += 1;
+            mode_usage.count(slot, a.mode as usize);
             non_finite_outputs[slot] += bad;
         }
     };

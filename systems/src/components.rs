@@ -107,8 +107,43 @@ pub struct TeamBrain {
     pub state: TeamState,
     pub rngs: [MonsterRng; 4],
     pub actions: [Action; 4],
-    pub mode_usage: [Vec<u32>; 4],
+    pub mode_usage: ModeUsage,
     pub non_finite_outputs: [u32; 4],
+}
+
+/// Steps in control per mode for the four slots of a team, kept in one allocation (slot by
+/// slot) so the think stage's counting touches one small block of memory per team.
+#[derive(Clone, Debug, Default)]
+pub struct ModeUsage {
+    counts: Vec<u32>,
+    starts: [u32; 5],
+}
+
+impl ModeUsage {
+    /// Zero counts for slots with these numbers of modes.
+    pub fn new(modes: [usize; 4]) -> Self {
+        let mut starts = [0u32; 5];
+        for s in 0..4 {
+            starts[s + 1] = starts[s] + modes[s] as u32;
+        }
+        ModeUsage {
+            counts: vec![0; starts[4] as usize],
+            starts,
+        }
+    }
+
+    /// One more step of `slot` driven by `mode`.
+    #[inline]
+    pub fn count(&mut self, slot: usize, mode: usize) {
+        let at = self.starts[slot] as usize + mode;
+        debug_assert!(at < self.starts[slot + 1] as usize, "mode {mode} of slot {slot}");
+        self.counts[at] += 1;
+    }
+
+    /// The counts of `slot`, one per mode of its network.
+    pub fn slot(&self, slot: usize) -> &[u32] {
+        &self.counts[self.starts[slot] as usize..self.starts[slot + 1] as usize]
+    }
 }
 
 impl TeamBrain {

@@ -306,7 +306,7 @@ fn settle(
 
 fn take_record(out: &mut EpisodeOutcome, slot: usize, record: &MonsterRecord, team: &TeamBrain) {
     out.damage_taken[slot] = record.damage_taken;
-    out.mode_usage[slot] = team.mode_usage[slot].clone();
+    out.mode_usage[slot] = team.mode_usage.slot(slot).to_vec();
     out.non_finite_outputs += team.non_finite_outputs[slot];
 }
 
@@ -596,7 +596,7 @@ impl Batch {
                     state,
                     rngs: std::array::from_fn(|s| MonsterRng::new(spec.seed, s)),
                     actions: [Action::default(); 4],
-                    mode_usage: std::array::from_fn(|s| vec![0; net(s).modes().len()]),
+                    mode_usage: ModeUsage::new(std::array::from_fn(|s| net(s).modes().len())),
                     non_finite_outputs: [0; 4],
                 },
             ));
