@@ -136,7 +136,10 @@ impl ModeUsage {
     #[inline]
     pub fn count(&mut self, slot: usize, mode: usize) {
         let at = self.starts[slot] as usize + mode;
-        debug_assert!(at < self.starts[slot + 1] as usize, "mode {mode} of slot {slot}");
+        debug_assert!(
+            at < self.starts[slot + 1] as usize,
+            "mode {mode} of slot {slot}"
+        );
         self.counts[at] += 1;
     }
 

@@ -128,7 +128,8 @@ pub fn move_opponents(
     }
     move_in_blocks(
         cfg,
-        q.iter_mut().map(|(body, kb, action, speed)| (body, kb, action, speed.0)),
+        q.iter_mut()
+            .map(|(body, kb, action, speed)| (body, kb, action, speed.0)),
     );
 }
 
@@ -152,7 +153,12 @@ pub fn move_monsters(
     move_in_blocks(
         cfg,
         q.iter_mut().map(|(ep, slot, body, kb, speed)| {
-            (body, kb, &rows[ep.0 as usize].actions[slot.0 as usize], speed.0)
+            (
+                body,
+                kb,
+                &rows[ep.0 as usize].actions[slot.0 as usize],
+                speed.0,
+            )
         }),
     );
 }
