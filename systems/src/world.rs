@@ -887,13 +887,15 @@ pub fn run_batch_in_worlds(
         // Wall time of the whole batch; the worlds were built on the threads, in it.
         total.run_seconds = wall;
     }
-    let mut outcomes: Vec<Option<EpisodeOutcome>> = vec![None; episodes.len()];
-    for (o, &i) in played.into_iter().zip(&order) {
-        outcomes[i] = Some(o);
+    // Back to the batch's order, in place: `played[k]` belongs at `order[k]`. Each swap puts
+    // one outcome where it belongs, so the batch's outcomes are never held twice.
+    let mut dest = order;
+    for k in 0..played.len() {
+        while dest[k] != k {
+            let d = dest[k];
+            played.swap(k, d);
+            dest.swap(k, d);
+        }
     }
-    let outcomes = outcomes
-        .into_iter()
-        .map(|o| o.expect("every episode was played once"))
-        .collect();
-    Ok((outcomes, total))
+    Ok((played, total))
 }
