@@ -49,7 +49,7 @@ fn sense_block(c: &mut Criterion) {
     let refs: Vec<&EpisodeRow> = rows.iter().collect();
     let mut group = c.benchmark_group("sense_block_1024_teams");
     group.throughput(Throughput::Elements(rows.len() as u64));
-    for path in wide::available_paths() {
+    for &path in wide::available_paths() {
         group.bench_function(format!("{path:?}"), |b| {
             let mut out = [[0.0f32; BLOCK]; N_INPUTS];
             b.iter(|| {
@@ -74,7 +74,7 @@ fn activate(c: &mut Criterion) {
         .collect();
     let mut group = c.benchmark_group("activate_64_lanes");
     group.throughput(Throughput::Elements(WIDE as u64));
-    for path in wide::available_paths() {
+    for &path in wide::available_paths() {
         group.bench_function(format!("{path:?}"), |b| {
             b.iter(|| {
                 wide::activate_on(path, code, &mut values);
@@ -89,7 +89,7 @@ fn sin_cos(c: &mut Criterion) {
     let x: [f32; wide::NARROW] = std::array::from_fn(|i| i as f32 * 0.37 - 3.0);
     let mut group = c.benchmark_group("sin_cos_16_lanes");
     group.throughput(Throughput::Elements(wide::NARROW as u64));
-    for path in wide::available_paths() {
+    for &path in wide::available_paths() {
         group.bench_function(format!("{path:?}"), |b| {
             b.iter(|| wide::sin_cos_on(path, std::hint::black_box(x)))
         });

@@ -214,8 +214,9 @@ pub fn think(
             TeamState::Slots(_) => choose_actions(nets, row, senses, brain),
         }
     }
-    // Teams of one network side by side (the sort is stable and the keys are mostly in order).
-    waiting.sort_by_key(|w| w.net);
+    // Teams of one network side by side. Which teams of a network share a group changes no
+    // result, so the sort need not be stable.
+    waiting.sort_unstable_by_key(|w| w.net);
     let mut rest = &mut waiting[..];
     while !rest.is_empty() {
         let net = rest[0].net;

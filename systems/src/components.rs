@@ -88,7 +88,9 @@ impl TeamSenses {
     }
 }
 
-/// The node values of a team's four brains.
+/// The node values of a team's four brains. The input rows are scratch: the one-team
+/// activation copies the step's inputs into them, the grouped one reads the inputs from
+/// [`TeamSenses`] and leaves them as they were; nothing else reads them.
 #[derive(Clone, Debug, PartialEq)]
 pub enum TeamState {
     /// All four slots use one network: node values interleaved (`[node][slot]`), activated four

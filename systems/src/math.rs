@@ -1,5 +1,7 @@
-//! Fast, deterministic replacements for libm functions on the hot path, and a seed mixer. Pure f32 arithmetic
-//! (no lookup tables, no platform intrinsics), so results are the same on every thread.
+//! Fast, deterministic replacements for libm functions on the hot path, and a seed mixer. Pure
+//! IEEE arithmetic in f32 (`tanh`, `atan2`) or f64 (`sin_cos`, `exp`), with no lookup tables,
+//! so results are the same on every thread and every platform. The SSE2 `tanh_lanes` and the
+//! lane versions do the same operations, so they give the same bits.
 
 /// `tanh` by the [9/8] Padé approximant of Lambert's continued fraction, saturated to ±1 for
 /// |x| >= 7. Maximum absolute error against the exact tanh: below 7e-6 (tested on a dense grid);
@@ -190,7 +192,7 @@ pub fn exp(x: f64) -> f64 {
 /// SSE2 builds); [`sin_cos_lanes`] gives the same bits lane by lane. Maximum absolute error
 /// against the exact values: [`SIN_COS_MAX_ERROR`] (tested), which is half an f32 ulp of 1 plus
 /// the polynomials' 1e-10. Beyond `|x| = 1e5`, where headings never go, it falls back to the
-/// f64 library functions; NaN and infinities give NaN.
+/// f64 library functions; NaN and infinities give NaN. `sin(-0.0)` is `+0.0`.
 #[inline]
 pub fn sin_cos(x: f32) -> (f32, f32) {
     if x.abs() > SIN_COS_REDUCED_MAX {
@@ -271,7 +273,7 @@ pub fn mix64(mut z: u64) -> u64 {
 pub const EXP_MAX_RELATIVE_ERROR: f64 = 1e-14;
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
@@ -420,6 +422,11 @@ mod tests {
         assert!(s.is_nan() && c.is_nan());
     }
 
+    /// The same bits, or both NaN (Rust leaves a NaN's sign and payload open).
+    pub(crate) fn same_bits(a: f32, b: f32) -> bool {
+        a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+    }
+
     #[test]
     fn sin_cos_lanes_gives_the_bits_of_sin_cos_in_every_lane() {
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(6);
@@ -434,8 +441,8 @@ mod tests {
             let (s, c) = sin_cos_lanes(x);
             for l in 0..16 {
                 let (ws, wc) = sin_cos(x[l]);
-                assert_eq!(s[l].to_bits(), ws.to_bits(), "sin {}", x[l]);
-                assert_eq!(c[l].to_bits(), wc.to_bits(), "cos {}", x[l]);
+                assert!(same_bits(s[l], ws), "sin {}", x[l]);
+                assert!(same_bits(c[l], wc), "cos {}", x[l]);
             }
         }
     }

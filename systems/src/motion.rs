@@ -77,7 +77,7 @@ pub fn steer(
 }
 
 /// [`move_body`] for every agent of a query's items, sixteen at a time: each is steered, then
-/// the sixteen new headings' directions come from one vector [`crate::wide::sin_cos`] (the bits
+/// the sixteen new headings' directions come from one vector [`crate::wide::sin_cos_on`] (the bits
 /// of `unit`, tested), then each moves.
 #[inline]
 fn move_in_blocks<'a>(

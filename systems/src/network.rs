@@ -366,11 +366,12 @@ impl CompiledNetwork {
     }
 }
 
-/// Where [`NetCode::activate_group`] lays out a group's values; kept between calls so the think
-/// stage allocates nothing.
+/// Where [`NetCode::activate_group`] lays out a group's values, in 16, 32 or 64 lanes; kept
+/// between calls so activations allocate nothing.
 #[derive(Default)]
 pub struct GroupScratch {
     narrow: Vec<[f32; crate::wide::NARROW]>,
+    middle: Vec<[f32; 2 * crate::wide::NARROW]>,
     wide: Vec<[f32; crate::wide::WIDE]>,
 }
 
@@ -539,6 +540,8 @@ impl<'a> NetCode<'a> {
         assert!(inputs.len() == teams, "every team with its inputs");
         if teams * LANES <= crate::wide::NARROW {
             self.activate_group_in(states, inputs, &mut scratch.narrow)
+        } else if teams * LANES <= 2 * crate::wide::NARROW {
+            self.activate_group_in(states, inputs, &mut scratch.middle)
         } else {
             self.activate_group_in(states, inputs, &mut scratch.wide)
         }
@@ -1047,5 +1050,66 @@ mod tests {
             ron::from_str::<Arbitration>(&text).unwrap(),
             Arbitration::softmax()
         );
+    }
+
+    #[test]
+    fn a_group_of_1_to_16_teams_gives_each_team_the_bits_of_its_own_activation() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(17);
+        // Networks of different sizes, used in turn with one scratch, so stale rows of a larger
+        // network or an earlier group would show.
+        let nets: Vec<CompiledNetwork> = (0..6)
+            .map(|k| {
+                random_network(&mut rng, crate::N_INPUTS, 1 + 3 * k, 10 + 25 * k, 2 * k)
+                    .compile(crate::N_INPUTS)
+                    .expect("a valid random network")
+            })
+            .collect();
+        let mut scratch = GroupScratch::default();
+        for (case, teams) in (1..=16).chain((1..=16).rev()).enumerate() {
+            let net = &nets[case % nets.len()];
+            let code = NetCode(net.code_words());
+            let n = net.n_nodes();
+            let random = |rng: &mut rand_pcg::Pcg64Mcg| -> Vec<[f32; LANES]> {
+                (0..n)
+                    .map(|_| std::array::from_fn(|_| rng.random_range(-2.0..2.0)))
+                    .collect()
+            };
+            let inputs: Vec<Vec<[f32; LANES]>> = (0..teams).map(|_| random(&mut rng)).collect();
+            let mut grouped: Vec<Vec<[f32; LANES]>> =
+                (0..teams).map(|_| random(&mut rng)).collect();
+            let mut alone = grouped.clone();
+            // Leftovers the group must not read.
+            for v in scratch.narrow.iter_mut() {
+                *v = [f32::NAN; crate::wide::NARROW];
+            }
+            for v in scratch.middle.iter_mut() {
+                *v = [f32::NAN; 2 * crate::wide::NARROW];
+            }
+            for v in scratch.wide.iter_mut() {
+                *v = [f32::NAN; crate::wide::WIDE];
+            }
+            for _ in 0..2 {
+                let mut states: Vec<&mut [[f32; LANES]]> =
+                    grouped.iter_mut().map(|s| &mut s[..]).collect();
+                let ins: Vec<&[[f32; LANES]]> = inputs.iter().map(|x| &x[..]).collect();
+                code.activate_group(&mut states, &ins, &mut scratch);
+                for (s, x) in alone.iter_mut().zip(&inputs) {
+                    code.activate_lanes(s, x);
+                }
+                for (t, (g, a)) in grouped.iter().zip(&alone).enumerate() {
+                    // The input rows are scratch (see `TeamState`); every node after them counts.
+                    for node in net.n_inputs()..n {
+                        for l in 0..LANES {
+                            assert_eq!(
+                                g[node][l].to_bits(),
+                                a[node][l].to_bits(),
+                                "{teams} teams: team {t} node {node} lane {l}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
     }
 }

@@ -1,7 +1,10 @@
 //! The 38 sensors. Each sensor is a function that writes a declared slice of a living monster's
-//! input vector from its own body and its episode's row (the start-of-step state). The sense
-//! stage runs every declared sensor of the task for each monster in one parallel pass: the
-//! stage is bound by memory traffic, and one pass over the monsters costs a quarter of four.
+//! input vector from its own body and its episode's row (the start-of-step state). A sensor may
+//! also have a team version (four lanes), and the four Battle sensors have block versions that
+//! serve both: [`Block`] puts the monsters of four teams in sixteen lanes, and the sense stage
+//! runs the four sensors for a block at once, on the widest vectors the processor has. A new
+//! sensor needs only its one-monster function: added to [`BATTLE_SENSORS`], it makes the stage
+//! run team by team through the declarations ([`blocks_cover`]).
 
 use crate::components::{Body, EpisodeId, Team, TeamSenses};
 use crate::config::BattleConfig;
@@ -390,14 +393,14 @@ pub fn battle_block_on(
     use crate::wide::Path;
     #[cfg(target_arch = "x86_64")]
     {
-        if path == Path::Avx512 && std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: `battle_block_avx512` is safe code compiled with AVX-512 F enabled;
-            // calling it is sound exactly when the processor executes AVX-512 F instructions,
-            // which was checked on the line above.
+        if path == Path::Avx512 && crate::wide::runs(Path::Avx512) {
+            // SAFETY: `battle_block_avx512` is safe code compiled with AVX-512 F (and the
+            // features it implies) enabled; calling it is sound exactly when the processor
+            // executes those instructions, which `runs` checked on the line above.
             return unsafe { battle_block_avx512(b, out) };
         }
-        if path == Path::Avx2 && std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: as above, for AVX2, checked on the line above.
+        if path == Path::Avx2 && crate::wide::runs(Path::Avx2) {
+            // SAFETY: as above, for AVX2 and the features it implies, checked on the line above.
             return unsafe { battle_block_avx2(b, out) };
         }
     }
@@ -537,9 +540,20 @@ pub fn sense_team_with(
     }
 }
 
+/// Whether `sensors` are exactly the four that [`battle_block_on`] computes, by name and in
+/// order. Adding a sensor to [`BATTLE_SENSORS`] makes the sense stage run team by team through
+/// the declarations until the blocks compute it too.
+pub fn blocks_cover(sensors: &[SensorDecl]) -> bool {
+    sensors
+        .iter()
+        .map(|s| s.name)
+        .eq(["opponent", "flags", "teammates", "rays"])
+}
+
 /// The sense stage: every declared sensor, for every living monster. Stepped on one thread, the
 /// Battle sensors run for four teams at a time ([`battle_block_on`], on the widest vectors the
-/// processor has); on the pool, team by team ([`sense_team`]). Both give the same bits (tested).
+/// processor has), as long as [`BATTLE_SENSORS`] holds just them ([`blocks_cover`]); otherwise,
+/// and on the pool, team by team ([`sense_team`]). Both give the same bits (tested).
 pub fn sense(
     mut q: Query<(&EpisodeId, &mut TeamSenses), With<Team>>,
     table: Res<EpisodeTable>,
@@ -553,6 +567,13 @@ pub fn sense(
         each_mut!(q, par, |(ep, mut senses)| {
             sense_team(cfg, rays, &rows[ep.0 as usize], &mut senses);
         });
+        return;
+    }
+    if !blocks_cover(&BATTLE_SENSORS) {
+        // A sensor the blocks do not compute: team by team, through the declarations.
+        for (ep, mut senses) in q.iter_mut() {
+            sense_team(cfg, rays, &rows[ep.0 as usize], &mut senses);
+        }
         return;
     }
     const TEAMS: usize = BLOCK / 4;
@@ -698,7 +719,7 @@ mod tests {
             let teams = 1 + case % (BLOCK / 4);
             let rows: Vec<EpisodeRow> = (0..teams).map(|_| random_row(&mut rng)).collect();
             let refs: Vec<&EpisodeRow> = rows.iter().collect();
-            for path in crate::wide::available_paths() {
+            for &path in crate::wide::available_paths() {
                 let mut out = [[f32::NAN; BLOCK]; crate::N_INPUTS];
                 battle_block_on(path, &Block::new(&cfg, &rays, &refs), &mut out);
                 for (g, row) in rows.iter().enumerate() {
@@ -721,5 +742,16 @@ mod tests {
             }
         }
         assert!(checked > 30_000, "{checked}");
+    }
+
+    #[test]
+    fn blocks_cover_exactly_the_battle_sensors() {
+        assert!(blocks_cover(&BATTLE_SENSORS));
+        assert!(!blocks_cover(&BATTLE_SENSORS[..3]));
+        let renamed = BATTLE_SENSORS.map(|d| SensorDecl {
+            name: if d.name == "rays" { "rays2" } else { d.name },
+            ..d
+        });
+        assert!(!blocks_cover(&renamed));
     }
 }

@@ -33,36 +33,51 @@ pub enum Path {
     Avx512,
 }
 
-/// The widest path this processor runs, found once.
-pub fn path() -> Path {
-    static PATH: std::sync::OnceLock<Path> = std::sync::OnceLock::new();
-    *PATH.get_or_init(|| {
+/// Whether this processor runs `path`: every feature its functions are compiled with, which
+/// for AVX2 is also AVX and SSE3 to SSE4.2, and for AVX-512 F also AVX2, FMA and F16C (the
+/// features rustc enables with it). Detected once (`is_x86_feature_detected!`, which also checks
+/// that the operating system saves the vector registers).
+pub fn runs(path: Path) -> bool {
+    static RUNS: std::sync::OnceLock<(bool, bool)> = std::sync::OnceLock::new();
+    let (avx2, avx512) = *RUNS.get_or_init(|| {
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                return Path::Avx512;
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                return Path::Avx2;
-            }
+            use std::arch::is_x86_feature_detected as has;
+            let avx2 = has!("avx2")
+                && has!("avx")
+                && has!("sse4.2")
+                && has!("sse4.1")
+                && has!("ssse3")
+                && has!("sse3");
+            let avx512 = avx2 && has!("avx512f") && has!("fma") && has!("f16c");
+            (avx2, avx512)
         }
-        Path::Baseline
-    })
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            (false, false)
+        }
+    });
+    match path {
+        Path::Baseline => true,
+        Path::Avx2 => avx2,
+        Path::Avx512 => avx512,
+    }
+}
+
+/// The widest path this processor runs.
+pub fn path() -> Path {
+    *available_paths().last().unwrap_or(&Path::Baseline)
 }
 
 /// The paths this processor runs, narrowest first (for tests and benches).
-pub fn available_paths() -> Vec<Path> {
-    let mut v = vec![Path::Baseline];
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            v.push(Path::Avx2);
-        }
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            v.push(Path::Avx512);
-        }
-    }
-    v
+pub fn available_paths() -> &'static [Path] {
+    static PATHS: std::sync::OnceLock<Vec<Path>> = std::sync::OnceLock::new();
+    PATHS.get_or_init(|| {
+        [Path::Baseline, Path::Avx2, Path::Avx512]
+            .into_iter()
+            .filter(|&p| runs(p))
+            .collect()
+    })
 }
 
 /// [`crate::math::tanh`] of every lane: the Padé approximant of the argument clamped to
@@ -127,14 +142,14 @@ fn activate_avx2<const W: usize>(net: NetCode<'_>, values: &mut [[f32; W]]) {
 pub fn activate_on<const W: usize>(path: Path, net: NetCode<'_>, values: &mut [[f32; W]]) {
     #[cfg(target_arch = "x86_64")]
     {
-        if path == Path::Avx512 && std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: `activate_avx512` is safe code compiled with AVX-512 F enabled; calling it
-            // is sound exactly when the processor executes AVX-512 F instructions, which was
-            // checked on the line above.
+        if path == Path::Avx512 && runs(Path::Avx512) {
+            // SAFETY: `activate_avx512` is safe code compiled with AVX-512 F (and the features
+            // it implies) enabled; calling it is sound exactly when the processor executes
+            // those instructions, which `runs` checked on the line above.
             return unsafe { activate_avx512(net, values) };
         }
-        if path == Path::Avx2 && std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: as above, for AVX2, checked on the line above.
+        if path == Path::Avx2 && runs(Path::Avx2) {
+            // SAFETY: as above, for AVX2 and the features it implies, checked on the line above.
             return unsafe { activate_avx2(net, values) };
         }
     }
@@ -166,14 +181,14 @@ fn sin_cos_avx2(x: [f32; NARROW]) -> ([f32; NARROW], [f32; NARROW]) {
 pub fn sin_cos_on(path: Path, x: [f32; NARROW]) -> ([f32; NARROW], [f32; NARROW]) {
     #[cfg(target_arch = "x86_64")]
     {
-        if path == Path::Avx512 && std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: `sin_cos_avx512` is safe code compiled with AVX-512 F enabled; calling it
-            // is sound exactly when the processor executes AVX-512 F instructions, which was
-            // checked on the line above.
+        if path == Path::Avx512 && runs(Path::Avx512) {
+            // SAFETY: `sin_cos_avx512` is safe code compiled with AVX-512 F (and the features
+            // it implies) enabled; calling it is sound exactly when the processor executes
+            // those instructions, which `runs` checked on the line above.
             return unsafe { sin_cos_avx512(x) };
         }
-        if path == Path::Avx2 && std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: as above, for AVX2, checked on the line above.
+        if path == Path::Avx2 && runs(Path::Avx2) {
+            // SAFETY: as above, for AVX2 and the features it implies, checked on the line above.
             return unsafe { sin_cos_avx2(x) };
         }
     }
@@ -228,7 +243,7 @@ mod tests {
             let want = x.map(crate::math::tanh).map(f32::to_bits);
             assert_eq!(tanh(x).map(f32::to_bits), want, "baseline, {x:?}");
             #[cfg(target_arch = "x86_64")]
-            for p in available_paths() {
+            for &p in available_paths() {
                 // SAFETY: `available_paths` lists only what this processor executes.
                 let got = match p {
                     Path::Avx512 => unsafe { on_avx512(x) },
@@ -266,7 +281,7 @@ mod tests {
             let mut one: Vec<Vec<f32>> = (0..WIDE)
                 .map(|_| (0..n_nodes).map(|_| rng.random_range(-1.0..1.0)).collect())
                 .collect();
-            for p in available_paths() {
+            for &p in available_paths() {
                 paths_seen.push(p);
                 let mut wide: Vec<[f32; WIDE]> = (0..n_nodes)
                     .map(|i| std::array::from_fn(|l| one[l][i]))
@@ -308,12 +323,13 @@ mod tests {
                 2 => rng.random_range(-1e7..1e7),
                 _ => [f32::NAN, f32::INFINITY, -0.0, 1e5][rng.random_range(0..4)],
             });
-            for p in available_paths() {
+            for &p in available_paths() {
                 let (s, c) = sin_cos_on(p, x);
                 for l in 0..NARROW {
                     let (ws, wc) = crate::math::sin_cos(x[l]);
-                    assert_eq!(s[l].to_bits(), ws.to_bits(), "{p:?} sin {}", x[l]);
-                    assert_eq!(c[l].to_bits(), wc.to_bits(), "{p:?} cos {}", x[l]);
+                    let same = crate::math::tests::same_bits;
+                    assert!(same(s[l], ws), "{p:?} sin {}", x[l]);
+                    assert!(same(c[l], wc), "{p:?} cos {}", x[l]);
                 }
             }
         }
