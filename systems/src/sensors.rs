@@ -367,45 +367,16 @@ fn battle_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INPU
     ray_block(b, out);
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn battle_block_avx512(b: &Block<BLOCK>, out: &mut [[f32; BLOCK]; crate::N_INPUTS]) {
-    battle_block(b, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn battle_block_avx2(b: &Block<BLOCK>, out: &mut [[f32; BLOCK]; crate::N_INPUTS]) {
-    battle_block(b, out)
-}
-
 /// Lanes of the sense stage's blocks: four teams.
 pub const BLOCK: usize = crate::wide::NARROW;
 
-/// All four Battle sensors for every lane of a block, on `path` (see [`crate::wide`]; a path
-/// this processor lacks falls back to the baseline). Every lane of a living monster gets the
-/// bits of its scalar sensors, on every path (tested).
-pub fn battle_block_on(
-    path: crate::wide::Path,
-    b: &Block<BLOCK>,
-    out: &mut [[f32; BLOCK]; crate::N_INPUTS],
-) {
-    use crate::wide::Path;
-    #[cfg(target_arch = "x86_64")]
-    {
-        if path == Path::Avx512 && crate::wide::runs(Path::Avx512) {
-            // SAFETY: `battle_block_avx512` is safe code compiled with AVX-512 F (and the
-            // features it implies) enabled; calling it is sound exactly when the processor
-            // executes those instructions, which `runs` checked on the line above.
-            return unsafe { battle_block_avx512(b, out) };
-        }
-        if path == Path::Avx2 && crate::wide::runs(Path::Avx2) {
-            // SAFETY: as above, for AVX2 and the features it implies, checked on the line above.
-            return unsafe { battle_block_avx2(b, out) };
-        }
+crate::wide::multiversion! {
+    /// All four Battle sensors for every lane of a block, on `path` (see [`crate::wide`]; a
+    /// path this processor lacks falls back to the baseline). Every lane of a living monster
+    /// gets the bits of its scalar sensors, on every path (tested).
+    pub fn battle_block_on(b: &Block<BLOCK>, out: &mut [[f32; BLOCK]; crate::N_INPUTS]) {
+        battle_block(b, out)
     }
-    let _ = path;
-    battle_block(b, out)
 }
 
 /// Inputs 23-37: what each of the 5 rays meets: the opponent, another monster, the bat.

@@ -80,6 +80,43 @@ pub fn available_paths() -> &'static [Path] {
     })
 }
 
+/// Defines `fn name(path: Path, args...) -> ret` that runs `body` compiled for `path`: the body
+/// is compiled three times, as a function with AVX-512 F enabled, one with AVX2 enabled, and
+/// the plain one, and the call takes the one `path` names if [`runs`] says the processor has
+/// it, else the plain one. The body should be loops over lanes that the compiler vectorises
+/// (inlined code only: a function it calls that is not inlined is compiled for the baseline).
+macro_rules! multiversion {
+    (
+        $(#[$doc:meta])*
+        $vis:vis fn $name:ident $(<const $g:ident: usize>)? ($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? $body:block
+    ) => {
+        $(#[$doc])*
+        #[inline]
+        $vis fn $name $(<const $g: usize>)? (path: $crate::wide::Path, $($arg: $ty),*) $(-> $ret)? {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx512f")]
+                fn avx512 $(<const $g: usize>)? ($($arg: $ty),*) $(-> $ret)? $body
+                #[target_feature(enable = "avx2")]
+                fn avx2 $(<const $g: usize>)? ($($arg: $ty),*) $(-> $ret)? $body
+                if path == $crate::wide::Path::Avx512 && $crate::wide::runs(path) {
+                    // SAFETY: `avx512` is safe code compiled with AVX-512 F (and the features
+                    // rustc enables with it) on; calling it is sound exactly when the
+                    // processor executes those instructions, which `runs` checked just above.
+                    return unsafe { avx512 $(::<$g>)? ($($arg),*) };
+                }
+                if path == $crate::wide::Path::Avx2 && $crate::wide::runs(path) {
+                    // SAFETY: as above, for AVX2 and the features it implies.
+                    return unsafe { avx2 $(::<$g>)? ($($arg),*) };
+                }
+            }
+            let _ = path;
+            $body
+        }
+    };
+}
+pub(crate) use multiversion;
+
 /// [`crate::math::tanh`] of every lane: the Padé approximant of the argument clamped to
 /// [-7, 7] (which leaves the lanes that use it unchanged), then the saturated and NaN lanes
 /// selected, with no branch, so the loop vectorises.
@@ -124,37 +161,12 @@ fn activate_kernel<const W: usize>(net: NetCode<'_>, values: &mut [[f32; W]]) {
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn activate_avx512<const W: usize>(net: NetCode<'_>, values: &mut [[f32; W]]) {
-    activate_kernel(net, values)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn activate_avx2<const W: usize>(net: NetCode<'_>, values: &mut [[f32; W]]) {
-    activate_kernel(net, values)
-}
-
-/// One activation of `net` for `W` lanes (see `activate_kernel`), on `path`. A path this
-/// processor lacks falls back to the baseline.
-#[inline]
-pub fn activate_on<const W: usize>(path: Path, net: NetCode<'_>, values: &mut [[f32; W]]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if path == Path::Avx512 && runs(Path::Avx512) {
-            // SAFETY: `activate_avx512` is safe code compiled with AVX-512 F (and the features
-            // it implies) enabled; calling it is sound exactly when the processor executes
-            // those instructions, which `runs` checked on the line above.
-            return unsafe { activate_avx512(net, values) };
-        }
-        if path == Path::Avx2 && runs(Path::Avx2) {
-            // SAFETY: as above, for AVX2 and the features it implies, checked on the line above.
-            return unsafe { activate_avx2(net, values) };
-        }
+multiversion! {
+    /// One activation of `net` for `W` lanes (see `activate_kernel`), on `path`. A path this
+    /// processor lacks falls back to the baseline.
+    pub fn activate_on<const W: usize>(net: NetCode<'_>, values: &mut [[f32; W]]) {
+        activate_kernel(net, values)
     }
-    let _ = path;
-    activate_kernel(net, values)
 }
 
 /// One activation on the widest path this processor runs.
@@ -163,37 +175,12 @@ pub fn activate<const W: usize>(net: NetCode<'_>, values: &mut [[f32; W]]) {
     activate_on(path(), net, values)
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn sin_cos_avx512(x: [f32; NARROW]) -> ([f32; NARROW], [f32; NARROW]) {
-    crate::math::sin_cos_lanes(x)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn sin_cos_avx2(x: [f32; NARROW]) -> ([f32; NARROW], [f32; NARROW]) {
-    crate::math::sin_cos_lanes(x)
-}
-
-/// [`crate::math::sin_cos`] of sixteen values on `path` (a path this processor lacks falls
-/// back to the baseline): the same bits on every path (tested).
-#[inline]
-pub fn sin_cos_on(path: Path, x: [f32; NARROW]) -> ([f32; NARROW], [f32; NARROW]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if path == Path::Avx512 && runs(Path::Avx512) {
-            // SAFETY: `sin_cos_avx512` is safe code compiled with AVX-512 F (and the features
-            // it implies) enabled; calling it is sound exactly when the processor executes
-            // those instructions, which `runs` checked on the line above.
-            return unsafe { sin_cos_avx512(x) };
-        }
-        if path == Path::Avx2 && runs(Path::Avx2) {
-            // SAFETY: as above, for AVX2 and the features it implies, checked on the line above.
-            return unsafe { sin_cos_avx2(x) };
-        }
+multiversion! {
+    /// [`crate::math::sin_cos`] of sixteen values on `path` (a path this processor lacks falls
+    /// back to the baseline): the same bits on every path (tested).
+    pub fn sin_cos_on(x: [f32; NARROW]) -> ([f32; NARROW], [f32; NARROW]) {
+        crate::math::sin_cos_lanes(x)
     }
-    let _ = path;
-    crate::math::sin_cos_lanes(x)
 }
 
 #[cfg(test)]
