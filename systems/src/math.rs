@@ -302,24 +302,7 @@ pub(crate) mod tests {
     #[test]
     fn tanh_lanes_gives_the_same_bits_as_tanh_in_every_lane() {
         let mut xs: Vec<f32> = (-200_000..=200_000).map(|i| i as f32 * 5e-5).collect();
-        xs.extend([
-            0.0,
-            -0.0,
-            7.0,
-            -7.0,
-            6.999_999,
-            -6.999_999,
-            7.000_001,
-            1e30,
-            -1e30,
-            f32::MAX,
-            f32::MIN,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-            f32::NAN,
-            f32::MIN_POSITIVE,
-            1e-40,
-        ]);
+        xs.extend(tanh_specials());
         for chunk in xs.chunks(4) {
             let mut x = [0.25f32; 4];
             x[..chunk.len()].copy_from_slice(chunk);
@@ -420,6 +403,33 @@ pub(crate) mod tests {
         assert!(s.is_nan() && c.is_nan());
         let (s, c) = sin_cos(f32::INFINITY);
         assert!(s.is_nan() && c.is_nan());
+    }
+
+    /// Arguments where `tanh` changes regime or rounds at an edge: signed zeros, the saturation
+    /// threshold and its neighbours, the extremes, infinities, NaN, tiny values.
+    pub(crate) fn tanh_specials() -> Vec<f32> {
+        vec![
+            0.0,
+            -0.0,
+            7.0,
+            -7.0,
+            6.999_999,
+            -6.999_999,
+            7.000_001,
+            0.5,
+            -0.5,
+            1e30,
+            -1e30,
+            f32::MAX,
+            f32::MIN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            -f32::NAN,
+            f32::MIN_POSITIVE,
+            1e-30,
+            1e-40,
+        ]
     }
 
     /// The same bits, or both NaN (Rust leaves a NaN's sign and payload open).

@@ -201,25 +201,10 @@ mod tests {
             tanh(x)
         }
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
-        let special = [
-            0.0,
-            -0.0,
-            7.0,
-            -7.0,
-            6.999_999,
-            -6.999_999,
-            f32::NAN,
-            -f32::NAN,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-            f32::MIN_POSITIVE,
-            1e-30,
-            f32::MAX,
-            f32::MIN,
-            0.5,
-            -0.5,
-        ];
-        let mut batches = vec![special];
+        let mut batches: Vec<[f32; NARROW]> = crate::math::tests::tanh_specials()
+            .chunks(NARROW)
+            .map(|c| std::array::from_fn(|l| c.get(l).copied().unwrap_or(0.25)))
+            .collect();
         for _ in 0..25_000 {
             batches.push(std::array::from_fn(|_| {
                 let s = [0.1f32, 2.0, 10.0][rng.random_range(0..3)];
