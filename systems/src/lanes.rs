@@ -99,15 +99,6 @@ mod imp {
     }
 
     impl M4 {
-        #[inline(always)]
-        pub fn none() -> M4 {
-            M4(unsafe { _mm_setzero_ps() })
-        }
-        #[inline(always)]
-        pub fn from_bools(b: [bool; 4]) -> M4 {
-            let w = b.map(|x| if x { u32::MAX } else { 0 });
-            M4(unsafe { std::mem::transmute::<[u32; 4], __m128>(w) })
-        }
         /// Lane by lane: `a` where the condition holds, else `b`.
         #[inline(always)]
         pub fn select(self, a: F4, b: F4) -> F4 {
@@ -132,10 +123,6 @@ mod imp {
         #[inline(always)]
         pub fn any(self) -> bool {
             self.bits() != 0
-        }
-        #[inline(always)]
-        pub fn lane(self, l: usize) -> bool {
-            self.bits() & (1 << l) != 0
         }
     }
 }
@@ -207,14 +194,6 @@ mod imp {
     }
 
     impl M4 {
-        #[inline(always)]
-        pub fn none() -> M4 {
-            M4([0; 4])
-        }
-        #[inline(always)]
-        pub fn from_bools(b: [bool; 4]) -> M4 {
-            M4(b.map(|x| if x { u32::MAX } else { 0 }))
-        }
         /// Lane by lane: `a` where the condition holds, else `b`.
         #[inline(always)]
         pub fn select(self, a: F4, b: F4) -> F4 {
@@ -238,10 +217,6 @@ mod imp {
         pub fn any(self) -> bool {
             self.0.iter().any(|&m| m != 0)
         }
-        #[inline(always)]
-        pub fn lane(self, l: usize) -> bool {
-            self.0[l] != 0
-        }
     }
 }
 
@@ -250,21 +225,6 @@ impl F4 {
     #[inline(always)]
     pub fn lane(self, l: usize) -> f32 {
         self.to_array()[l]
-    }
-}
-
-impl M4 {
-    /// 1.0 where the condition holds, else 0.0 (a sensor flag).
-    #[inline(always)]
-    pub fn flag(self) -> F4 {
-        self.select(F4::splat(1.0), F4::splat(0.0))
-    }
-    /// Every lane but `l`.
-    #[inline(always)]
-    pub fn all_but(l: usize) -> M4 {
-        let mut b = [true; 4];
-        b[l] = false;
-        M4::from_bools(b)
     }
 }
 
@@ -504,16 +464,6 @@ impl<const W: usize> Wm<W> {
     pub fn none() -> Wm<W> {
         Wm([0; W])
     }
-    /// The lanes where `b` holds.
-    #[inline(always)]
-    pub fn from_bools(b: [bool; W]) -> Wm<W> {
-        Wm(b.map(|x| if x { u32::MAX } else { 0 }))
-    }
-    /// Whether lane `l` holds.
-    #[inline(always)]
-    pub fn lane(self, l: usize) -> bool {
-        self.0[l] != 0
-    }
     /// 1.0 where the condition holds, else 0.0 (a sensor flag).
     #[inline(always)]
     pub fn flag(self) -> [f32; W] {
@@ -619,9 +569,6 @@ pub struct P<L> {
     pub x: L,
     pub y: L,
 }
-
-/// A point per slot of a team.
-pub type P4 = P<F4>;
 
 impl<L: Lanes> P<L> {
     #[inline(always)]
