@@ -263,6 +263,18 @@ pub trait Mask: Copy {
     fn any(self) -> bool;
 }
 
+/// The trait's comparisons on [`F4`] are its own (inherent) ones.
+macro_rules! forward_compares {
+    ($($name:ident),*) => {
+        $(
+            #[inline(always)]
+            fn $name(self, o: F4) -> M4 {
+                F4::$name(self, o)
+            }
+        )*
+    };
+}
+
 impl Lanes for F4 {
     type Mask = M4;
     #[inline(always)]
@@ -273,26 +285,7 @@ impl Lanes for F4 {
     fn abs(self) -> F4 {
         F4::abs(self)
     }
-    #[inline(always)]
-    fn lt(self, o: F4) -> M4 {
-        F4::lt(self, o)
-    }
-    #[inline(always)]
-    fn le(self, o: F4) -> M4 {
-        F4::le(self, o)
-    }
-    #[inline(always)]
-    fn gt(self, o: F4) -> M4 {
-        F4::gt(self, o)
-    }
-    #[inline(always)]
-    fn ge(self, o: F4) -> M4 {
-        F4::ge(self, o)
-    }
-    #[inline(always)]
-    fn eq(self, o: F4) -> M4 {
-        F4::eq(self, o)
-    }
+    forward_compares!(lt, le, gt, ge, eq);
     #[inline(always)]
     fn is_nan(self) -> M4 {
         F4::is_nan(self)

@@ -459,6 +459,11 @@ pub fn sense_team_with(
     row: &EpisodeRow,
     senses: &mut TeamSenses,
 ) {
+    if blocks_cover(sensors) {
+        // The four Battle sensors of one team: one block of four lanes, built once.
+        battle_block(&Block::new(cfg, rays, &[row]), &mut senses.0);
+        return;
+    }
     let ms = &row.monsters;
     let (mut x, mut y, mut heading) = ([0.0; 4], [0.0; 4], [0.0; 4]);
     for s in 0..4 {
@@ -512,13 +517,14 @@ pub fn sense_team_with(
 }
 
 /// Whether `sensors` are exactly the four that [`battle_block_on`] computes, by name and in
-/// order. Adding a sensor to [`BATTLE_SENSORS`] makes the sense stage run team by team through
-/// the declarations until the blocks compute it too.
+/// order, each with its team version. Adding a sensor to [`BATTLE_SENSORS`] makes the sense
+/// stage run team by team through the declarations until the blocks compute it too.
 pub fn blocks_cover(sensors: &[SensorDecl]) -> bool {
-    sensors
-        .iter()
-        .map(|s| s.name)
-        .eq(["opponent", "flags", "teammates", "rays"])
+    sensors.iter().all(|s| s.lanes.is_some())
+        && sensors
+            .iter()
+            .map(|s| s.name)
+            .eq(["opponent", "flags", "teammates", "rays"])
 }
 
 /// The sense stage: every declared sensor, for every living monster. Stepped on one thread, the
@@ -724,5 +730,7 @@ mod tests {
             ..d
         });
         assert!(!blocks_cover(&renamed));
+        let per_monster = BATTLE_SENSORS.map(|d| SensorDecl { lanes: None, ..d });
+        assert!(!blocks_cover(&per_monster));
     }
 }

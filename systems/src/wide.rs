@@ -190,15 +190,10 @@ mod tests {
 
     #[test]
     fn wide_tanh_gives_the_bits_of_tanh_in_every_lane_on_every_path() {
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx512f")]
-        fn on_avx512(x: [f32; NARROW]) -> [f32; NARROW] {
-            tanh(x)
-        }
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx2")]
-        fn on_avx2(x: [f32; NARROW]) -> [f32; NARROW] {
-            tanh(x)
+        multiversion! {
+            fn tanh_on(x: [f32; NARROW]) -> [f32; NARROW] {
+                tanh(x)
+            }
         }
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
         let mut batches: Vec<[f32; NARROW]> = crate::math::tests::tanh_specials()
@@ -214,15 +209,8 @@ mod tests {
         for x in batches {
             let want = x.map(crate::math::tanh).map(f32::to_bits);
             assert_eq!(tanh(x).map(f32::to_bits), want, "baseline, {x:?}");
-            #[cfg(target_arch = "x86_64")]
             for &p in available_paths() {
-                // SAFETY: `available_paths` lists only what this processor executes.
-                let got = match p {
-                    Path::Avx512 => unsafe { on_avx512(x) },
-                    Path::Avx2 => unsafe { on_avx2(x) },
-                    Path::Baseline => tanh(x),
-                };
-                assert_eq!(got.map(f32::to_bits), want, "{p:?}, {x:?}");
+                assert_eq!(tanh_on(p, x).map(f32::to_bits), want, "{p:?}, {x:?}");
             }
         }
     }
