@@ -7,7 +7,7 @@ use crate::run::RunOptions;
 use clap::{Args, Parser, Subcommand};
 use mmevo_systems::{
     BattleConfig, CompiledNetwork, EpisodeSpec, N_INPUTS, NetworkDesc, Task, init_threads,
-    random_network, run_batch, run_batch_in_worlds,
+    random_network, run_batch, run_batch_in_worlds, run_batch_timed,
 };
 use rand::SeedableRng;
 use std::path::{Path, PathBuf};
@@ -566,13 +566,17 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
     if a.world_episodes == 0 {
         return Err(UserError("--world-episodes: must be at least 1".into()));
     }
-    let (_, stats) =
-        run_batch_in_worlds(&cfg, Arc::new(nets), &specs, threads > 1, a.world_episodes)
-            .map_err(|e| UserError(e.to_string()))?;
+    // The throughput is measured untimed; the stage table comes from a second run of the same
+    // batch with a timer around each stage, whose extra cost it reports.
+    let nets = Arc::new(nets);
+    let (_, stats) = run_batch_in_worlds(&cfg, nets.clone(), &specs, threads > 1, a.world_episodes)
+        .map_err(|e| UserError(e.to_string()))?;
+    let (_, timed) = run_batch_timed(&cfg, nets, &specs, threads > 1, a.world_episodes, true)
+        .map_err(|e| UserError(e.to_string()))?;
     let rate = stats.monster_steps as f64 / stats.run_seconds;
     let peak = peak_memory_bytes();
     if a.json {
-        let stages: serde_json::Map<String, serde_json::Value> = stats
+        let stages: serde_json::Map<String, serde_json::Value> = timed
             .stage_seconds
             .iter()
             .map(|(n, s)| (n.to_string(), serde_json::json!(s)))
@@ -588,6 +592,7 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
             "peak_memory_bytes": peak,
             "bytes_per_episode": stats.bytes_per_episode,
             "stage_seconds": stages,
+            "timed_seconds": timed.run_seconds,
         });
         println!("{obj}");
     } else {
@@ -606,9 +611,13 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
             stats.bytes_per_episode
         );
         // Thread-seconds: each world steps on one thread, and the stages of all worlds add up.
-        let staged: f64 = stats.stage_seconds.iter().map(|(_, s)| s).sum();
-        println!("time per stage (thread-seconds, summed over worlds):");
-        for (name, s) in &stats.stage_seconds {
+        let staged: f64 = timed.stage_seconds.iter().map(|(_, s)| s).sum();
+        println!(
+            "time per stage (a second run with stage timers: {:.3} s, {:+.1}%; thread-seconds, summed over worlds):",
+            timed.run_seconds,
+            100.0 * (timed.run_seconds / stats.run_seconds - 1.0)
+        );
+        for (name, s) in &timed.stage_seconds {
             println!(
                 "  {name:<16} {s:>8.3} s  {:>5.1}%",
                 100.0 * s / staged.max(1e-12)

@@ -9,7 +9,10 @@ use crate::table::{EndReason, EpisodeRow, EpisodeTable, MonsterView, OpponentVie
 use crate::trace::{Frame, MonsterFrame, OpponentFrame, Trace, TraceEvent};
 use crate::{Config, N_INPUTS, Parallel};
 use bevy_ecs::prelude::*;
-use bevy_ecs::schedule::{IntoScheduleConfigs, ScheduleLabel, SingleThreadedExecutor};
+use bevy_ecs::schedule::{
+    IntoScheduleConfigs, ScheduleConfigs, ScheduleLabel, SingleThreadedExecutor,
+};
+use bevy_ecs::system::ScheduleSystem;
 use glam::Vec2;
 use rand::SeedableRng;
 use std::sync::Arc;
@@ -50,7 +53,8 @@ pub struct BatchStats {
     pub monster_steps: u64,
     pub build_seconds: f64,
     pub run_seconds: f64,
-    /// Seconds spent in each stage, in step order.
+    /// Seconds spent in each stage, in step order; empty unless the batch was timed
+    /// ([`Batch::timed`]).
     pub stage_seconds: Vec<(&'static str, f64)>,
     /// Entities spawned and bytes of component and table data per episode (networks aside).
     pub bytes_per_episode: usize,
@@ -80,54 +84,87 @@ struct Stage {
     seconds: f64,
 }
 
-fn stage<M>(
-    name: &'static str,
-    systems: impl IntoScheduleConfigs<bevy_ecs::system::ScheduleSystem, M>,
-) -> Stage {
-    let mut schedule = Schedule::new(StageLabel(name));
-    schedule.set_executor(SingleThreadedExecutor::new());
-    schedule.add_systems(systems);
-    Stage {
-        name,
-        schedule,
-        seconds: 0.0,
-    }
-}
-
-/// The order of one step (battle.md, "One step, in order"), in one place.
-fn step_stages() -> Vec<Stage> {
+/// The systems of one step, stage by stage, in the order of battle.md ("One step, in order"),
+/// in one place. The fused schedule and the timed stages are both built from this list.
+fn step_systems() -> Vec<(&'static str, ScheduleConfigs<ScheduleSystem>)> {
     use crate::{brain, combat, motion, opponents, sensors};
     vec![
         // 1. Sense, from the start-of-step state in the table.
-        stage("sense", sensors::sense),
+        ("sense", sensors::sense.into_configs()),
         // 2. Think.
-        stage("think", brain::think),
-        stage("snapshot_actions", snapshot_actions),
-        stage("trace_inputs", trace_inputs),
+        ("think", brain::think.into_configs()),
+        ("snapshot_actions", snapshot_actions.into_configs()),
+        ("trace_inputs", trace_inputs.into_configs()),
         // 3. Decide the opponent's action from the same state.
-        stage(
+        (
             "decide",
-            (opponents::decide_fighter, opponents::decide_prey).chain(),
+            (opponents::decide_fighter, opponents::decide_prey)
+                .chain()
+                .into_configs(),
         ),
         // 4. Move every agent; the fighter's swing advances.
-        stage(
+        (
             "move",
             (
                 motion::move_monsters,
                 motion::move_opponents,
                 opponents::swing_bats,
             )
-                .chain(),
+                .chain()
+                .into_configs(),
         ),
-        stage("snapshot_moved", snapshot_moved),
+        ("snapshot_moved", snapshot_moved.into_configs()),
         // 5-6. Bat and contact hits, opponent respawn.
-        stage("strike", combat::strike),
-        stage("snapshot_events", snapshot_events),
+        ("strike", combat::strike.into_configs()),
+        ("snapshot_events", snapshot_events.into_configs()),
         // 5, 7. Hits land on monsters; respawn resets them.
-        stage("take_hits", combat::take_hits),
+        ("take_hits", combat::take_hits.into_configs()),
         // 7-9. Deaths, end checks, flags for the next step.
-        stage("settle", settle),
+        ("settle", settle.into_configs()),
     ]
+}
+
+/// A schedule that runs its systems on the calling thread.
+fn one_thread_schedule(label: &'static str) -> Schedule {
+    let mut schedule = Schedule::new(StageLabel(label));
+    schedule.set_executor(SingleThreadedExecutor::new());
+    schedule
+}
+
+/// Each stage of the step as its own schedule, so that each can be timed.
+fn step_stages() -> Vec<Stage> {
+    step_systems()
+        .into_iter()
+        .map(|(name, systems)| {
+            let mut schedule = one_thread_schedule(name);
+            schedule.add_systems(systems);
+            Stage {
+                name,
+                schedule,
+                seconds: 0.0,
+            }
+        })
+        .collect()
+}
+
+/// The position of a stage in the fused schedule.
+#[derive(Clone, Debug, PartialEq, Eq, Hash, SystemSet)]
+struct StageSet(usize);
+
+/// The whole step as one schedule: the stages in order, with no timer between them. Running one
+/// schedule a step instead of eleven saves their fixed costs (5% of a bench run here); the
+/// systems, their order and so the results are the same (tested).
+fn fused_step() -> Schedule {
+    let mut schedule = one_thread_schedule("step");
+    for (i, (_, systems)) in step_systems().into_iter().enumerate() {
+        let systems = systems.in_set(StageSet(i));
+        if i == 0 {
+            schedule.add_systems(systems);
+        } else {
+            schedule.add_systems(systems.after(StageSet(i - 1)));
+        }
+    }
+    schedule
 }
 
 /// Copies each team's chosen actions into the table for the move stage.
@@ -494,7 +531,11 @@ fn validate(
 /// A batch of episodes in one world.
 pub struct Batch {
     world: World,
+    /// The step stage by stage, timed (see [`Batch::timed`]); built on first use.
     stages: Vec<Stage>,
+    /// The step as one schedule, untimed.
+    fused: Schedule,
+    timed: bool,
     build_seconds: f64,
     episodes: usize,
 }
@@ -658,7 +699,9 @@ impl Batch {
         ));
         Batch {
             world,
-            stages: step_stages(),
+            stages: Vec::new(),
+            fused: fused_step(),
+            timed: false,
             build_seconds: t0.elapsed().as_secs_f64(),
             episodes: episodes.len(),
         }
@@ -669,8 +712,23 @@ impl Batch {
         self.world.resource::<Finished>().running
     }
 
+    /// Times each stage of the step ([`BatchStats::stage_seconds`]), at the cost of a schedule
+    /// and two clock readings per stage and step (5% of a bench run here). Off by default; the
+    /// results are the same either way.
+    pub fn timed(mut self, on: bool) -> Batch {
+        self.timed = on;
+        if on && self.stages.is_empty() {
+            self.stages = step_stages();
+        }
+        self
+    }
+
     /// Plays one step of every running episode.
     pub fn step(&mut self) {
+        if !self.timed {
+            self.fused.run(&mut self.world);
+            return;
+        }
         for st in &mut self.stages {
             let t = Instant::now();
             st.schedule.run(&mut self.world);
@@ -797,7 +855,20 @@ pub fn world_sizes(n: usize, world_episodes: usize, threads: usize) -> Vec<usize
     (0..k).map(|i| base + usize::from(i < extra)).collect()
 }
 
-/// [`run_batch`] with a chosen largest world size (at least 1).
+/// [`run_batch`] with a chosen largest world size (at least 1), untimed (see
+/// [`run_batch_timed`]).
+pub fn run_batch_in_worlds(
+    cfg: &BattleConfig,
+    networks: Arc<Vec<CompiledNetwork>>,
+    episodes: &[EpisodeSpec],
+    parallel: bool,
+    world_episodes: usize,
+) -> Result<(Vec<EpisodeOutcome>, BatchStats), FieldError> {
+    run_batch_timed(cfg, networks, episodes, parallel, world_episodes, false)
+}
+
+/// [`run_batch_in_worlds`], with each stage timed if `timed` ([`Batch::timed`]; otherwise
+/// `BatchStats::stage_seconds` is empty). The outcomes are the same either way.
 ///
 /// Sequentially, the worlds are played one after another. With `parallel` and more than one
 /// thread, each thread takes the next world not yet played and steps it alone, with no
@@ -806,12 +877,13 @@ pub fn world_sizes(n: usize, world_episodes: usize, threads: usize) -> Vec<usize
 /// independent, so the outcomes are the same bits however the batch is cut and shared (tested).
 /// On threads, `BatchStats::run_seconds` is the wall time of the whole batch (worlds built
 /// included); build and stage seconds are summed over worlds, so they are thread-seconds.
-pub fn run_batch_in_worlds(
+pub fn run_batch_timed(
     cfg: &BattleConfig,
     networks: Arc<Vec<CompiledNetwork>>,
     episodes: &[EpisodeSpec],
     parallel: bool,
     world_episodes: usize,
+    timed: bool,
 ) -> Result<(Vec<EpisodeOutcome>, BatchStats), FieldError> {
     // Every episode is checked before any is played.
     validate(cfg, &networks, episodes)?;
@@ -831,7 +903,9 @@ pub fn run_batch_in_worlds(
     }
     // Validated above, once for the whole batch.
     let play = |chunk: &[EpisodeSpec]| {
-        Batch::build(cfg, networks.clone(), chunk, false, Instant::now()).run()
+        Batch::build(cfg, networks.clone(), chunk, false, Instant::now())
+            .timed(timed)
+            .run()
     };
     let t0 = Instant::now();
     let results: Vec<(Vec<EpisodeOutcome>, BatchStats)> = if threads > 1 && chunks.len() > 1 {

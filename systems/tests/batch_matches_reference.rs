@@ -101,9 +101,24 @@ fn thousand_episodes_match_the_reference_alone_and_in_a_batch_of_ten_thousand() 
         .map(|_| random_spec(&mut rng, descs.len(), false))
         .collect();
     // Alone, on one thread and on two.
-    let (one, _) = run_batch(&cfg, nets.clone(), &specs, false).unwrap();
+    let (one, untimed) = run_batch(&cfg, nets.clone(), &specs, false).unwrap();
     let (two, _) = run_batch(&cfg, nets.clone(), &specs, true).unwrap();
     assert_eq!(one, two);
+    // Stage by stage with timers, as `mmevo bench` times it, instead of the fused step.
+    let (timed, stats) =
+        run_batch_timed(&cfg, nets.clone(), &specs, false, MAX_WORLD_EPISODES, true).unwrap();
+    assert_eq!(
+        one, timed,
+        "the timed stages give other outcomes than the fused step"
+    );
+    assert!(untimed.stage_seconds.is_empty());
+    assert_eq!(stats.stage_seconds.len(), 11);
+    assert!(
+        stats
+            .stage_seconds
+            .iter()
+            .any(|&(name, s)| name == "sense" && s > 0.0)
+    );
     for (spec, out) in specs.iter().zip(&one) {
         check(&cfg, &descs, spec, out);
     }
@@ -174,6 +189,11 @@ fn one_world_stepping_its_stages_on_the_pool_matches_one_thread_and_the_referenc
         .run();
     let (alone, _) = run_batch(&cfg, nets.clone(), &specs, false).unwrap();
     assert_eq!(pooled, alone);
+    let (pooled_timed, _) = mmevo_systems::Batch::new(&cfg, nets.clone(), &specs, true)
+        .unwrap()
+        .timed(true)
+        .run();
+    assert_eq!(pooled_timed, alone);
     for (spec, out) in specs.iter().zip(&pooled).step_by(7) {
         check(&cfg, &descs, spec, out);
     }
