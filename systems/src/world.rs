@@ -151,9 +151,10 @@ fn step_stages() -> Vec<Stage> {
 #[derive(Clone, Debug, PartialEq, Eq, Hash, SystemSet)]
 struct StageSet(usize);
 
-/// The whole step as one schedule: the stages in order, with no timer between them. Running one
-/// schedule a step instead of eleven saves their fixed costs (5% of a bench run here); the
-/// systems, their order and so the results are the same (tested).
+/// The whole step as one schedule: the stages in order, with no timer between them. It saves
+/// ten schedule runs and 22 clock readings per world-step (a gain within this machine's noise,
+/// +1% in the median of 8 bench runs), and keeps timers out of the measured throughput; the
+/// systems, their order and so the results are the same as stage by stage (tested).
 fn fused_step() -> Schedule {
     let mut schedule = one_thread_schedule("step");
     for (i, (_, systems)) in step_systems().into_iter().enumerate() {
@@ -713,8 +714,8 @@ impl Batch {
     }
 
     /// Times each stage of the step ([`BatchStats::stage_seconds`]), at the cost of a schedule
-    /// and two clock readings per stage and step (5% of a bench run here). Off by default; the
-    /// results are the same either way.
+    /// and two clock readings per stage and step. Off by default; the results are the same
+    /// either way (tested).
     pub fn timed(mut self, on: bool) -> Batch {
         self.timed = on;
         if on && self.stages.is_empty() {
@@ -811,8 +812,8 @@ pub const MIN_PARALLEL_EPISODES: usize = 512;
 
 /// Most episodes one world holds in [`run_batch`]. A step streams every component and table
 /// row of the world through the cache, stage after stage, so a world whose data stays in the
-/// core's cache between stages steps fastest; but each world-step also pays a fixed cost per
-/// stage (a bevy schedule run and the stage timers), and the sense and think stages work on
+/// core's cache between stages steps fastest; but each world-step also pays a fixed cost (a
+/// bevy schedule run, and with timers one per stage), and the sense and think stages work on
 /// blocks and groups of teams, which fill better in larger worlds. Measured here (`mmevo bench
 /// --episodes 10000 --world-episodes W`, best of 4 or 5 interleaved runs): on one thread 5.8 M
 /// monster-steps/s at W = 64 and 128, 6.1 M at 256; on two threads 10.7 M at 64, 11.8 M at 256,
