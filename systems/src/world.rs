@@ -532,11 +532,10 @@ fn validate(
 /// A batch of episodes in one world.
 pub struct Batch {
     world: World,
-    /// The step stage by stage, timed (see [`Batch::timed`]); built on first use.
+    /// The step stage by stage, timed; empty unless the batch is timed ([`Batch::timed`]).
     stages: Vec<Stage>,
     /// The step as one schedule, untimed.
     fused: Schedule,
-    timed: bool,
     build_seconds: f64,
     episodes: usize,
 }
@@ -702,7 +701,6 @@ impl Batch {
             world,
             stages: Vec::new(),
             fused: fused_step(),
-            timed: false,
             build_seconds: t0.elapsed().as_secs_f64(),
             episodes: episodes.len(),
         }
@@ -717,16 +715,13 @@ impl Batch {
     /// and two clock readings per stage and step. Off by default; the results are the same
     /// either way (tested).
     pub fn timed(mut self, on: bool) -> Batch {
-        self.timed = on;
-        if on && self.stages.is_empty() {
-            self.stages = step_stages();
-        }
+        self.stages = if on { step_stages() } else { Vec::new() };
         self
     }
 
     /// Plays one step of every running episode.
     pub fn step(&mut self) {
-        if !self.timed {
+        if self.stages.is_empty() {
             self.fused.run(&mut self.world);
             return;
         }
