@@ -7,7 +7,7 @@ use crate::run::RunOptions;
 use clap::{Args, Parser, Subcommand};
 use mmevo_systems::{
     BattleConfig, CompiledNetwork, EpisodeSpec, N_INPUTS, NetworkDesc, Task, init_threads,
-    random_network, run_batch, run_batch_in_worlds, run_batch_timed,
+    random_network, run_batch, run_batch_on,
 };
 use rand::SeedableRng;
 use std::path::{Path, PathBuf};
@@ -224,6 +224,14 @@ pub struct BenchArgs {
     /// Seed of the random networks and episodes.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Vector path of the kernels: baseline (SSE2), avx2 or avx512; the default is the widest
+    /// this processor runs. Results are the same bits on every path.
+    #[arg(long)]
+    pub path: Option<String>,
+    /// Untimed runs of the batch; the throughput reported is their median (with the fastest
+    /// and slowest), which is steadier on a shared machine than one run.
+    #[arg(long, default_value_t = 1)]
+    pub repeat: usize,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -566,14 +574,48 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
     if a.world_episodes == 0 {
         return Err(UserError("--world-episodes: must be at least 1".into()));
     }
-    // The throughput is measured untimed; the stage table comes from a second run of the same
-    // batch with a timer around each stage, whose extra cost it reports.
+    if a.repeat == 0 {
+        return Err(UserError("--repeat: must be at least 1".into()));
+    }
+    let path = match &a.path {
+        Some(name) => {
+            mmevo_systems::wide::Path::parse(name).map_err(|e| UserError(format!("--path: {e}")))?
+        }
+        None => mmevo_systems::wide::path(),
+    };
+    // The throughput is measured untimed (the median of `repeat` runs); the stage table comes
+    // from one more run of the same batch with a timer around each stage, whose extra cost it
+    // reports.
     let nets = Arc::new(nets);
-    let (_, stats) = run_batch_in_worlds(&cfg, nets.clone(), &specs, threads > 1, a.world_episodes)
-        .map_err(|e| UserError(e.to_string()))?;
-    let (_, timed) = run_batch_timed(&cfg, nets, &specs, threads > 1, a.world_episodes, true)
-        .map_err(|e| UserError(e.to_string()))?;
-    let rate = stats.monster_steps as f64 / stats.run_seconds;
+    let play = |timed: bool| {
+        run_batch_on(
+            &cfg,
+            nets.clone(),
+            &specs,
+            threads > 1,
+            a.world_episodes,
+            timed,
+            path,
+        )
+        .map(|(_, stats)| stats)
+        .map_err(|e| UserError(e.to_string()))
+    };
+    let mut runs = Vec::with_capacity(a.repeat);
+    for _ in 0..a.repeat {
+        runs.push(play(false)?);
+    }
+    let timed = play(true)?;
+    let rates: Vec<f64> = runs
+        .iter()
+        .map(|s| s.monster_steps as f64 / s.run_seconds)
+        .collect();
+    // The run of median throughput (the lower middle one of an even number).
+    let mut by_rate: Vec<usize> = (0..runs.len()).collect();
+    by_rate.sort_by(|&i, &j| rates[i].total_cmp(&rates[j]));
+    let median = by_rate[(runs.len() - 1) / 2];
+    let stats = &runs[median];
+    let rate = rates[median];
+    let (slowest, fastest) = (rates[by_rate[0]], rates[by_rate[runs.len() - 1]]);
     let peak = peak_memory_bytes();
     if a.json {
         let stages: serde_json::Map<String, serde_json::Value> = timed
@@ -593,6 +635,8 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
             "bytes_per_episode": stats.bytes_per_episode,
             "stage_seconds": stages,
             "timed_seconds": timed.run_seconds,
+            "path": path.name(),
+            "runs_monster_steps_per_s": rates,
         });
         println!("{obj}");
     } else {
@@ -602,7 +646,18 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
         println!("threads         {threads}");
         println!("build           {:.3} s", stats.build_seconds);
         println!("run             {:.3} s", stats.run_seconds);
-        println!("throughput      {:.3} million monster-steps/s", rate / 1e6);
+        println!("path            {}", path.name());
+        if runs.len() > 1 {
+            println!(
+                "throughput      {:.3} million monster-steps/s (median of {} runs; {:.3} to {:.3})",
+                rate / 1e6,
+                runs.len(),
+                slowest / 1e6,
+                fastest / 1e6
+            );
+        } else {
+            println!("throughput      {:.3} million monster-steps/s", rate / 1e6);
+        }
         if let Some(p) = peak {
             println!("peak memory     {:.1} MiB", p as f64 / (1024.0 * 1024.0));
         }

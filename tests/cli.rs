@@ -179,6 +179,10 @@ fn bench_refuses_zero_episodes_or_worlds_naming_the_flag() {
             "--world-episodes",
             vec!["bench", "--episodes", "10", "--world-episodes", "0"],
         ),
+        (
+            "--repeat",
+            vec!["bench", "--episodes", "10", "--repeat", "0"],
+        ),
     ] {
         let (code, _, err) = mmevo(&args);
         assert_eq!(code, 2, "{flag}: {err}");
@@ -201,4 +205,32 @@ fn bench_refuses_zero_episodes_or_worlds_naming_the_flag() {
         v["monster_steps"].as_u64().unwrap()
     };
     assert_eq!(steps("1"), steps("64"));
+}
+
+#[test]
+fn bench_runs_on_each_vector_path_with_the_same_monster_steps_and_refuses_unknown_ones() {
+    let run = |extra: &[&str]| {
+        let mut args = vec!["bench", "--episodes", "24", "--steps", "60", "--json"];
+        args.extend_from_slice(extra);
+        let (code, out, err) = mmevo(&args);
+        assert_eq!(code, 0, "{extra:?}: {err}");
+        serde_json::from_str::<serde_json::Value>(out.trim()).unwrap()
+    };
+    let widest = run(&[]);
+    let baseline = run(&["--path", "baseline", "--repeat", "3"]);
+    assert_eq!(baseline["path"], "baseline");
+    assert_eq!(baseline["monster_steps"], widest["monster_steps"]);
+    assert_eq!(
+        baseline["runs_monster_steps_per_s"]
+            .as_array()
+            .unwrap()
+            .len(),
+        3
+    );
+    let (code, _, err) = mmevo(&["bench", "--episodes", "4", "--path", "avx1024"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("--path") && err.contains("allowed: baseline, avx2, avx512"),
+        "{err}"
+    );
 }

@@ -166,7 +166,12 @@ fn lane_state(brain: &mut TeamBrain) -> &mut [[f32; LANES]] {
 }
 
 /// Activates up to [`THINK_GROUP`] teams of one network together.
-fn activate_together<'a>(net: NetCode<'_>, group: &mut [Waiting<'a>], scratch: &mut GroupScratch) {
+fn activate_together<'a>(
+    path: crate::wide::Path,
+    net: NetCode<'_>,
+    group: &mut [Waiting<'a>],
+    scratch: &mut GroupScratch,
+) {
     let n = group.len();
     let mut inputs: [&'a [[f32; LANES]]; THINK_GROUP] = [&[]; THINK_GROUP];
     for (x, w) in inputs.iter_mut().zip(group.iter()) {
@@ -177,7 +182,7 @@ fn activate_together<'a>(net: NetCode<'_>, group: &mut [Waiting<'a>], scratch: &
     for (s, w) in states.iter_mut().zip(group.iter_mut()) {
         *s = lane_state(w.brain);
     }
-    net.activate_group(&mut states[..n], &inputs[..n], scratch);
+    net.activate_group_on(path, &mut states[..n], &inputs[..n], scratch);
 }
 
 /// The think stage: every team with a monster alive. Stepped on one thread, teams whose four
@@ -189,6 +194,7 @@ pub fn think(
     nets: Res<Networks>,
     table: Res<EpisodeTable>,
     par: Res<Parallel>,
+    vectors: Res<crate::Vectors>,
     mut scratch: Local<GroupScratch>,
 ) {
     let nets = &*nets;
@@ -226,7 +232,7 @@ pub fn think(
             .take_while(|w| w.net == net)
             .count();
         let (group, tail) = rest.split_at_mut(same);
-        activate_together(nets.code(net), group, &mut scratch);
+        activate_together(vectors.0, nets.code(net), group, &mut scratch);
         for w in group.iter_mut() {
             choose_actions(nets, w.row, w.senses, w.brain);
         }

@@ -41,8 +41,8 @@ pub use table::{EndReason, EpisodeRow, EpisodeTable, MonsterView, OpponentView};
 pub use trace::{Frame, MonsterFrame, OpponentFrame, Trace, TraceEvent};
 pub use world::{
     Batch, BatchStats, EpisodeOutcome, EpisodeSpec, MAX_WORLD_EPISODES, MIN_PARALLEL_EPISODES,
-    batch_threads, escaped, objectives, run_batch, run_batch_in_worlds, run_batch_timed,
-    world_sizes,
+    batch_threads, escaped, objectives, run_batch, run_batch_in_worlds, run_batch_on,
+    run_batch_timed, world_sizes,
 };
 
 pub use glam::Vec2;
@@ -59,6 +59,12 @@ pub struct Config(pub BattleConfig);
 /// Whether systems iterate in parallel (on the compute task pool) or on one thread.
 #[derive(Resource, Clone, Copy)]
 pub struct Parallel(pub bool);
+
+/// The vector path the world's kernels run on ([`wide::Path`]): the widest this processor has
+/// unless the batch asks for another ([`Batch::on_path`]). Every path gives the same bits
+/// (tested on whole batches), so this is only a matter of speed.
+#[derive(Resource, Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Vectors(pub wide::Path);
 
 /// Iterates a query mutably, in parallel when the batch is parallel. The closure must be `Fn`:
 /// each item is computed from its own components and shared read-only data only, so the result

@@ -82,10 +82,10 @@ pub fn steer(
 #[inline]
 fn move_in_blocks<'a>(
     cfg: &BattleConfig,
+    path: crate::wide::Path,
     mut items: impl Iterator<Item = (Mut<'a, Body>, Mut<'a, Knockback>, &'a Action, f32)>,
 ) {
     const N: usize = crate::wide::NARROW;
-    let path = crate::wide::path();
     loop {
         let mut bodies: [Option<(Mut<'a, Body>, Stride)>; N] = Default::default();
         let mut headings = [0.0f32; N];
@@ -118,6 +118,7 @@ pub fn move_opponents(
     mut q: Query<(&mut Body, &mut Knockback, &Action, &Speed), With<Opponent>>,
     cfg: Res<crate::Config>,
     par: Res<Parallel>,
+    vectors: Res<crate::Vectors>,
 ) {
     let cfg = &cfg.0;
     if par.0 {
@@ -128,6 +129,7 @@ pub fn move_opponents(
     }
     move_in_blocks(
         cfg,
+        vectors.0,
         q.iter_mut()
             .map(|(body, kb, action, speed)| (body, kb, action, speed.0)),
     );
@@ -140,6 +142,7 @@ pub fn move_monsters(
     table: Res<EpisodeTable>,
     cfg: Res<crate::Config>,
     par: Res<Parallel>,
+    vectors: Res<crate::Vectors>,
 ) {
     let cfg = &cfg.0;
     let rows = &table.rows;
@@ -152,6 +155,7 @@ pub fn move_monsters(
     }
     move_in_blocks(
         cfg,
+        vectors.0,
         q.iter_mut().map(|(ep, slot, body, kb, speed)| {
             (
                 body,

@@ -524,7 +524,7 @@ impl<'a> NetCode<'a> {
     }
 
     /// [`NetCode::activate_lanes`] for up to sixteen teams that share this network, in one
-    /// many-lane activation ([`crate::wide::activate`], on the widest vectors the processor
+    /// many-lane activation ([`crate::wide::activate_on`], on the widest vectors the processor
     /// has): the teams' inputs and node values are gathered into `scratch`, lane `4 * g + slot`
     /// for team `g`, activated, and the node values scattered back. Each lane computes exactly
     /// what `activate` computes for it, so the bits are the same (tested); unused lanes compute
@@ -536,19 +536,31 @@ impl<'a> NetCode<'a> {
         inputs: &[&[[f32; LANES]]],
         scratch: &mut GroupScratch,
     ) {
+        self.activate_group_on(crate::wide::path(), states, inputs, scratch)
+    }
+
+    /// [`NetCode::activate_group`] on a given vector path (the same bits on every path).
+    pub fn activate_group_on(
+        self,
+        path: crate::wide::Path,
+        states: &mut [&mut [[f32; LANES]]],
+        inputs: &[&[[f32; LANES]]],
+        scratch: &mut GroupScratch,
+    ) {
         let teams = states.len();
         assert!(inputs.len() == teams, "every team with its inputs");
         if teams * LANES <= crate::wide::NARROW {
-            self.activate_group_in(states, inputs, &mut scratch.narrow)
+            self.activate_group_in(path, states, inputs, &mut scratch.narrow)
         } else if teams * LANES <= 2 * crate::wide::NARROW {
-            self.activate_group_in(states, inputs, &mut scratch.middle)
+            self.activate_group_in(path, states, inputs, &mut scratch.middle)
         } else {
-            self.activate_group_in(states, inputs, &mut scratch.wide)
+            self.activate_group_in(path, states, inputs, &mut scratch.wide)
         }
     }
 
     fn activate_group_in<const W: usize>(
         self,
+        path: crate::wide::Path,
         states: &mut [&mut [[f32; LANES]]],
         inputs: &[&[[f32; LANES]]],
         scratch: &mut Vec<[f32; W]>,
@@ -569,7 +581,7 @@ impl<'a> NetCode<'a> {
                 v[at.clone()].copy_from_slice(x);
             }
         }
-        crate::wide::activate(self, scratch);
+        crate::wide::activate_on(path, self, scratch);
         for (g, state) in states.iter_mut().enumerate() {
             let at = g * LANES..(g + 1) * LANES;
             for (x, v) in state[n_inputs..].iter_mut().zip(&scratch[n_inputs..]) {

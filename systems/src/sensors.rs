@@ -536,6 +536,7 @@ pub fn sense(
     table: Res<EpisodeTable>,
     cfg: Res<crate::Config>,
     par: Res<Parallel>,
+    vectors: Res<crate::Vectors>,
 ) {
     let rows = &table.rows;
     let cfg = &cfg.0;
@@ -554,7 +555,7 @@ pub fn sense(
         return;
     }
     const TEAMS: usize = BLOCK / 4;
-    let path = crate::wide::path();
+    let path = vectors.0;
     let mut out = [[0.0f32; BLOCK]; crate::N_INPUTS];
     let mut it = q.iter_mut();
     loop {

@@ -33,6 +33,37 @@ pub enum Path {
     Avx512,
 }
 
+impl Path {
+    /// Every path, narrowest first.
+    pub const ALL: [Path; 3] = [Path::Baseline, Path::Avx2, Path::Avx512];
+
+    /// The path's name: `baseline`, `avx2` or `avx512`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Path::Baseline => "baseline",
+            Path::Avx2 => "avx2",
+            Path::Avx512 => "avx512",
+        }
+    }
+
+    /// The path named `name` ([`Path::name`]), if this processor runs it; otherwise an error
+    /// that says what is allowed.
+    pub fn parse(name: &str) -> Result<Path, String> {
+        let names: Vec<&str> = available_paths().iter().map(|p| p.name()).collect();
+        match Path::ALL.into_iter().find(|p| p.name() == name) {
+            Some(p) if runs(p) => Ok(p),
+            Some(_) => Err(format!(
+                "this processor does not run the {name} path; it runs: {}",
+                names.join(", ")
+            )),
+            None => Err(format!(
+                "unknown vector path {name:?}; allowed: baseline, avx2, avx512 (this processor runs: {})",
+                names.join(", ")
+            )),
+        }
+    }
+}
+
 /// Whether this processor runs `path`: every feature its functions are compiled with, which
 /// for AVX2 is also AVX and SSE3 to SSE4.2, and for AVX-512 F also AVX2, FMA and F16C (the
 /// features rustc enables with it). Detected once (`is_x86_feature_detected!`, which also checks
@@ -167,12 +198,6 @@ multiversion! {
     pub fn activate_on<const W: usize>(net: NetCode<'_>, values: &mut [[f32; W]]) {
         activate_kernel(net, values)
     }
-}
-
-/// One activation on the widest path this processor runs.
-#[inline]
-pub fn activate<const W: usize>(net: NetCode<'_>, values: &mut [[f32; W]]) {
-    activate_on(path(), net, values)
 }
 
 multiversion! {

@@ -691,6 +691,7 @@ impl Batch {
         });
         world.insert_resource(Config(cfg.clone()));
         world.insert_resource(Networks::new(networks));
+        world.insert_resource(crate::Vectors(crate::wide::path()));
         // Below a few hundred episodes the work per stage is smaller than the cost of handing
         // it to other threads (a generation of 52 homogeneous genomes ran 1.8 times slower on
         // 2 threads than on 1), so small worlds step on one thread. Results are the same.
@@ -716,6 +717,19 @@ impl Batch {
     /// either way (tested).
     pub fn timed(mut self, on: bool) -> Batch {
         self.stages = if on { step_stages() } else { Vec::new() };
+        self
+    }
+
+    /// Runs the world's vector kernels on `path` instead of the widest path this processor
+    /// has (see [`crate::wide`]). Every path gives the same bits (tested), so only the speed
+    /// changes. Panics if the processor does not run `path` ([`crate::wide::runs`]).
+    pub fn on_path(mut self, path: crate::wide::Path) -> Batch {
+        assert!(
+            crate::wide::runs(path),
+            "this processor does not run the {} path",
+            path.name()
+        );
+        self.world.insert_resource(crate::Vectors(path));
         self
     }
 
@@ -881,6 +895,30 @@ pub fn run_batch_timed(
     world_episodes: usize,
     timed: bool,
 ) -> Result<(Vec<EpisodeOutcome>, BatchStats), FieldError> {
+    let path = crate::wide::path();
+    run_batch_on(
+        cfg,
+        networks,
+        episodes,
+        parallel,
+        world_episodes,
+        timed,
+        path,
+    )
+}
+
+/// [`run_batch_timed`] with every world's kernels on `path` ([`Batch::on_path`]; the widest
+/// path this processor has is [`crate::wide::path`]). The outcomes are the same bits on every
+/// path (tested). Panics if the processor does not run `path`.
+pub fn run_batch_on(
+    cfg: &BattleConfig,
+    networks: Arc<Vec<CompiledNetwork>>,
+    episodes: &[EpisodeSpec],
+    parallel: bool,
+    world_episodes: usize,
+    timed: bool,
+    path: crate::wide::Path,
+) -> Result<(Vec<EpisodeOutcome>, BatchStats), FieldError> {
     // Every episode is checked before any is played.
     validate(cfg, &networks, episodes)?;
     let threads = if parallel { batch_threads() } else { 1 };
@@ -901,6 +939,7 @@ pub fn run_batch_timed(
     let play = |chunk: &[EpisodeSpec]| {
         Batch::build(cfg, networks.clone(), chunk, false, Instant::now())
             .timed(timed)
+            .on_path(path)
             .run()
     };
     let t0 = Instant::now();

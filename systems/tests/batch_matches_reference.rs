@@ -245,3 +245,66 @@ fn teams_of_one_network_activated_in_groups_match_the_reference() {
     let (small, _) = run_batch_in_worlds(&cfg, nets.clone(), &specs, true, 5).unwrap();
     assert_eq!(small, outs);
 }
+
+#[test]
+fn a_batch_gives_the_same_bits_on_every_vector_path() {
+    // The kernels run compiled for SSE2, AVX2 or AVX-512 (`wide`); whichever a machine has, a
+    // batch must come out the same, traces included. Shared-network teams (blocks, groups and
+    // 16-lane moves) and mixed ones, both tasks, some traced.
+    init_threads(2);
+    let cfg = BattleConfig {
+        steps: 300,
+        ..BattleConfig::default()
+    };
+    let (descs, nets) = setup(8, 51);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(52);
+    let specs: Vec<EpisodeSpec> = (0..300)
+        .map(|i| {
+            let mut s = random_spec(&mut rng, descs.len(), i % 30 == 0);
+            if i % 4 != 0 {
+                s.networks = [rng.random_range(0..descs.len() as u32); 4];
+            }
+            s
+        })
+        .collect();
+    let paths = wide::available_paths();
+    let widest = wide::path();
+    let (want, _) = run_batch(&cfg, nets.clone(), &specs, false).unwrap();
+    assert!(want.iter().any(|o| o.trace.is_some()));
+    for &path in paths {
+        let (got, _) = run_batch_on(
+            &cfg,
+            nets.clone(),
+            &specs,
+            false,
+            MAX_WORLD_EPISODES,
+            false,
+            path,
+        )
+        .unwrap();
+        assert_eq!(got, want, "{path:?} gives other outcomes than {widest:?}");
+        // Also on the pool, in small worlds.
+        let (pooled, _) = run_batch_on(&cfg, nets.clone(), &specs, true, 40, false, path).unwrap();
+        assert_eq!(pooled, want, "{path:?} on the pool");
+    }
+    for (spec, out) in specs.iter().zip(&want).step_by(7) {
+        check(&cfg, &descs, spec, out);
+    }
+    assert_eq!(paths.first(), Some(&wide::Path::Baseline));
+    assert_eq!(paths.last(), Some(&widest));
+}
+
+#[test]
+fn vector_paths_are_named_and_checked() {
+    for p in wide::Path::ALL {
+        match wide::Path::parse(p.name()) {
+            Ok(q) => assert_eq!(q, p),
+            Err(e) => {
+                assert!(!wide::runs(p), "{p:?} runs but does not parse: {e}");
+                assert!(e.contains("does not run"), "{e}");
+            }
+        }
+    }
+    let e = wide::Path::parse("avx1024").unwrap_err();
+    assert!(e.contains("allowed: baseline, avx2, avx512"), "{e}");
+}
