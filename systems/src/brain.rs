@@ -185,7 +185,8 @@ fn activate_together<'a>(
     net.activate_group_on(path, &mut states[..n], &inputs[..n], scratch);
 }
 
-/// The think stage: every team with a monster alive. Stepped on one thread, teams whose four
+/// The think stage: every team with a monster alive. (The untimed step of a world on one thread
+/// runs it fused with the sense stage, [`sense_think`].) Stepped on one thread, teams whose four
 /// slots share a network are activated [`THINK_GROUP`] at a time with others of the same
 /// network ([`NetCode::activate_group`]); each team's values are those of [`think_team`], bit
 /// for bit, whatever its group (tested), so the grouping is only a matter of speed.
@@ -237,5 +238,150 @@ pub fn think(
             choose_actions(nets, w.row, w.senses, w.brain);
         }
         rest = tail;
+    }
+}
+
+/// The world's shared-network teams in the order the fused sense-and-think stage groups them:
+/// by network, then by episode row; made once, with the world.
+#[derive(Resource, Default)]
+pub struct GroupOrder {
+    /// (network, episode row, traced) of each shared-network team.
+    order: Vec<(u32, u32, bool)>,
+    /// Each episode row's place in `order` (`u32::MAX`: a team of mixed networks).
+    place: Vec<u32>,
+}
+
+impl GroupOrder {
+    /// The order of a world whose episode rows run teams of these networks, traced or not.
+    pub fn new(episodes: impl IntoIterator<Item = ([u32; 4], bool)>) -> Self {
+        let mut order = Vec::new();
+        let mut rows = 0;
+        for (ep, (nets, traced)) in episodes.into_iter().enumerate() {
+            if nets.iter().all(|&n| n == nets[0]) {
+                order.push((nets[0], ep as u32, traced));
+            }
+            rows += 1;
+        }
+        order.sort_unstable();
+        let mut place = vec![u32::MAX; rows];
+        for (i, &(_, ep, _)) in order.iter().enumerate() {
+            place[ep as usize] = i as u32;
+        }
+        GroupOrder { order, place }
+    }
+}
+
+/// A team of the fused stage, in [`GroupOrder`]: its row, whether traced, its senses and brain.
+type Member<'a> = (&'a EpisodeRow, bool, Mut<'a, TeamSenses>, &'a mut TeamBrain);
+
+/// The sense and think stages fused, group by group, for a world stepped on one thread whose
+/// sensors the blocks compute ([`crate::sensors::blocks_cover`]); the fused step runs it in
+/// place of [`crate::sensors::sense`] and [`think`], and the timed stages run those two (the
+/// same bits, tested). Sense reads only the start-of-step table, which think does not change,
+/// so sensing one group after another has thought changes nothing.
+///
+/// Why fused: a group of up to [`THINK_GROUP`] teams of one network is sensed four teams at a
+/// time ([`crate::sensors::battle_block_on`]) straight into the group's rows and activated at
+/// once, while those rows are still in the core's first-level cache. Stage by stage, the
+/// whole world's senses (608 bytes a team) are written in one pass and read back in the next,
+/// from the second-level cache. Teams of mixed networks are sensed in blocks into their
+/// [`TeamSenses`] and think slot by slot; traced teams also get their [`TeamSenses`] (the
+/// trace reports them).
+#[allow(clippy::too_many_arguments)]
+pub fn sense_think(
+    mut q: Query<(&EpisodeId, &mut TeamSenses, &mut TeamBrain), With<Team>>,
+    table: Res<EpisodeTable>,
+    cfg: Res<crate::Config>,
+    vectors: Res<crate::Vectors>,
+    nets: Res<Networks>,
+    order: Res<GroupOrder>,
+    mut scratch: Local<GroupScratch>,
+) {
+    use crate::sensors::{BLOCK, Block, battle_block_on, ray_rotations};
+    const TEAMS: usize = BLOCK / 4;
+    let rows = &table.rows;
+    let cfg = &cfg.0;
+    let rays = &ray_rotations(cfg);
+    let path = vectors.0;
+    let nets = &*nets;
+    let mut out = [[0.0f32; BLOCK]; crate::N_INPUTS];
+    // Each running team at its place in the group order; teams of mixed networks aside.
+    let mut members: Vec<Option<Member<'_>>> = (0..order.order.len()).map(|_| None).collect();
+    let mut mixed: Vec<(&EpisodeRow, Mut<'_, TeamSenses>, &mut TeamBrain)> = Vec::new();
+    for (ep, senses, brain) in q.iter_mut() {
+        let row = &rows[ep.0 as usize];
+        let brain = brain.into_inner();
+        reset_on_respawn(row, brain);
+        match order.place[ep.0 as usize] {
+            u32::MAX => mixed.push((row, senses, brain)),
+            at => {
+                let traced = order.order[at as usize].2;
+                members[at as usize] = Some((row, traced, senses, brain));
+            }
+        }
+    }
+    let mut group: Vec<Member<'_>> = Vec::with_capacity(THINK_GROUP);
+    let mut net = u32::MAX;
+    let mut next = members
+        .iter_mut()
+        .zip(&order.order)
+        .filter_map(|(m, o)| m.take().map(|m| (o.0, m)));
+    loop {
+        // The next group: up to THINK_GROUP running teams of one network.
+        let item = next.next();
+        let ends_group = match &item {
+            Some((n, _)) => !group.is_empty() && (*n != net || group.len() == THINK_GROUP),
+            None => !group.is_empty(),
+        };
+        if ends_group {
+            let code = nets.code(net);
+            let (n_inputs, n_nodes, _, _) = code.layout();
+            scratch.prepare(group.len(), n_nodes);
+            for (k, block) in group.chunks_mut(TEAMS).enumerate() {
+                let n = block.len();
+                let team_rows: [&EpisodeRow; TEAMS] =
+                    std::array::from_fn(|g| block[g.min(n - 1)].0);
+                battle_block_on(path, &Block::new(cfg, rays, &team_rows[..n]), &mut out);
+                scratch.put_block(TEAMS * k, &out);
+                for (g, m) in block.iter_mut().enumerate() {
+                    if m.1 {
+                        put_lanes(&out, g, &mut m.2);
+                    }
+                    scratch.put_team(TEAMS * k + g, n_inputs, &lane_state(m.3)[n_inputs..]);
+                }
+            }
+            scratch.activate(path, code);
+            for (i, m) in group.iter_mut().enumerate() {
+                scratch.take_team(i, n_inputs, &mut lane_state(m.3)[n_inputs..]);
+                choose_actions(nets, m.0, &m.2, m.3);
+            }
+            group.clear();
+        }
+        let Some((n, m)) = item else { break };
+        net = n;
+        group.push(m);
+    }
+    drop(next);
+    // Teams of mixed networks: sensed in blocks into their senses, then slot by slot.
+    for block in mixed.chunks_mut(TEAMS) {
+        let n = block.len();
+        let team_rows: [&EpisodeRow; TEAMS] = std::array::from_fn(|g| block[g.min(n - 1)].0);
+        battle_block_on(path, &Block::new(cfg, rays, &team_rows[..n]), &mut out);
+        for (g, (row, senses, brain)) in block.iter_mut().enumerate() {
+            put_lanes(&out, g, senses);
+            choose_actions(nets, row, senses, brain);
+        }
+    }
+}
+
+/// Lanes `4 * g..4 * g + 4` of a sense block's inputs, into one team's senses.
+#[inline]
+fn put_lanes(
+    out: &[[f32; crate::sensors::BLOCK]; crate::N_INPUTS],
+    g: usize,
+    senses: &mut TeamSenses,
+) {
+    for (dst, src) in senses.0.iter_mut().zip(out) {
+        dst.copy_from_slice(&src[4 * g..4 * g + 4]);
     }
 }

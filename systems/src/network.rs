@@ -366,13 +366,110 @@ impl CompiledNetwork {
     }
 }
 
-/// Where [`NetCode::activate_group`] lays out a group's values, in 16, 32 or 64 lanes; kept
-/// between calls so activations allocate nothing.
+/// The values of one group of up to sixteen teams that share a network, in rows of 16, 32 or 64
+/// lanes (the fewest that hold the group): lane `4 * g + slot` is slot `slot` of team `g`, row
+/// `i` is node `i` (inputs first). Teams' inputs and node values are put in
+/// ([`GroupScratch::put_block`], [`GroupScratch::put_team`]), the whole group is activated at
+/// once ([`GroupScratch::activate`]) and the node values taken back
+/// ([`GroupScratch::take_team`]). Kept between calls so activations allocate nothing.
 #[derive(Default)]
 pub struct GroupScratch {
     narrow: Vec<[f32; crate::wide::NARROW]>,
     middle: Vec<[f32; 2 * crate::wide::NARROW]>,
     wide: Vec<[f32; crate::wide::WIDE]>,
+    /// Lanes of the rows in use (set by [`GroupScratch::prepare`]).
+    width: usize,
+}
+
+/// `$body` with `$rows` bound to the rows of `$scratch` in use, whatever their width.
+macro_rules! with_rows {
+    ($scratch:expr, |$rows:ident| $body:expr) => {
+        match $scratch.width {
+            w if w == crate::wide::NARROW => {
+                let $rows = &mut $scratch.narrow;
+                $body
+            }
+            w if w == 2 * crate::wide::NARROW => {
+                let $rows = &mut $scratch.middle;
+                $body
+            }
+            w if w == crate::wide::WIDE => {
+                let $rows = &mut $scratch.wide;
+                $body
+            }
+            _ => panic!("GroupScratch::prepare was not called"),
+        }
+    };
+}
+
+impl GroupScratch {
+    /// Makes room for `teams` teams (1 to 16) of a network of `n_nodes` values. Rows left from
+    /// an earlier group keep their values until overwritten; no lane of a team reads another's.
+    pub fn prepare(&mut self, teams: usize, n_nodes: usize) {
+        assert!(
+            (1..=crate::wide::WIDE / LANES).contains(&teams),
+            "1 to 16 teams, not {teams}"
+        );
+        let lanes = teams * LANES;
+        self.width = if lanes <= crate::wide::NARROW {
+            crate::wide::NARROW
+        } else if lanes <= 2 * crate::wide::NARROW {
+            2 * crate::wide::NARROW
+        } else {
+            crate::wide::WIDE
+        };
+        with_rows!(self, |rows| if rows.len() < n_nodes {
+            rows.resize(n_nodes, [0.0; _]);
+        })
+    }
+
+    /// Rows `0..rows.len()` of the sixteen lanes from `4 * first_team` on: one sense block of
+    /// up to four teams, where the group's teams `first_team..` read them (lanes past the
+    /// group's last team are overwritten too, and never read).
+    #[inline]
+    pub fn put_block(&mut self, first_team: usize, rows: &[[f32; crate::wide::NARROW]]) {
+        let at = first_team * LANES;
+        with_rows!(self, |dst| {
+            for (d, s) in dst.iter_mut().zip(rows) {
+                d[at..at + crate::wide::NARROW].copy_from_slice(s);
+            }
+        })
+    }
+
+    /// Rows `from..from + rows.len()` of team `team`'s four lanes.
+    #[inline]
+    pub fn put_team(&mut self, team: usize, from: usize, rows: &[[f32; LANES]]) {
+        let at = team * LANES;
+        with_rows!(self, |dst| {
+            for (d, s) in dst[from..].iter_mut().zip(rows) {
+                d[at..at + LANES].copy_from_slice(s);
+            }
+        })
+    }
+
+    /// Rows `from..from + rows.len()` of team `team`'s four lanes, copied out.
+    #[inline]
+    pub fn take_team(&mut self, team: usize, from: usize, rows: &mut [[f32; LANES]]) {
+        let at = team * LANES;
+        with_rows!(self, |src| {
+            for (d, s) in rows.iter_mut().zip(&src[from..]) {
+                d.copy_from_slice(&s[at..at + LANES]);
+            }
+        })
+    }
+
+    /// One activation of `net` in every lane ([`crate::wide::activate_on`] on `path`): each
+    /// lane computes exactly what [`NetCode::activate`] computes for it, from the inputs and
+    /// node values in its rows.
+    #[inline]
+    pub fn activate(&mut self, path: crate::wide::Path, net: NetCode<'_>) {
+        let (_, n_nodes, _, _) = net.layout();
+        with_rows!(self, |rows| crate::wide::activate_on(
+            path,
+            net,
+            &mut rows[..n_nodes]
+        ))
+    }
 }
 
 /// Agents activated together by [`NetCode::activate_lanes`]: the four monsters of a team.
@@ -549,44 +646,16 @@ impl<'a> NetCode<'a> {
     ) {
         let teams = states.len();
         assert!(inputs.len() == teams, "every team with its inputs");
-        if teams * LANES <= crate::wide::NARROW {
-            self.activate_group_in(path, states, inputs, &mut scratch.narrow)
-        } else if teams * LANES <= 2 * crate::wide::NARROW {
-            self.activate_group_in(path, states, inputs, &mut scratch.middle)
-        } else {
-            self.activate_group_in(path, states, inputs, &mut scratch.wide)
-        }
-    }
-
-    fn activate_group_in<const W: usize>(
-        self,
-        path: crate::wide::Path,
-        states: &mut [&mut [[f32; LANES]]],
-        inputs: &[&[[f32; LANES]]],
-        scratch: &mut Vec<[f32; W]>,
-    ) {
         let (n_inputs, n_nodes, _, _) = self.layout();
-        assert!(states.len() * LANES <= W, "at most {} teams", W / LANES);
-        if scratch.len() < n_nodes {
-            scratch.resize(n_nodes, [0.0; W]);
-        }
-        let scratch = &mut scratch[..n_nodes];
+        scratch.prepare(teams, n_nodes);
         for (g, (state, input)) in states.iter().zip(inputs).enumerate() {
             debug_assert_eq!(state.len(), n_nodes);
-            let at = g * LANES..(g + 1) * LANES;
-            for (v, x) in scratch[..n_inputs].iter_mut().zip(&input[..n_inputs]) {
-                v[at.clone()].copy_from_slice(x);
-            }
-            for (v, x) in scratch[n_inputs..].iter_mut().zip(&state[n_inputs..]) {
-                v[at.clone()].copy_from_slice(x);
-            }
+            scratch.put_team(g, 0, &input[..n_inputs]);
+            scratch.put_team(g, n_inputs, &state[n_inputs..]);
         }
-        crate::wide::activate_on(path, self, scratch);
+        scratch.activate(path, self);
         for (g, state) in states.iter_mut().enumerate() {
-            let at = g * LANES..(g + 1) * LANES;
-            for (x, v) in state[n_inputs..].iter_mut().zip(&scratch[n_inputs..]) {
-                x.copy_from_slice(&v[at.clone()]);
-            }
+            scratch.take_team(g, n_inputs, &mut state[n_inputs..]);
         }
     }
 

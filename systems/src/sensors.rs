@@ -527,7 +527,9 @@ pub fn blocks_cover(sensors: &[SensorDecl]) -> bool {
             .eq(["opponent", "flags", "teammates", "rays"])
 }
 
-/// The sense stage: every declared sensor, for every living monster. Stepped on one thread, the
+/// The sense stage: every declared sensor, for every living monster. (The untimed step of a
+/// world on one thread runs it fused with the think stage, `brain::sense_think`.)
+/// Stepped on one thread, the
 /// Battle sensors run for four teams at a time ([`battle_block_on`], on the widest vectors the
 /// processor has), as long as [`BATTLE_SENSORS`] holds just them ([`blocks_cover`]); otherwise,
 /// and on the pool, team by team ([`sense_team`]). Both give the same bits (tested).

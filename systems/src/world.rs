@@ -153,11 +153,19 @@ struct StageSet(usize);
 
 /// The whole step as one schedule: the stages in order, with no timer between them. It saves
 /// ten schedule runs and 22 clock readings per world-step (a gain within this machine's noise,
-/// +1% in the median of 8 bench runs), and keeps timers out of the measured throughput; the
-/// systems, their order and so the results are the same as stage by stage (tested).
-fn fused_step() -> Schedule {
+/// +1% in the median of 8 bench runs), and keeps timers out of the measured throughput. In a
+/// world stepped on one thread whose sensors the blocks compute, the sense and think stages run
+/// fused, group by group ([`crate::brain::sense_think`]). The outcomes are the same as stage by
+/// stage (tested).
+fn fused_step(fuse_sense_think: bool) -> Schedule {
     let mut schedule = one_thread_schedule("step");
-    for (i, (_, systems)) in step_systems().into_iter().enumerate() {
+    let mut systems = step_systems();
+    if fuse_sense_think {
+        let (name, _) = systems.remove(0);
+        debug_assert_eq!((name, systems[0].0), ("sense", "think"));
+        systems[0] = ("sense_think", crate::brain::sense_think.into_configs());
+    }
+    for (i, (_, systems)) in systems.into_iter().enumerate() {
         let systems = systems.in_set(StageSet(i));
         if i == 0 {
             schedule.add_systems(systems);
@@ -695,13 +703,16 @@ impl Batch {
         // Below a few hundred episodes the work per stage is smaller than the cost of handing
         // it to other threads (a generation of 52 homogeneous genomes ran 1.8 times slower on
         // 2 threads than on 1), so small worlds step on one thread. Results are the same.
-        world.insert_resource(Parallel(
-            parallel && episodes.len() >= MIN_PARALLEL_EPISODES,
+        let on_pool = parallel && episodes.len() >= MIN_PARALLEL_EPISODES;
+        world.insert_resource(Parallel(on_pool));
+        world.insert_resource(crate::brain::GroupOrder::new(
+            episodes.iter().map(|e| (e.networks, e.trace)),
         ));
+        let fuse = !on_pool && crate::sensors::blocks_cover(&crate::sensors::BATTLE_SENSORS);
         Batch {
             world,
             stages: Vec::new(),
-            fused: fused_step(),
+            fused: fused_step(fuse),
             build_seconds: t0.elapsed().as_secs_f64(),
             episodes: episodes.len(),
         }
