@@ -824,6 +824,9 @@ impl Batch {
             + opponent
             + size_of::<EpisodeRow>()
             + size_of::<Option<EpisodeOutcome>>()
+            // Its place in the sense-and-think groups' order (`brain::GroupOrder`).
+            + size_of::<(u32, u32, bool)>()
+            + size_of::<u32>()
     }
 }
 
