@@ -583,9 +583,10 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
         }
         None => mmevo_systems::wide::path(),
     };
-    // The throughput is measured untimed (the median of `repeat` runs); the stage table comes
-    // from one more run of the same batch with a timer around each stage, whose extra cost it
-    // reports.
+    // The stage table comes from a run of the batch with a timer around each stage, played
+    // first: it also warms the process up (the first batch a process plays on 2 threads runs
+    // about 10% slower than the next ones, whatever the batch; docs/performance.md). The
+    // throughput is measured untimed after it: the median of `repeat` runs.
     let nets = Arc::new(nets);
     let play = |timed: bool| {
         run_batch_on(
@@ -600,11 +601,11 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
         .map(|(_, stats)| stats)
         .map_err(|e| UserError(e.to_string()))
     };
+    let timed = play(true)?;
     let mut runs = Vec::with_capacity(a.repeat);
     for _ in 0..a.repeat {
         runs.push(play(false)?);
     }
-    let timed = play(true)?;
     let rates: Vec<f64> = runs
         .iter()
         .map(|s| s.monster_steps as f64 / s.run_seconds)
@@ -668,7 +669,7 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
         // Thread-seconds: each world steps on one thread, and the stages of all worlds add up.
         let staged: f64 = timed.stage_seconds.iter().map(|(_, s)| s).sum();
         println!(
-            "time per stage (a second run with stage timers: {:.3} s, {:+.1}%; thread-seconds, summed over worlds):",
+            "time per stage (a run with stage timers, played first: {:.3} s, {:+.1}% against the untimed run; thread-seconds, summed over worlds):",
             timed.run_seconds,
             100.0 * (timed.run_seconds / stats.run_seconds - 1.0)
         );
