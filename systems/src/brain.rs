@@ -347,12 +347,14 @@ pub fn sense_think(
                     if m.1 {
                         put_lanes(&out, g, &mut m.2);
                     }
-                    scratch.put_team(TEAMS * k + g, n_inputs, &lane_state(m.3)[n_inputs..]);
                 }
             }
+            let states = group.iter_mut().map(|m| &lane_state(m.3)[n_inputs..]);
+            scratch.put_teams(n_inputs, states);
             scratch.activate(path, code);
-            for (i, m) in group.iter_mut().enumerate() {
-                scratch.take_team(i, n_inputs, &mut lane_state(m.3)[n_inputs..]);
+            let states = group.iter_mut().map(|m| &mut lane_state(m.3)[n_inputs..]);
+            scratch.take_teams(n_inputs, states);
+            for m in group.iter_mut() {
                 choose_actions(nets, m.0, &m.2, m.3);
             }
             group.clear();

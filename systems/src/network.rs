@@ -439,21 +439,35 @@ impl GroupScratch {
     /// Rows `from..from + rows.len()` of team `team`'s four lanes.
     #[inline]
     pub fn put_team(&mut self, team: usize, from: usize, rows: &[[f32; LANES]]) {
-        let at = team * LANES;
-        with_rows!(self, |dst| {
-            for (d, s) in dst[from..].iter_mut().zip(rows) {
-                d[at..at + LANES].copy_from_slice(s);
-            }
-        })
+        with_rows!(self, |dst| put_lanes_of(dst, team, from, rows))
     }
 
     /// Rows `from..from + rows.len()` of team `team`'s four lanes, copied out.
     #[inline]
     pub fn take_team(&mut self, team: usize, from: usize, rows: &mut [[f32; LANES]]) {
-        let at = team * LANES;
+        with_rows!(self, |src| take_lanes_of(src, team, from, rows))
+    }
+
+    /// [`GroupScratch::put_team`] for teams `0, 1, ...` in turn, one set of rows each.
+    #[inline]
+    pub fn put_teams<'r>(&mut self, from: usize, teams: impl Iterator<Item = &'r [[f32; LANES]]>) {
+        with_rows!(self, |dst| {
+            for (team, rows) in teams.enumerate() {
+                put_lanes_of(dst, team, from, rows);
+            }
+        })
+    }
+
+    /// [`GroupScratch::take_team`] for teams `0, 1, ...` in turn, one set of rows each.
+    #[inline]
+    pub fn take_teams<'r>(
+        &mut self,
+        from: usize,
+        teams: impl Iterator<Item = &'r mut [[f32; LANES]]>,
+    ) {
         with_rows!(self, |src| {
-            for (d, s) in rows.iter_mut().zip(&src[from..]) {
-                d.copy_from_slice(&s[at..at + LANES]);
+            for (team, rows) in teams.enumerate() {
+                take_lanes_of(src, team, from, rows);
             }
         })
     }
@@ -469,6 +483,34 @@ impl GroupScratch {
             net,
             &mut rows[..n_nodes]
         ))
+    }
+}
+
+/// Rows `from..` of `dst`, team `team`'s four lanes, from `rows`.
+#[inline(always)]
+fn put_lanes_of<const W: usize>(
+    dst: &mut [[f32; W]],
+    team: usize,
+    from: usize,
+    rows: &[[f32; LANES]],
+) {
+    let at = team * LANES;
+    for (d, s) in dst[from..].iter_mut().zip(rows) {
+        d[at..at + LANES].copy_from_slice(s);
+    }
+}
+
+/// Rows `from..` of `src`, team `team`'s four lanes, into `rows`.
+#[inline(always)]
+fn take_lanes_of<const W: usize>(
+    src: &[[f32; W]],
+    team: usize,
+    from: usize,
+    rows: &mut [[f32; LANES]],
+) {
+    let at = team * LANES;
+    for (d, s) in rows.iter_mut().zip(&src[from..]) {
+        d.copy_from_slice(&s[at..at + LANES]);
     }
 }
 
