@@ -41,8 +41,7 @@ pub use table::{EndReason, EpisodeRow, EpisodeTable, MonsterView, OpponentView};
 pub use trace::{Frame, MonsterFrame, OpponentFrame, Trace, TraceEvent};
 pub use world::{
     Batch, BatchStats, EpisodeOutcome, EpisodeSpec, MAX_WORLD_EPISODES, MIN_PARALLEL_EPISODES,
-    batch_threads, escaped, objectives, run_batch, run_batch_in_worlds, run_batch_on,
-    run_batch_timed, world_sizes,
+    batch_threads, escaped, objectives, run_batch, run_batch_in_worlds, run_batch_on, world_sizes,
 };
 
 pub use glam::Vec2;

@@ -879,35 +879,14 @@ pub fn world_sizes(n: usize, world_episodes: usize, threads: usize) -> Vec<usize
     (0..k).map(|i| base + usize::from(i < extra)).collect()
 }
 
-/// [`run_batch`] with a chosen largest world size (at least 1), untimed (see
-/// [`run_batch_timed`]).
+/// [`run_batch`] with a chosen largest world size (at least 1), untimed, on the widest vector
+/// path (see [`run_batch_on`]).
 pub fn run_batch_in_worlds(
     cfg: &BattleConfig,
     networks: Arc<Vec<CompiledNetwork>>,
     episodes: &[EpisodeSpec],
     parallel: bool,
     world_episodes: usize,
-) -> Result<(Vec<EpisodeOutcome>, BatchStats), FieldError> {
-    run_batch_timed(cfg, networks, episodes, parallel, world_episodes, false)
-}
-
-/// [`run_batch_in_worlds`], with each stage timed if `timed` ([`Batch::timed`]; otherwise
-/// `BatchStats::stage_seconds` is empty). The outcomes are the same either way.
-///
-/// Sequentially, the worlds are played one after another. With `parallel` and more than one
-/// thread, each thread takes the next world not yet played and steps it alone, with no
-/// hand-over inside a step; this is how two threads approach twice the speed of one (handing
-/// each stage of a step to the pool cost more than the lighter stages themselves). Episodes are
-/// independent, so the outcomes are the same bits however the batch is cut and shared (tested).
-/// On threads, `BatchStats::run_seconds` is the wall time of the whole batch (worlds built
-/// included); build and stage seconds are summed over worlds, so they are thread-seconds.
-pub fn run_batch_timed(
-    cfg: &BattleConfig,
-    networks: Arc<Vec<CompiledNetwork>>,
-    episodes: &[EpisodeSpec],
-    parallel: bool,
-    world_episodes: usize,
-    timed: bool,
 ) -> Result<(Vec<EpisodeOutcome>, BatchStats), FieldError> {
     let path = crate::wide::path();
     run_batch_on(
@@ -916,14 +895,24 @@ pub fn run_batch_timed(
         episodes,
         parallel,
         world_episodes,
-        timed,
+        false,
         path,
     )
 }
 
-/// [`run_batch_timed`] with every world's kernels on `path` ([`Batch::on_path`]; the widest
-/// path this processor has is [`crate::wide::path`]). The outcomes are the same bits on every
-/// path (tested). Panics if the processor does not run `path`.
+/// [`run_batch_in_worlds`], with each stage timed if `timed` ([`Batch::timed`]; otherwise
+/// `BatchStats::stage_seconds` is empty), and every world's kernels on `path`
+/// ([`Batch::on_path`]; the widest path this processor has is [`crate::wide::path`]). The
+/// outcomes are the same bits either way, and on every path (tested). Panics if the processor
+/// does not run `path`.
+///
+/// Sequentially, the worlds are played one after another. With `parallel` and more than one
+/// thread, each thread takes the next world not yet played and steps it alone, with no
+/// hand-over inside a step; this is how two threads approach twice the speed of one (handing
+/// each stage of a step to the pool cost more than the lighter stages themselves). Episodes are
+/// independent, so the outcomes are the same bits however the batch is cut and shared (tested).
+/// On threads, `BatchStats::run_seconds` is the wall time of the whole batch (worlds built
+/// included); build and stage seconds are summed over worlds, so they are thread-seconds.
 pub fn run_batch_on(
     cfg: &BattleConfig,
     networks: Arc<Vec<CompiledNetwork>>,

@@ -15,6 +15,26 @@ fn setup(n_nets: usize, seed: u64) -> (Vec<NetworkDesc>, Arc<Vec<CompiledNetwork
     (descs, Arc::new(nets))
 }
 
+/// `n` random episodes, every `traced_every`-th traced, every `mixed_every`-th free to mix
+/// networks in its team ([`random_spec`]), the others one network for all four slots.
+fn shared_network_specs(
+    rng: &mut impl Rng,
+    n_nets: usize,
+    n: usize,
+    traced_every: usize,
+    mixed_every: usize,
+) -> Vec<EpisodeSpec> {
+    (0..n)
+        .map(|i| {
+            let mut s = random_spec(rng, n_nets, i % traced_every == 0);
+            if i % mixed_every != 0 {
+                s.networks = [rng.random_range(0..n_nets as u32); 4];
+            }
+            s
+        })
+        .collect()
+}
+
 fn check(cfg: &BattleConfig, descs: &[NetworkDesc], spec: &EpisodeSpec, out: &EpisodeOutcome) {
     let d = spec.networks.map(|n| &descs[n as usize]);
     let r = play(
@@ -105,8 +125,16 @@ fn thousand_episodes_match_the_reference_alone_and_in_a_batch_of_ten_thousand() 
     let (two, _) = run_batch(&cfg, nets.clone(), &specs, true).unwrap();
     assert_eq!(one, two);
     // Stage by stage with timers, as `mmevo bench` times it, instead of the fused step.
-    let (timed, stats) =
-        run_batch_timed(&cfg, nets.clone(), &specs, false, MAX_WORLD_EPISODES, true).unwrap();
+    let (timed, stats) = run_batch_on(
+        &cfg,
+        nets.clone(),
+        &specs,
+        false,
+        MAX_WORLD_EPISODES,
+        true,
+        wide::path(),
+    )
+    .unwrap();
     assert_eq!(
         one, timed,
         "the timed stages give other outcomes than the fused step"
@@ -228,15 +256,7 @@ fn teams_of_one_network_activated_in_groups_match_the_reference() {
     };
     let (descs, nets) = setup(5, 41);
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(42);
-    let specs: Vec<EpisodeSpec> = (0..400)
-        .map(|i| {
-            let mut s = random_spec(&mut rng, descs.len(), i % 50 == 0);
-            if i % 8 != 0 {
-                s.networks = [rng.random_range(0..descs.len() as u32); 4];
-            }
-            s
-        })
-        .collect();
+    let specs = shared_network_specs(&mut rng, descs.len(), 400, 50, 8);
     let (outs, _) = run_batch(&cfg, nets.clone(), &specs, false).unwrap();
     for (spec, out) in specs.iter().zip(&outs) {
         check(&cfg, &descs, spec, out);
@@ -258,15 +278,7 @@ fn a_batch_gives_the_same_bits_on_every_vector_path() {
     };
     let (descs, nets) = setup(8, 51);
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(52);
-    let specs: Vec<EpisodeSpec> = (0..300)
-        .map(|i| {
-            let mut s = random_spec(&mut rng, descs.len(), i % 30 == 0);
-            if i % 4 != 0 {
-                s.networks = [rng.random_range(0..descs.len() as u32); 4];
-            }
-            s
-        })
-        .collect();
+    let specs = shared_network_specs(&mut rng, descs.len(), 300, 30, 4);
     let paths = wide::available_paths();
     let widest = wide::path();
     let (want, _) = run_batch(&cfg, nets.clone(), &specs, false).unwrap();
