@@ -243,7 +243,7 @@ pub fn think(
 
 /// The world's shared-network teams in the order the fused sense-and-think stage groups them:
 /// by network, then by episode row; made once, with the world.
-#[derive(Resource, Default)]
+#[derive(Resource)]
 pub struct GroupOrder {
     /// (network, episode row, traced) of each shared-network team.
     order: Vec<(u32, u32, bool)>,
@@ -287,7 +287,6 @@ type Member<'a> = (&'a EpisodeRow, bool, Mut<'a, TeamSenses>, &'a mut TeamBrain)
 /// from the second-level cache. Teams of mixed networks are sensed in blocks into their
 /// [`TeamSenses`] and think slot by slot; traced teams also get their [`TeamSenses`] (the
 /// trace reports them).
-#[allow(clippy::too_many_arguments)]
 pub fn sense_think(
     mut q: Query<(&EpisodeId, &mut TeamSenses, &mut TeamBrain), With<Team>>,
     table: Res<EpisodeTable>,
@@ -297,7 +296,7 @@ pub fn sense_think(
     order: Res<GroupOrder>,
     mut scratch: Local<GroupScratch>,
 ) {
-    use crate::sensors::{BLOCK, Block, battle_block_on, ray_rotations};
+    use crate::sensors::{BLOCK, Block, battle_block_on, put_lanes, ray_rotations};
     const TEAMS: usize = BLOCK / 4;
     let rows = &table.rows;
     let cfg = &cfg.0;
@@ -363,7 +362,6 @@ pub fn sense_think(
         net = n;
         group.push(m);
     }
-    drop(next);
     // Teams of mixed networks: sensed in blocks into their senses, then slot by slot.
     for block in mixed.chunks_mut(TEAMS) {
         let n = block.len();
@@ -373,17 +371,5 @@ pub fn sense_think(
             put_lanes(&out, g, senses);
             choose_actions(nets, row, senses, brain);
         }
-    }
-}
-
-/// Lanes `4 * g..4 * g + 4` of a sense block's inputs, into one team's senses.
-#[inline]
-fn put_lanes(
-    out: &[[f32; crate::sensors::BLOCK]; crate::N_INPUTS],
-    g: usize,
-    senses: &mut TeamSenses,
-) {
-    for (dst, src) in senses.0.iter_mut().zip(out) {
-        dst.copy_from_slice(&src[4 * g..4 * g + 4]);
     }
 }

@@ -575,11 +575,16 @@ pub fn sense(
             std::array::from_fn(|g| block[g.min(n - 1)].as_ref().expect("filled").0);
         battle_block_on(path, &Block::new(cfg, rays, &team_rows[..n]), &mut out);
         for (g, entry) in block.iter_mut().take(n).enumerate() {
-            let senses = &mut entry.as_mut().expect("filled").1;
-            for (dst, src) in senses.0.iter_mut().zip(&out) {
-                dst.copy_from_slice(&src[4 * g..4 * g + 4]);
-            }
+            put_lanes(&out, g, &mut entry.as_mut().expect("filled").1);
         }
+    }
+}
+
+/// Lanes `4 * g..4 * g + 4` of a block's inputs (team `g` of the block), into that team's senses.
+#[inline]
+pub(crate) fn put_lanes(out: &[[f32; BLOCK]; crate::N_INPUTS], g: usize, senses: &mut TeamSenses) {
+    for (dst, src) in senses.0.iter_mut().zip(out) {
+        dst.copy_from_slice(&src[4 * g..4 * g + 4]);
     }
 }
 
