@@ -182,7 +182,7 @@ fn activate_together<'a>(
     for (s, w) in states.iter_mut().zip(group.iter_mut()) {
         *s = lane_state(w.brain);
     }
-    net.activate_group_on(path, &mut states[..n], &inputs[..n], scratch);
+    net.activate_group(path, &mut states[..n], &inputs[..n], scratch);
 }
 
 /// The think stage: every team with a monster alive. (The untimed step of a world on one thread

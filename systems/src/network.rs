@@ -663,23 +663,13 @@ impl<'a> NetCode<'a> {
     }
 
     /// [`NetCode::activate_lanes`] for up to sixteen teams that share this network, in one
-    /// many-lane activation ([`crate::wide::activate_on`], on the widest vectors the processor
-    /// has): the teams' inputs and node values are gathered into `scratch`, lane `4 * g + slot`
+    /// many-lane activation ([`crate::wide::activate_on`] on `path`, the same bits on every
+    /// path): the teams' inputs and node values are gathered into `scratch`, lane `4 * g + slot`
     /// for team `g`, activated, and the node values scattered back. Each lane computes exactly
     /// what `activate` computes for it, so the bits are the same (tested); unused lanes compute
     /// from leftovers and are dropped. The input rows of `states` are left as they were: the
     /// inputs are read from `inputs`, never from the state.
     pub fn activate_group(
-        self,
-        states: &mut [&mut [[f32; LANES]]],
-        inputs: &[&[[f32; LANES]]],
-        scratch: &mut GroupScratch,
-    ) {
-        self.activate_group_on(crate::wide::path(), states, inputs, scratch)
-    }
-
-    /// [`NetCode::activate_group`] on a given vector path (the same bits on every path).
-    pub fn activate_group_on(
         self,
         path: crate::wide::Path,
         states: &mut [&mut [[f32; LANES]]],
@@ -1216,7 +1206,7 @@ mod tests {
                 let mut states: Vec<&mut [[f32; LANES]]> =
                     grouped.iter_mut().map(|s| &mut s[..]).collect();
                 let ins: Vec<&[[f32; LANES]]> = inputs.iter().map(|x| &x[..]).collect();
-                code.activate_group(&mut states, &ins, &mut scratch);
+                code.activate_group(crate::wide::path(), &mut states, &ins, &mut scratch);
                 for (s, x) in alone.iter_mut().zip(&inputs) {
                     code.activate_lanes(s, x);
                 }
