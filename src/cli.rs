@@ -79,9 +79,9 @@ pub struct ExperimentArgs {
     /// The configurations (RON), one condition each.
     #[arg(required = true)]
     pub configs: Vec<PathBuf>,
-    /// Runs per configuration: seeds 1..=runs.
-    #[arg(long)]
-    pub runs: u32,
+    /// Runs per configuration: seeds 1..=runs (at most 100,000).
+    #[arg(long, value_parser = at_most::<100_000>)]
+    pub runs: usize,
     /// The experiment's folder: runs go to OUT/<config file stem>/seed-<k>.
     #[arg(long)]
     pub out: PathBuf,
@@ -119,8 +119,8 @@ pub struct RunArgs {
     /// Override the generation cap.
     #[arg(long)]
     pub generations: Option<u32>,
-    /// Worker threads (0: one per core).
-    #[arg(long, default_value_t = 0)]
+    /// Worker threads (0: one per core; at most 1024).
+    #[arg(long, default_value_t = 0, value_parser = at_most::<1024>)]
     pub threads: usize,
     /// Continue the stopped run in this folder.
     #[arg(long, value_name = "DIR")]
@@ -193,7 +193,8 @@ pub struct BenchArgs {
     /// With --generation: generations to time (after generation 0).
     #[arg(long, default_value_t = 20, requires = "generation")]
     pub generations: u32,
-    #[arg(long, default_value_t = 10_000)]
+    /// Episodes in the batch (at most 1,000,000: about 2.5 KB each, networks aside).
+    #[arg(long, default_value_t = 10_000, value_parser = at_most::<1_000_000>)]
     pub episodes: usize,
     #[arg(long, default_value_t = 600)]
     pub steps: u32,
@@ -202,8 +203,8 @@ pub struct BenchArgs {
     /// Opponent level speed.
     #[arg(long, default_value_t = 1.0)]
     pub level: f32,
-    /// Worker threads (0: one per core).
-    #[arg(long, default_value_t = 0)]
+    /// Worker threads (0: one per core; at most 1024).
+    #[arg(long, default_value_t = 0, value_parser = at_most::<1024>)]
     pub threads: usize,
     /// Hidden nodes per random network.
     #[arg(long, default_value_t = 8)]
@@ -216,7 +217,7 @@ pub struct BenchArgs {
     pub recurrent: usize,
     /// Distinct random networks, shared round-robin by the episodes (0: one per episode, the
     /// memory-bound worst case). The default, 104, is what one generation holds (mu + lambda).
-    #[arg(long, default_value_t = 104)]
+    #[arg(long, default_value_t = 104, value_parser = at_most::<1_000_000>)]
     pub networks: usize,
     /// Most episodes in one world; a batch is cut into equal worlds, a multiple of the threads.
     #[arg(long, default_value_t = mmevo_systems::MAX_WORLD_EPISODES)]
@@ -229,12 +230,24 @@ pub struct BenchArgs {
     #[arg(long)]
     pub path: Option<String>,
     /// Untimed runs of the batch; the throughput reported is their median (with the fastest
-    /// and slowest), which is steadier on a shared machine than one run.
-    #[arg(long, default_value_t = 1)]
+    /// and slowest), which is steadier on a shared machine than one run (at most 1,000).
+    #[arg(long, default_value_t = 1, value_parser = at_most::<1_000>)]
     pub repeat: usize,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
+}
+
+/// A count flag's value: a whole number from 0 to `MAX` (clap reports anything else as a usage
+/// error, exit code 2, with the flag's name).
+fn at_most<const MAX: usize>(s: &str) -> Result<usize, String> {
+    let n: usize = s
+        .parse()
+        .map_err(|_| format!("`{s}` is not a whole number from 0 to {MAX}"))?;
+    if n > MAX {
+        return Err(format!("{n} is too large: at most {MAX}"));
+    }
+    Ok(n)
 }
 
 /// Runs the CLI; returns the process exit code.
@@ -686,7 +699,7 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
 fn experiment(a: ExperimentArgs) -> Result<(), UserError> {
     use crate::experiment::{ExperimentOptions, RunStatus, run_experiment};
     let opts = ExperimentOptions {
-        runs: a.runs,
+        runs: a.runs as u32,
         jobs: a.jobs,
         generations: a.generations,
         progress: !a.quiet,

@@ -34,7 +34,7 @@ pub enum Credit {
 
 /// Survival selection.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum Selection {
     /// NSGA-II: non-dominated fronts, then crowding distance.
     Nsga2,
@@ -63,7 +63,7 @@ pub enum Children {
 /// goals (open-ended, last level) or ends the run, and makes every objective active again, so
 /// the mask is never empty. The behavioural-diversity objective has no goal and is always active.
 #[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum Tug {
     /// Every objective is always active; all goals achieved at the last level ends the run.
     #[default]
@@ -95,7 +95,7 @@ impl Tug {
 
 /// How open-ended TUG raises the goals once all are achieved at the last level.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum GoalRaise {
     /// Each goal rises by `fraction * (best score among the parents - goal)` (spec: 0.3).
     TowardBest { fraction: f64 },
@@ -111,7 +111,7 @@ impl Default for GoalRaise {
 
 /// The behavioural-diversity objective (evolution.md, "Behavioural diversity").
 #[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum Diversity {
     /// No diversity objective.
     #[default]

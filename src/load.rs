@@ -42,8 +42,22 @@ pub fn read_text(path: &Path) -> Result<String, UserError> {
             ),
         ));
     }
-    let bytes =
-        std::fs::read(path).map_err(|e| UserError::in_file(path, format!("cannot read: {e}")))?;
+    // The length above is 0 for devices and pipes (`/dev/zero`, `<(...)`): the read itself
+    // stops one byte past the limit, so no input can fill the memory.
+    let file = std::fs::File::open(path)
+        .map_err(|e| UserError::in_file(path, format!("cannot read: {e}")))?;
+    let mut bytes = Vec::new();
+    std::io::Read::read_to_end(
+        &mut std::io::Read::take(file, MAX_FILE_BYTES + 1),
+        &mut bytes,
+    )
+    .map_err(|e| UserError::in_file(path, format!("cannot read: {e}")))?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(UserError::in_file(
+            path,
+            format!("more than {MAX_FILE_BYTES} bytes; at most {MAX_FILE_BYTES} are read"),
+        ));
+    }
     String::from_utf8(bytes).map_err(|e| UserError::in_file(path, format!("not UTF-8 text: {e}")))
 }
 

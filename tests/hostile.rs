@@ -94,3 +94,41 @@ fn a_genome_of_millions_of_nodes_is_refused() {
     assert!(err.contains("at most"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[cfg(unix)]
+#[test]
+fn an_endless_device_is_read_no_further_than_the_file_limit() {
+    // `/dev/zero` has no length to check first: the read itself must stop.
+    for kind in ["config", "genome"] {
+        let (code, err) = check(kind, Path::new("/dev/zero"));
+        assert_eq!(code, 2, "{kind}: {err}");
+        assert!(
+            err.contains("/dev/zero") && err.contains("at most"),
+            "{kind}: {err}"
+        );
+    }
+}
+
+#[test]
+fn count_flags_beyond_their_bounds_are_usage_errors_naming_the_flag() {
+    for (args, flag) in [
+        (vec!["bench", "--threads", "100000"], "--threads"),
+        (
+            vec!["bench", "--episodes", "18446744073709551615"],
+            "--episodes",
+        ),
+        (vec!["bench", "--episodes", "1000000000"], "--episodes"),
+        (vec!["bench", "--repeat", "99999999"], "--repeat"),
+        (vec!["bench", "--networks=-3"], "--networks"),
+        (
+            vec!["experiment", "x.ron", "--runs", "4294967295", "--out", "x"],
+            "--runs",
+        ),
+        (vec!["run", "x.ron", "--threads", "5000"], "--threads"),
+    ] {
+        let (code, err) = mmevo(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains(flag), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}

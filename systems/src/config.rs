@@ -216,7 +216,8 @@ impl BattleConfig {
         check_range("knockback_speed", self.knockback_speed, 0.0, 1e4)?;
         check_range("spawn_distance", self.spawn_distance, 0.0, 1e5)?;
         check_range("bat_length", self.bat_length, 0.0, 1e4)?;
-        check_int("swing_phases", self.swing_phases as i64, 2, 1000)?;
+        // A swing's phase is kept in a byte (`Swing::phase`, traces): at most 256 phases.
+        check_int("swing_phases", self.swing_phases as i64, 2, 256)?;
         check_range("ray_length", self.ray_length, 0.0, 1e4)?;
         check_range("ray_spacing", self.ray_spacing, 0.0, PI / 2.0)?;
         check_range("escape_margin", self.escape_margin, 0.0, 1e5)?;

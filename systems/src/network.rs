@@ -45,7 +45,7 @@ pub struct ModeDesc {
 
 /// How the mode that drives an agent is chosen each step.
 #[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum Arbitration {
     /// The mode with the highest preference output (ties: the lower mode). One mode: always it.
     #[default]
