@@ -467,6 +467,144 @@ impl RunState {
         Ok((state, report))
     }
 
+    /// Whether a state read back from a checkpoint fits this configuration: the parents, their
+    /// scores and mode counts, the goals and levels, the active objectives, the generation and
+    /// the innovation counters all have the sizes and ranges the configuration gives them.
+    /// (A checkpoint whose checksum holds can still have been edited by hand, or the run
+    /// folder's `config.ron` changed after it was written.) Returns the first misfit, as
+    /// `(field, what is wrong)`.
+    pub fn check(&self, cfg: &RunConfig) -> Result<(), (String, String)> {
+        let n_obj = cfg.objective_names().len();
+        let n_task = cfg.objectives().len();
+        let misfit = |field: &str, what: String| Err((field.to_string(), what));
+        if self.generation > cfg.generations {
+            return misfit(
+                "state.generation",
+                format!(
+                    "{} is beyond the configuration's cap of {} generations",
+                    self.generation, cfg.generations
+                ),
+            );
+        }
+        if self.parents.len() != cfg.population {
+            return misfit(
+                "state.parents",
+                format!(
+                    "{} parents; the configuration's population is {}",
+                    self.parents.len(),
+                    cfg.population
+                ),
+            );
+        }
+        let mut max_node = 0u32;
+        let mut max_link = None::<u64>;
+        for (i, p) in self.parents.iter().enumerate() {
+            if let Err(e) = p.genome.validate(N_INPUTS) {
+                return misfit(&format!("state.parents[{i}].genome.{}", e.field), e.message);
+            }
+            if p.scores.len() != n_obj {
+                return misfit(
+                    &format!("state.parents[{i}].scores"),
+                    format!(
+                        "{} scores; the configuration has {n_obj} objectives ({})",
+                        p.scores.len(),
+                        cfg.objective_names().join(", ")
+                    ),
+                );
+            }
+            if p.mode_usage.len() != p.genome.modes.len() {
+                return misfit(
+                    &format!("state.parents[{i}].mode_usage"),
+                    format!(
+                        "{} counts for a genome of {} modes",
+                        p.mode_usage.len(),
+                        p.genome.modes.len()
+                    ),
+                );
+            }
+            max_node = p.genome.nodes.iter().map(|n| n.id).fold(max_node, u32::max);
+            max_link = p
+                .genome
+                .links
+                .iter()
+                .map(|l| l.innovation)
+                .max()
+                .max(max_link);
+        }
+        // Room for every node id a run can add (a genome holds at most `MAX_NODES`).
+        let node_room = u32::MAX - 4 * mmevo_systems::MAX_NODES as u32;
+        if self.innovations.next_node <= max_node || self.innovations.next_node > node_room {
+            return misfit(
+                "state.innovations.next_node",
+                format!(
+                    "{} must be above every node id of the parents ({max_node}) and at most {node_room}",
+                    self.innovations.next_node
+                ),
+            );
+        }
+        if max_link.is_some_and(|m| self.innovations.next_link <= m)
+            || self.innovations.next_link > u64::MAX / 2
+        {
+            return misfit(
+                "state.innovations.next_link",
+                format!(
+                    "{} must be above every link innovation of the parents and at most {}",
+                    self.innovations.next_link,
+                    u64::MAX / 2
+                ),
+            );
+        }
+        if self.active.len() != n_obj {
+            return misfit(
+                "state.active",
+                format!("{} flags for {n_obj} objectives", self.active.len()),
+            );
+        }
+        let g = &self.goals;
+        for (field, len) in [
+            ("goals", g.goals.len()),
+            ("minimums", g.minimums.len()),
+            ("averages", g.averages.len()),
+            ("means", g.means.len()),
+            ("achieved", g.achieved.len()),
+        ] {
+            if len != n_task {
+                return misfit(
+                    &format!("state.goals.{field}"),
+                    format!("{len} values for {n_task} task objectives"),
+                );
+            }
+        }
+        let levels = cfg.levels.len();
+        if g.beaten_at.len() != levels {
+            return misfit(
+                "state.goals.beaten_at",
+                format!("{} entries for {levels} levels", g.beaten_at.len()),
+            );
+        }
+        if g.level >= levels {
+            return misfit(
+                "state.goals.level",
+                format!("{} is not a level: the configuration has {levels}", g.level),
+            );
+        }
+        if let Some((l, at)) = g
+            .beaten_at
+            .iter()
+            .enumerate()
+            .find_map(|(l, b)| b.filter(|&at| at > self.generation).map(|at| (l, at)))
+        {
+            return misfit(
+                &format!("state.goals.beaten_at[{l}]"),
+                format!(
+                    "generation {at} is after the checkpoint's generation {}",
+                    self.generation
+                ),
+            );
+        }
+        Ok(())
+    }
+
     /// Whether the run has ended: success (unless open-ended), or the generation cap.
     pub fn done(&self, cfg: &RunConfig) -> bool {
         (self.goals.success && cfg.tug.raise().is_none()) || self.generation >= cfg.generations

@@ -302,6 +302,15 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
         return start(&cfg, dir, opts);
     }
     let cp = read_checkpoint(dir)?;
+    cp.state.check(&cfg).map_err(|(field, what)| {
+        UserError::in_file(
+            &dir.join(CHECKPOINT_FILE),
+            format!(
+                "field `{field}`: {what}; the checkpoint does not fit the run's {CONFIG_FILE} \
+                 (was one of them edited?), so the run cannot be resumed"
+            ),
+        )
+    })?;
     let gen_path = dir.join(GENERATIONS_FILE);
     let timing_path = dir.join(TIMING_FILE);
     if file_len(&gen_path) < cp.generations_len {

@@ -132,3 +132,120 @@ fn count_flags_beyond_their_bounds_are_usage_errors_naming_the_flag() {
         assert!(!err.contains("panicked"), "{args:?}: {err}");
     }
 }
+
+/// A stopped run of a tiny configuration, ready to resume.
+fn stopped_run(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("mmevo-hostile-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let cfg = dir.with_extension("ron");
+    std::fs::write(
+        &cfg,
+        "(name: \"tiny\", seed: 1, generations: 5, population: 8, teams: homogeneous, \
+         evaluations: 1, selection: nsga2, tasks: [fight], levels: [0.0, 1.0], \
+         battle: (steps: 30))",
+    )
+    .unwrap();
+    let (code, err) = mmevo(&[
+        "run",
+        cfg.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--quiet",
+        "--stop-after",
+        "1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    dir
+}
+
+fn resume(dir: &Path) -> (i32, String) {
+    mmevo(&["run", "--resume", dir.to_str().unwrap(), "--quiet"])
+}
+
+#[test]
+fn a_run_whose_config_was_edited_after_its_checkpoint_is_refused_on_resume() {
+    let dir = stopped_run("edited-config");
+    let cfg = dir.join("config.ron");
+    let text = std::fs::read_to_string(&cfg).unwrap();
+    // The run writes its configuration out in full, one value a line.
+    for (from, to, field) in [
+        ("population: 8,", "population: 12,", "state.parents"),
+        (
+            "        fight,\n    ],",
+            "        fight,\n        flight,\n    ],",
+            "scores",
+        ),
+        (
+            "        0.0,\n        1.0,\n    ],",
+            "        1.0,\n    ],",
+            "state.goals",
+        ),
+    ] {
+        assert!(text.contains(from), "`{from}` in {text}");
+        std::fs::write(&cfg, text.replace(from, to)).unwrap();
+        let (code, err) = resume(&dir);
+        assert_eq!(code, 2, "{to}: {err}");
+        assert!(!err.contains("panicked"), "{to}: {err}");
+        assert!(
+            err.contains(field) && err.contains("checkpoint.json"),
+            "{to}: {err}"
+        );
+    }
+    std::fs::write(&cfg, &text).unwrap();
+    let (code, err) = resume(&dir);
+    assert_eq!(code, 0, "the unedited run resumes: {err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_checkpoint_edited_by_hand_with_a_valid_checksum_is_refused_naming_the_field() {
+    let dir = stopped_run("edited-checkpoint");
+    let path = dir.join("checkpoint.json");
+    let bytes = std::fs::read(&path).unwrap();
+    let nl = bytes.iter().position(|&b| b == b'\n').unwrap();
+    let magic = std::str::from_utf8(&bytes[..nl])
+        .unwrap()
+        .split(' ')
+        .next()
+        .unwrap()
+        .to_string();
+    let original: serde_json::Value = serde_json::from_slice(&bytes[nl + 1..]).unwrap();
+    type Edit = fn(&mut serde_json::Value);
+    let edits: [(&str, Edit); 7] = [
+        ("state.goals.level", |v| {
+            v["state"]["goals"]["level"] = 7.into()
+        }),
+        ("state.parents", |v| {
+            v["state"]["parents"] = serde_json::json!([])
+        }),
+        ("state.active", |v| {
+            v["state"]["active"] = serde_json::json!([true])
+        }),
+        ("mode_usage", |v| {
+            v["state"]["parents"][0]["mode_usage"] = serde_json::json!([1, 2, 3, 4])
+        }),
+        ("scores", |v| {
+            v["state"]["parents"][0]["scores"] = serde_json::json!([1.0, 2.0])
+        }),
+        ("state.generation", |v| {
+            v["state"]["generation"] = 4_000_000_000u32.into()
+        }),
+        ("state.innovations.next_node", |v| {
+            v["state"]["innovations"]["next_node"] = u32::MAX.into()
+        }),
+    ];
+    for (field, edit) in edits {
+        let mut v = original.clone();
+        edit(&mut v);
+        let body = serde_json::to_vec(&v).unwrap();
+        let mut out =
+            format!("{magic} {:016x} {}\n", mmevo::run::fnv1a(&body), body.len()).into_bytes();
+        out.extend_from_slice(&body);
+        std::fs::write(&path, out).unwrap();
+        let (code, err) = resume(&dir);
+        assert_eq!(code, 2, "{field}: {err}");
+        assert!(!err.contains("panicked"), "{field}: {err}");
+        assert!(err.contains(field), "{field}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
