@@ -226,13 +226,38 @@ fn plan(
 
 /// Merges this command's conditions into an existing experiment index: conditions it does not
 /// name are kept, runs listed before whose folders still exist are kept.
-fn merge(dir: &Path, mut new: Vec<Condition>, generations: Option<u32>) -> Experiment {
-    let Ok(old) = Experiment::load(dir) else {
-        return Experiment {
+fn merge(
+    dir: &Path,
+    mut new: Vec<Condition>,
+    generations: Option<u32>,
+) -> Result<Experiment, UserError> {
+    let path = dir.join(EXPERIMENT_FILE);
+    if !path.exists() {
+        return Ok(Experiment {
             generations,
             conditions: new,
-        };
-    };
+        });
+    }
+    // An index that cannot be read is not overwritten: the conditions it lists would be lost.
+    let old = Experiment::load(dir).map_err(|e| {
+        UserError(format!(
+            "{e}\n(the experiment's index cannot be read; mend or remove it, and the runs it \
+             lists are found again when their configurations are given)"
+        ))
+    })?;
+    if old.generations != generations {
+        let cap =
+            |g: Option<u32>| g.map_or("each configuration's own".to_string(), |g| g.to_string());
+        return Err(UserError::in_file(
+            &path,
+            format!(
+                "field `generations`: the experiment was run with a cap of {} generations, this \
+                 command asks for {}; use the same cap, or another folder",
+                cap(old.generations),
+                cap(generations)
+            ),
+        ));
+    }
     let mut conditions = Vec::new();
     for oc in old.conditions {
         if let Some(i) = new.iter().position(|c| c.folder == oc.folder) {
@@ -250,10 +275,10 @@ fn merge(dir: &Path, mut new: Vec<Condition>, generations: Option<u32>) -> Exper
         }
     }
     conditions.extend(new);
-    Experiment {
+    Ok(Experiment {
         generations,
         conditions,
-    }
+    })
 }
 
 /// The seed in a run folder's name `.../seed-<k>`.
@@ -278,7 +303,7 @@ pub fn run_experiment(
     let (conditions, jobs) = plan(configs, dir, opts)?;
     std::fs::create_dir_all(dir)
         .map_err(|e| UserError::in_file(dir, format!("cannot create the folder: {e}")))?;
-    let experiment = merge(dir, conditions.clone(), opts.generations);
+    let experiment = merge(dir, conditions.clone(), opts.generations)?;
     experiment.write(dir)?;
 
     let n_jobs = if opts.jobs == 0 {

@@ -194,6 +194,7 @@ fn parse_summary(path: &Path) -> Result<RunSummary, UserError> {
 fn parse_generations(
     path: &Path,
     objectives: &[String],
+    cap: u32,
 ) -> Result<Vec<(u32, Vec<f64>)>, UserError> {
     let text = read_text(path)?;
     let mut lines = text.lines();
@@ -222,13 +223,40 @@ fn parse_generations(
         let Ok(g) = cells[g_col].parse::<u32>() else {
             continue;
         };
+        if g > cap {
+            return Err(UserError::in_file(
+                path,
+                format!("generation {g} is beyond the run's cap of {cap} generations"),
+            ));
+        }
         let means: Vec<f64> = cols
             .iter()
             .map(|&c| cells[c].parse::<f64>().unwrap_or(f64::NAN))
             .collect();
+        if let Some((o, v)) = objectives
+            .iter()
+            .zip(&means)
+            .find(|(_, v)| !plausible(**v, true))
+        {
+            return Err(UserError::in_file(
+                path,
+                format!("generation {g}: `{o}_mean` is {v}; {PLAUSIBLE}"),
+            ));
+        }
         rows.push((g, means));
     }
     Ok(rows)
+}
+
+/// The largest magnitude a score or mean of a run can have: objectives count damage and steps,
+/// so anything near it was not written by a run (and would overflow the figures' axes).
+const MAX_SCORE: f64 = 1e15;
+const PLAUSIBLE: &str = "at most 1e15 in magnitude";
+
+/// Whether `v` can be a value a run wrote: finite and within [`MAX_SCORE`] (or NaN where
+/// `nan_ok`: a mean with nothing to average).
+fn plausible(v: f64, nan_ok: bool) -> bool {
+    (nan_ok && v.is_nan()) || v.abs() <= MAX_SCORE
 }
 
 /// Reads `parents/scores.csv`: a header `parent,<objectives...>`, one row per parent.
@@ -249,6 +277,15 @@ fn parse_scores(path: &Path, n_obj: usize) -> Result<Vec<Vec<f64>>, UserError> {
             return Err(UserError::in_file(
                 path,
                 format!("line {}: {} scores, expected {n_obj}", i + 1, v.len()),
+            ));
+        }
+        if let Some(x) = v.iter().find(|x| !plausible(**x, false)) {
+            return Err(UserError::in_file(
+                path,
+                format!(
+                    "line {}: a score is {x}; scores are finite and {PLAUSIBLE}",
+                    i + 1
+                ),
             ));
         }
         out.push(v);
@@ -284,7 +321,7 @@ pub fn read_run(root: &Path, rel: &str) -> Result<Option<(RunConfig, RunRecord)>
     };
     let gen_path = dir.join(run::GENERATIONS_FILE);
     let means = if gen_path.exists() {
-        parse_generations(&gen_path, &objectives)?
+        parse_generations(&gen_path, &objectives, cfg.generations)?
     } else {
         Vec::new()
     };
@@ -498,8 +535,9 @@ fn axis_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
     if hi - lo < 1e-9 {
         return lo - 1.0..hi + 1.0;
     }
-    let pad = 0.05 * (hi - lo);
-    lo - pad..hi + pad
+    // Halves first, so the padding cannot overflow, whatever the values.
+    let pad = 0.1 * (0.5 * hi - 0.5 * lo);
+    (lo - pad).max(-f64::MAX)..(hi + pad).min(f64::MAX)
 }
 
 fn title<DB: DrawingBackend>(

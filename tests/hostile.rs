@@ -249,3 +249,111 @@ fn a_checkpoint_edited_by_hand_with_a_valid_checksum_is_refused_naming_the_field
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn an_experiment_index_that_cannot_be_read_is_refused_not_overwritten() {
+    let dir = std::env::temp_dir().join(format!("mmevo-hostile-index-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("tiny.ron");
+    std::fs::write(
+        &cfg,
+        "(name: \"tiny\", seed: 1, generations: 1, population: 8, teams: homogeneous, \
+         evaluations: 1, selection: nsga2, tasks: [fight], levels: [0.0, 1.0], \
+         battle: (steps: 20))",
+    )
+    .unwrap();
+    let out = dir.join("exp");
+    std::fs::create_dir_all(&out).unwrap();
+    let index = out.join("experiment.ron");
+    std::fs::write(&index, "garbage").unwrap();
+    let (code, err) = mmevo(&[
+        "experiment",
+        cfg.to_str().unwrap(),
+        "--runs",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("experiment.ron"), "{err}");
+    assert_eq!(std::fs::read_to_string(&index).unwrap(), "garbage");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_report_on_run_files_with_impossible_numbers_is_refused_not_hung() {
+    let dir = std::env::temp_dir().join(format!("mmevo-hostile-report-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("tiny.ron");
+    std::fs::write(
+        &cfg,
+        "(name: \"tiny\", seed: 1, generations: 1, population: 8, teams: homogeneous, \
+         evaluations: 1, selection: nsga2, tasks: [fight], levels: [0.0, 1.0], \
+         battle: (steps: 20))",
+    )
+    .unwrap();
+    let out = dir.join("exp");
+    let (code, err) = mmevo(&[
+        "experiment",
+        cfg.to_str().unwrap(),
+        "--runs",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let runs: Vec<PathBuf> = walk(&out)
+        .into_iter()
+        .filter(|p| p.ends_with("parents/scores.csv"))
+        .map(|p| p.parent().unwrap().parent().unwrap().to_path_buf())
+        .collect();
+    assert_eq!(runs.len(), 2, "{runs:?}");
+    let (code, err) = mmevo(&["report", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "the untouched experiment reports: {err}");
+    for (file, from, to, needle) in [
+        ("parents/scores.csv", "\n0,", "\n0,1.7e308,", "scores.csv"),
+        ("parents/scores.csv", "\n0,", "\n0,NaN,", "scores.csv"),
+        (
+            "generations.csv",
+            "\n1,",
+            "\n4000000000,",
+            "generations.csv",
+        ),
+    ] {
+        for run in &runs {
+            let p = run.join(file);
+            let text = std::fs::read_to_string(&p).unwrap();
+            assert!(text.contains(from), "{file}: {text}");
+            std::fs::write(&p, text.replacen(from, to, 1)).unwrap();
+        }
+        let started = std::time::Instant::now();
+        let (code, err) = mmevo(&["report", out.to_str().unwrap()]);
+        assert_eq!(code, 2, "{file} {to}: {err}");
+        assert!(err.contains(needle) && !err.contains("panicked"), "{err}");
+        assert!(started.elapsed().as_secs() < 30, "the report took too long");
+        for run in &runs {
+            let p = run.join(file);
+            let text = std::fs::read_to_string(&p).unwrap();
+            std::fs::write(&p, text.replacen(to, from, 1)).unwrap();
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Every file under `dir`.
+fn walk(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            out.extend(walk(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out
+}
