@@ -900,6 +900,37 @@ impl Genome {
                 }
             }
         }
+        // Each mode has outputs of its own (evolution.md: a new mode adds two policy outputs and
+        // one preference output); no output node serves two roles.
+        let mut role: HashMap<u32, String> = HashMap::new();
+        for (m, md) in self.modes.iter().enumerate() {
+            let roles = [
+                ("turn", Some(md.turn)),
+                ("thrust", Some(md.thrust)),
+                ("preference", md.preference),
+            ];
+            for (name, id) in roles {
+                let Some(id) = id else { continue };
+                let field = format!("modes[{m}].{name}");
+                if let Some(other) = role.insert(id, field.clone()) {
+                    return Err(FieldError::new(
+                        field,
+                        format!(
+                            "output node {id} is already `{other}`: each mode has output nodes of its own"
+                        ),
+                    ));
+                }
+            }
+        }
+        if self.arbitration == mmevo_systems::Arbitration::Multitask && self.modes.len() != 2 {
+            return Err(FieldError::new(
+                "modes",
+                format!(
+                    "{} modes under multitask arbitration: it has one mode per task (Fight = 0, Flight = 1), so exactly 2",
+                    self.modes.len()
+                ),
+            ));
+        }
         self.to_desc().compile(n_inputs).map(|_| ())
     }
 

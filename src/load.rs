@@ -72,6 +72,8 @@ pub fn parse_ron<T: DeserializeOwned>(path: &Path, text: &str) -> Result<T, User
             e.code
         ))
     };
+    // A byte-order mark (some editors write one) is not part of the text.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let opts = ron::Options::default().with_recursion_limit(64);
     let mut de = ron::Deserializer::from_str_with_options(text, &opts).map_err(at)?;
     let value = match serde_path_to_error::deserialize(&mut de) {

@@ -357,3 +357,28 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
     }
     out
 }
+
+#[test]
+fn a_byte_order_mark_before_a_configuration_is_ignored() {
+    let dir = std::env::temp_dir().join(format!("mmevo-hostile-bom-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("bom.ron");
+    std::fs::write(
+        &cfg,
+        "\u{feff}(name: \"bom\", seed: 1, generations: 0, population: 8, teams: homogeneous, \
+         evaluations: 1, selection: nsga2, tasks: [fight], levels: [0.0, 1.0], \
+         battle: (steps: 20))",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let (code, err) = mmevo(&[
+        "run",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
