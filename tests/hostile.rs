@@ -133,18 +133,33 @@ fn count_flags_beyond_their_bounds_are_usage_errors_naming_the_flag() {
     }
 }
 
-/// A stopped run of a tiny configuration, ready to resume.
-fn stopped_run(name: &str) -> PathBuf {
+/// A fresh, empty scratch folder for one test.
+fn fresh_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("mmevo-hostile-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let cfg = dir.with_extension("ron");
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Writes a tiny configuration (a population of 8, episodes of `steps` steps) at `path`, after
+/// `prefix`.
+fn tiny_config(path: &Path, prefix: &str, generations: u32, steps: u32) {
     std::fs::write(
-        &cfg,
-        "(name: \"tiny\", seed: 1, generations: 5, population: 8, teams: homogeneous, \
-         evaluations: 1, selection: nsga2, tasks: [fight], levels: [0.0, 1.0], \
-         battle: (steps: 30))",
+        path,
+        format!(
+            "{prefix}(name: \"tiny\", seed: 1, generations: {generations}, population: 8, \
+             teams: homogeneous, evaluations: 1, selection: nsga2, tasks: [fight], \
+             levels: [0.0, 1.0], battle: (steps: {steps}))"
+        ),
     )
     .unwrap();
+}
+
+/// A stopped run of a tiny configuration, ready to resume.
+fn stopped_run(name: &str) -> PathBuf {
+    let dir = fresh_dir(name).join("run");
+    let cfg = dir.with_extension("ron");
+    tiny_config(&cfg, "", 5, 30);
     let (code, err) = mmevo(&[
         "run",
         cfg.to_str().unwrap(),
@@ -252,17 +267,9 @@ fn a_checkpoint_edited_by_hand_with_a_valid_checksum_is_refused_naming_the_field
 
 #[test]
 fn an_experiment_index_that_cannot_be_read_is_refused_not_overwritten() {
-    let dir = std::env::temp_dir().join(format!("mmevo-hostile-index-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = fresh_dir("index");
     let cfg = dir.join("tiny.ron");
-    std::fs::write(
-        &cfg,
-        "(name: \"tiny\", seed: 1, generations: 1, population: 8, teams: homogeneous, \
-         evaluations: 1, selection: nsga2, tasks: [fight], levels: [0.0, 1.0], \
-         battle: (steps: 20))",
-    )
-    .unwrap();
+    tiny_config(&cfg, "", 1, 20);
     let out = dir.join("exp");
     std::fs::create_dir_all(&out).unwrap();
     let index = out.join("experiment.ron");
@@ -284,17 +291,9 @@ fn an_experiment_index_that_cannot_be_read_is_refused_not_overwritten() {
 
 #[test]
 fn a_report_on_run_files_with_impossible_numbers_is_refused_not_hung() {
-    let dir = std::env::temp_dir().join(format!("mmevo-hostile-report-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = fresh_dir("report");
     let cfg = dir.join("tiny.ron");
-    std::fs::write(
-        &cfg,
-        "(name: \"tiny\", seed: 1, generations: 1, population: 8, teams: homogeneous, \
-         evaluations: 1, selection: nsga2, tasks: [fight], levels: [0.0, 1.0], \
-         battle: (steps: 20))",
-    )
-    .unwrap();
+    tiny_config(&cfg, "", 1, 20);
     let out = dir.join("exp");
     let (code, err) = mmevo(&[
         "experiment",
@@ -360,17 +359,9 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
 
 #[test]
 fn a_byte_order_mark_before_a_configuration_is_ignored() {
-    let dir = std::env::temp_dir().join(format!("mmevo-hostile-bom-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = fresh_dir("bom");
     let cfg = dir.join("bom.ron");
-    std::fs::write(
-        &cfg,
-        "\u{feff}(name: \"bom\", seed: 1, generations: 0, population: 8, teams: homogeneous, \
-         evaluations: 1, selection: nsga2, tasks: [fight], levels: [0.0, 1.0], \
-         battle: (steps: 20))",
-    )
-    .unwrap();
+    tiny_config(&cfg, "\u{feff}", 0, 20);
     let out = dir.join("out");
     let (code, err) = mmevo(&[
         "run",
