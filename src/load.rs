@@ -29,8 +29,8 @@ impl UserError {
     }
 }
 
-/// Reads a text file, refusing ones that are too large or not UTF-8.
-pub fn read_text(path: &Path) -> Result<String, UserError> {
+/// Reads a file's bytes, refusing ones larger than [`MAX_FILE_BYTES`].
+pub fn read_bytes(path: &Path) -> Result<Vec<u8>, UserError> {
     let meta = std::fs::metadata(path)
         .map_err(|e| UserError::in_file(path, format!("cannot read: {e}")))?;
     if meta.len() > MAX_FILE_BYTES {
@@ -58,6 +58,12 @@ pub fn read_text(path: &Path) -> Result<String, UserError> {
             format!("more than {MAX_FILE_BYTES} bytes; at most {MAX_FILE_BYTES} are read"),
         ));
     }
+    Ok(bytes)
+}
+
+/// Reads a text file, refusing ones that are too large or not UTF-8.
+pub fn read_text(path: &Path) -> Result<String, UserError> {
+    let bytes = read_bytes(path)?;
     String::from_utf8(bytes).map_err(|e| UserError::in_file(path, format!("not UTF-8 text: {e}")))
 }
 

@@ -59,8 +59,7 @@ pub fn write_checkpoint(dir: &Path, cp: &Checkpoint) -> std::io::Result<()> {
 /// Reads a checkpoint, refusing a corrupt or truncated one.
 pub fn read_checkpoint(dir: &Path) -> Result<Checkpoint, UserError> {
     let path = dir.join(CHECKPOINT_FILE);
-    let bytes = std::fs::read(&path)
-        .map_err(|e| UserError::in_file(&path, format!("cannot read the checkpoint: {e}")))?;
+    let bytes = crate::load::read_bytes(&path)?;
     let corrupt = |why: &str| {
         UserError::in_file(
             &path,
