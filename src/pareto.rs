@@ -17,7 +17,7 @@ pub fn annotate(
         .lines()
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty());
-    let (_, header) = lines.next().ok_or_else(|| {
+    let (h, header) = lines.next().ok_or_else(|| {
         UserError(format!(
             "{name}: empty file: expected a header of objective names"
         ))
@@ -25,7 +25,25 @@ pub fn annotate(
     let names: Vec<&str> = header.split(',').map(str::trim).collect();
     if names.iter().any(|n| n.is_empty()) {
         return Err(UserError(format!(
-            "{name}:1: an objective name in the header is empty"
+            "{name}:{}: an objective name in the header is empty",
+            h + 1
+        )));
+    }
+    if names.iter().all(|n| n.parse::<f64>().is_ok()) {
+        return Err(UserError(format!(
+            "{name}:{}: the header holds numbers, not objective names: the first line names the objectives (for example `damage,time`)",
+            h + 1
+        )));
+    }
+    if let Some((j, n)) = names
+        .iter()
+        .enumerate()
+        .find(|(j, n)| names[..*j].contains(n))
+    {
+        return Err(UserError(format!(
+            "{name}:{}: column {}: objective `{n}` is named twice in the header",
+            h + 1,
+            j + 1
         )));
     }
     let m = names.len();

@@ -70,3 +70,20 @@ fn pareto_rejects_bad_csv_naming_the_line_and_column() {
     assert_eq!(code, 2);
     assert!(err.contains("empty"), "{err}");
 }
+
+#[test]
+fn pareto_rejects_a_header_of_numbers_or_a_name_given_twice() {
+    let (code, _, err) = pareto("1,2\n2,1\n", &[]);
+    assert_eq!(code, 2);
+    assert!(err.contains(":1:") && err.contains("header"), "{err}");
+    let (code, _, err) = pareto("\n\n1.5,-2\n2,1\n", &[]);
+    assert_eq!(code, 2);
+    assert!(err.contains(":3:") && err.contains("header"), "{err}");
+    let (code, _, err) = pareto("a,b,a\n1,2,3\n", &[]);
+    assert_eq!(code, 2);
+    assert!(err.contains("`a`") && err.contains("twice"), "{err}");
+    // A header with a numeric-looking name beside real ones is still a header.
+    let (code, out, err) = pareto("a,2\n1,2\n", &[]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.starts_with("a,2,rank"), "{out}");
+}
