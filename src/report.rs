@@ -990,9 +990,10 @@ fn fmt_p(p: f64) -> String {
     }
 }
 
-/// Text safe inside a Markdown table cell.
+/// Text for a Markdown table cell: its `|` escaped, line breaks (which would end the row) as
+/// spaces.
 fn md(text: &str) -> String {
-    text.replace('|', "\\|")
+    text.replace('|', "\\|").replace(['\r', '\n'], " ")
 }
 
 fn cells(t: &stats::Table2x2, row: usize) -> String {
@@ -1222,4 +1223,13 @@ pub fn write_report(an: &Analysis, out: &Path) -> Result<ReportFiles, UserError>
         markdown: md,
         figures,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn table_cells_escape_bars_and_cannot_break_a_row() {
+        assert_eq!(super::md("a|b\nc\r\nd"), "a\\|b c  d");
+        assert_eq!(super::md("plain"), "plain");
+    }
 }
