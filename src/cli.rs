@@ -206,14 +206,15 @@ pub struct BenchArgs {
     /// Worker threads (0: one per core; at most 1024).
     #[arg(long, default_value_t = 0, value_parser = at_most::<1024>)]
     pub threads: usize,
-    /// Hidden nodes per random network.
-    #[arg(long, default_value_t = 8)]
+    /// Hidden nodes per random network (at most 99,960: a network has at most 100,000 nodes,
+    /// 38 inputs and 2 outputs among them).
+    #[arg(long, default_value_t = 8, value_parser = at_most::<99_960>)]
     pub hidden: usize,
-    /// Links per random network.
-    #[arg(long, default_value_t = 60)]
+    /// Links per random network (at most 1,000,000).
+    #[arg(long, default_value_t = 60, value_parser = at_most::<1_000_000>)]
     pub links: usize,
-    /// Recurrent links among them.
-    #[arg(long, default_value_t = 10)]
+    /// Recurrent links among them (at most --links).
+    #[arg(long, default_value_t = 10, value_parser = at_most::<1_000_000>)]
     pub recurrent: usize,
     /// Distinct random networks, shared round-robin by the episodes (0: one per episode, the
     /// memory-bound worst case). The default, 104, is what one generation holds (mu + lambda).
@@ -492,10 +493,10 @@ fn bench_generation(path: &Path, a: &BenchArgs) -> Result<(), UserError> {
     let t = std::time::Instant::now();
     let outcome = crate::run::start(&cfg, &dir, &opts);
     let total = t.elapsed().as_secs_f64();
-    let timing = std::fs::read_to_string(dir.join(crate::run::TIMING_FILE));
+    let timing = crate::load::read_text(&dir.join(crate::run::TIMING_FILE));
     let _ = std::fs::remove_dir_all(&dir);
     outcome?;
-    let timing = timing.map_err(|e| UserError(format!("cannot read the timings: {e}")))?;
+    let timing = timing?;
     // Generation 0 (the first evaluation) is left out: it is not a generation of evolution.
     // Wall time is the whole run's less generation 0, so records and checkpoints count.
     let (mut first, mut sim, mut n) = (0.0f64, 0.0f64, 0u32);

@@ -127,7 +127,7 @@ fn stem_of(path: &Path) -> Result<String, UserError> {
 
 /// Reads `summary.json`'s success flag and generation count.
 pub fn read_summary_brief(dir: &Path) -> Option<(bool, u32)> {
-    let text = std::fs::read_to_string(dir.join(run::SUMMARY_FILE)).ok()?;
+    let text = crate::load::read_text(&dir.join(run::SUMMARY_FILE)).ok()?;
     let v: serde_json::Value = serde_json::from_str(&text).ok()?;
     Some((
         v.get("success")?.as_bool()?,
@@ -288,7 +288,7 @@ pub fn seed_of(rel: &str) -> Option<u64> {
 
 /// The last generation recorded in a run folder (for the progress display).
 fn last_generation(dir: &Path) -> Option<u64> {
-    let text = std::fs::read(dir.join(run::GENERATIONS_FILE)).ok()?;
+    let text = crate::load::read_bytes(&dir.join(run::GENERATIONS_FILE)).ok()?;
     let rows = text.iter().filter(|&&b| b == b'\n').count() as u64;
     rows.checked_sub(2)
 }

@@ -33,6 +33,19 @@ impl UserError {
 pub fn read_bytes(path: &Path) -> Result<Vec<u8>, UserError> {
     let meta = std::fs::metadata(path)
         .map_err(|e| UserError::in_file(path, format!("cannot read: {e}")))?;
+    // A pipe with no writer would block the read for ever, and a device may never end: only
+    // regular files are read (a symbolic link counts as what it points to).
+    if !meta.is_file() {
+        let what = if meta.is_dir() {
+            "a folder"
+        } else {
+            "not a regular file (a pipe, socket or device)"
+        };
+        return Err(UserError::in_file(
+            path,
+            format!("cannot read: {what}; give the path of a file"),
+        ));
+    }
     if meta.len() > MAX_FILE_BYTES {
         return Err(UserError::in_file(
             path,
@@ -42,8 +55,8 @@ pub fn read_bytes(path: &Path) -> Result<Vec<u8>, UserError> {
             ),
         ));
     }
-    // The length above is 0 for devices and pipes (`/dev/zero`, `<(...)`): the read itself
-    // stops one byte past the limit, so no input can fill the memory.
+    // The file may grow between the check above and the read: the read itself stops one byte
+    // past the limit, so no input can fill the memory.
     let file = std::fs::File::open(path)
         .map_err(|e| UserError::in_file(path, format!("cannot read: {e}")))?;
     let mut bytes = Vec::new();

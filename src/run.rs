@@ -35,16 +35,69 @@ pub struct Checkpoint {
     /// Bytes of `goals.csv` that belong to the checkpointed generations (0: none recorded).
     #[serde(default)]
     pub goals_len: u64,
+    /// FNV-1a of those `generations.csv` and `goals.csv` bytes, so a resumed run refuses
+    /// record files that were replaced or damaged without changing their length. Absent in
+    /// checkpoints written before it existed: those files are then taken as they are.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub generations_fnv: Option<u64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub goals_fnv: Option<u64>,
 }
+
+/// The running checksums of the record files the checkpoint covers ([`Checkpoint`]): updated
+/// with every row appended, so no file is read again to checkpoint it.
+#[derive(Clone, Copy, Debug)]
+struct Ledger {
+    generations: u64,
+    goals: u64,
+}
+
+/// The FNV-1a offset basis: the checksum of no bytes.
+const FNV_START: u64 = 0xcbf2_9ce4_8422_2325;
 
 /// FNV-1a, 64 bits: the checkpoint's checksum.
 pub fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    fnv1a_extend(FNV_START, bytes)
+}
+
+/// FNV-1a of bytes that follow bytes whose checksum is `h`.
+fn fnv1a_extend(mut h: u64, bytes: &[u8]) -> u64 {
     for &b in bytes {
         h ^= b as u64;
         h = h.wrapping_mul(0x0100_0000_01b3);
     }
     h
+}
+
+/// The checksum of the first `len` bytes of a record file, checked against the one the
+/// checkpoint recorded (if it recorded one). A file shorter than `len`, or whose bytes differ,
+/// was damaged or replaced after the checkpoint.
+fn check_prefix(path: &Path, len: u64, recorded: Option<u64>) -> Result<u64, UserError> {
+    let damaged = |why: &str| {
+        UserError::in_file(
+            path,
+            format!("{why} than the checkpoint records: the run folder was damaged"),
+        )
+    };
+    let bytes = if len == 0 {
+        Vec::new()
+    } else {
+        crate::load::read_bytes(path)?
+    };
+    if (bytes.len() as u64) < len {
+        return Err(damaged("shorter"));
+    }
+    let h = fnv1a(&bytes[..len as usize]);
+    if recorded.is_some_and(|r| r != h) {
+        return Err(UserError::in_file(
+            path,
+            format!(
+                "its first {len} bytes are not the ones the checkpoint recorded (checksum \
+                 mismatch): the file was edited or replaced, so the run cannot be resumed"
+            ),
+        ));
+    }
+    Ok(h)
 }
 
 /// Writes a checkpoint: a first line with a magic word and the body's checksum, then the body.
@@ -181,12 +234,11 @@ fn truncate_to(path: &Path, len: u64) -> std::io::Result<()> {
 
 /// Keeps the header of `timing.csv` and its rows up to generation `generation`, dropping rows
 /// of generations after the checkpoint and any torn last line. A missing file is left missing.
-fn truncate_timing(path: &Path, generation: u32) -> std::io::Result<()> {
-    let bytes = match std::fs::read(path) {
-        Ok(b) => b,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
-        Err(e) => return Err(e),
-    };
+fn truncate_timing(path: &Path, generation: u32) -> Result<(), UserError> {
+    if !path.exists() {
+        return Ok(());
+    }
+    let bytes = crate::load::read_bytes(path)?;
     let mut keep = 0;
     for (i, line) in bytes.split_inclusive(|&b| b == b'\n').enumerate() {
         let complete = line.ends_with(b"\n");
@@ -202,7 +254,7 @@ fn truncate_timing(path: &Path, generation: u32) -> std::io::Result<()> {
         keep += line.len();
     }
     if keep < bytes.len() {
-        truncate_to(path, keep as u64)?;
+        truncate_to(path, keep as u64).map_err(|e| io_err(path, e))?;
     }
     Ok(())
 }
@@ -276,7 +328,8 @@ pub fn start(cfg: &RunConfig, dir: &Path, opts: &RunOptions) -> Result<RunOutcom
     let cfg_path = dir.join(CONFIG_FILE);
     write_atomic(&cfg_path, cfg.to_ron().as_bytes()).map_err(|e| io_err(&cfg_path, e))?;
     let gen_path = dir.join(GENERATIONS_FILE);
-    write_atomic(&gen_path, csv_header(cfg).as_bytes()).map_err(|e| io_err(&gen_path, e))?;
+    let header = csv_header(cfg);
+    write_atomic(&gen_path, header.as_bytes()).map_err(|e| io_err(&gen_path, e))?;
     let timing_path = dir.join(TIMING_FILE);
     write_atomic(
         &timing_path,
@@ -285,11 +338,23 @@ pub fn start(cfg: &RunConfig, dir: &Path, opts: &RunOptions) -> Result<RunOutcom
     .map_err(|e| io_err(&timing_path, e))?;
     let goals_path = dir.join(GOALS_FILE);
     write_atomic(&goals_path, GOALS_HEADER.as_bytes()).map_err(|e| io_err(&goals_path, e))?;
+    let mut ledger = Ledger {
+        generations: fnv1a(header.as_bytes()),
+        goals: fnv1a(GOALS_HEADER.as_bytes()),
+    };
     let t = Instant::now();
     let (state, rep) =
         RunState::initial(cfg, opts.execution()).map_err(|e| UserError(e.to_string()))?;
-    record(cfg, dir, &state, &rep, 0, t.elapsed().as_secs_f64())?;
-    drive(cfg, dir, state, opts)
+    record(
+        cfg,
+        dir,
+        &state,
+        &rep,
+        0,
+        t.elapsed().as_secs_f64(),
+        &mut ledger,
+    )?;
+    drive(cfg, dir, state, opts, ledger)
 }
 
 /// Continues a stopped run from its checkpoint. A run stopped before its first checkpoint (in
@@ -312,28 +377,35 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
     })?;
     let gen_path = dir.join(GENERATIONS_FILE);
     let timing_path = dir.join(TIMING_FILE);
-    if file_len(&gen_path) < cp.generations_len {
-        return Err(UserError::in_file(
-            &gen_path,
-            "shorter than the checkpoint records: the run folder was damaged",
-        ));
-    }
-    truncate_to(&gen_path, cp.generations_len).map_err(|e| io_err(&gen_path, e))?;
-    truncate_timing(&timing_path, cp.state.generation).map_err(|e| io_err(&timing_path, e))?;
+    // Every file is checked before any is cut back.
+    let generations = check_prefix(&gen_path, cp.generations_len, cp.generations_fnv)?;
     let goals_path = dir.join(GOALS_FILE);
-    if !goals_path.exists() {
+    let goals = if !goals_path.exists() {
         // A run from before goals.csv existed.
-        write_atomic(&goals_path, GOALS_HEADER.as_bytes()).map_err(|e| io_err(&goals_path, e))?;
+        None
     } else if cp.goals_len > 0 {
-        if file_len(&goals_path) < cp.goals_len {
-            return Err(UserError::in_file(
-                &goals_path,
-                "shorter than the checkpoint records: the run folder was damaged",
-            ));
+        Some(check_prefix(&goals_path, cp.goals_len, cp.goals_fnv)?)
+    } else {
+        // A checkpoint from before goals.csv's length was recorded: the file as it is.
+        Some(fnv1a(&crate::load::read_bytes(&goals_path)?))
+    };
+    truncate_to(&gen_path, cp.generations_len).map_err(|e| io_err(&gen_path, e))?;
+    truncate_timing(&timing_path, cp.state.generation)?;
+    let goals = match goals {
+        Some(h) => {
+            if cp.goals_len > 0 {
+                truncate_to(&goals_path, cp.goals_len).map_err(|e| io_err(&goals_path, e))?;
+            }
+            h
         }
-        truncate_to(&goals_path, cp.goals_len).map_err(|e| io_err(&goals_path, e))?;
-    }
-    drive(&cfg, dir, cp.state, opts)
+        None => {
+            write_atomic(&goals_path, GOALS_HEADER.as_bytes())
+                .map_err(|e| io_err(&goals_path, e))?;
+            fnv1a(GOALS_HEADER.as_bytes())
+        }
+    };
+    let ledger = Ledger { generations, goals };
+    drive(&cfg, dir, cp.state, opts, ledger)
 }
 
 /// Appends the generation's rows, then checkpoints.
@@ -344,9 +416,12 @@ fn record(
     rep: &GenerationReport,
     level: usize,
     secs: f64,
+    ledger: &mut Ledger,
 ) -> Result<(), UserError> {
     let gen_path = dir.join(GENERATIONS_FILE);
-    append(&gen_path, &csv_row(cfg, st, rep, level)).map_err(|e| io_err(&gen_path, e))?;
+    let row = csv_row(cfg, st, rep, level);
+    append(&gen_path, &row).map_err(|e| io_err(&gen_path, e))?;
+    ledger.generations = fnv1a_extend(ledger.generations, row.as_bytes());
     let timing_path = dir.join(TIMING_FILE);
     let peak_kb = crate::cli::peak_memory_bytes().map_or(0, |b| b / 1024);
     append(
@@ -369,11 +444,14 @@ fn record(
             );
         }
         append(&goals_path, &rows).map_err(|e| io_err(&goals_path, e))?;
+        ledger.goals = fnv1a_extend(ledger.goals, rows.as_bytes());
     }
     let cp = Checkpoint {
         state: st.clone(),
         generations_len: file_len(&gen_path),
         goals_len: file_len(&goals_path),
+        generations_fnv: Some(ledger.generations),
+        goals_fnv: Some(ledger.goals),
     };
     write_checkpoint(dir, &cp).map_err(|e| io_err(&dir.join(CHECKPOINT_FILE), e))
 }
@@ -416,6 +494,7 @@ fn drive(
     dir: &Path,
     mut st: RunState,
     opts: &RunOptions,
+    mut ledger: Ledger,
 ) -> Result<RunOutcome, UserError> {
     let pb = progress_bar(cfg, &st, opts.progress);
     let mut session = 0;
@@ -437,7 +516,7 @@ fn drive(
             .step(cfg, opts.execution())
             .map_err(|e| UserError(e.to_string()))?;
         let secs = t.elapsed().as_secs_f64();
-        record(cfg, dir, &st, &rep, level, secs)?;
+        record(cfg, dir, &st, &rep, level, secs, &mut ledger)?;
         session += 1;
         pb.set_position(st.generation as u64);
         pb.set_message(progress_message(

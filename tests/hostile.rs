@@ -97,20 +97,75 @@ fn a_genome_of_millions_of_nodes_is_refused() {
 
 #[cfg(unix)]
 #[test]
-fn an_endless_device_is_read_no_further_than_the_file_limit() {
-    // `/dev/zero` has no length to check first: the read itself must stop.
+fn an_endless_device_is_refused_as_not_a_regular_file() {
+    // `/dev/zero` never ends: it is refused before any read.
     for kind in ["config", "genome"] {
         let (code, err) = check(kind, Path::new("/dev/zero"));
         assert_eq!(code, 2, "{kind}: {err}");
         assert!(
-            err.contains("/dev/zero") && err.contains("at most"),
+            err.contains("/dev/zero") && err.contains("not a regular file"),
             "{kind}: {err}"
         );
     }
 }
 
+#[cfg(unix)]
+#[test]
+fn a_pipe_with_no_writer_is_refused_at_once_instead_of_blocking() {
+    let dir = fresh_dir("fifo");
+    let fifo = dir.join("config.ron");
+    let made = Command::new("mkfifo").arg(&fifo).status();
+    if !made.is_ok_and(|s| s.success()) {
+        eprintln!("no mkfifo on this machine: nothing to test");
+        return;
+    }
+    for kind in ["config", "genome"] {
+        let f = fifo.to_str().unwrap();
+        let args: Vec<&str> = match kind {
+            "config" => vec!["run", f, "--out", "/nonexistent/x", "--quiet"],
+            _ => vec!["episode", "--genome", f],
+        };
+        let mut child = Command::new(env!("CARGO_BIN_EXE_mmevo"))
+            .args(&args)
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let t = std::time::Instant::now();
+        let status = loop {
+            if let Some(s) = child.try_wait().unwrap() {
+                break s;
+            }
+            if t.elapsed().as_secs() > 30 {
+                let _ = child.kill();
+                panic!("{kind}: mmevo blocked on a pipe with no writer");
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        };
+        let mut err = String::new();
+        std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+        assert_eq!(status.code(), Some(2), "{kind}: {err}");
+        assert!(err.contains("not a regular file"), "{kind}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_folder_given_as_a_file_is_refused_naming_it() {
+    let dir = fresh_dir("folder");
+    let (code, err) = check("config", &dir);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("a folder"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn count_flags_beyond_their_bounds_are_usage_errors_naming_the_flag() {
+    // The bounds of the bench's network flags are the networks' own limits.
+    assert_eq!(
+        99_960 + mmevo_systems::N_INPUTS + 2,
+        mmevo_systems::MAX_NODES
+    );
+    assert_eq!(1_000_000, mmevo_systems::MAX_LINKS);
     for (args, flag) in [
         (vec!["bench", "--threads", "100000"], "--threads"),
         (
@@ -125,6 +180,9 @@ fn count_flags_beyond_their_bounds_are_usage_errors_naming_the_flag() {
             "--runs",
         ),
         (vec!["run", "x.ron", "--threads", "5000"], "--threads"),
+        (vec!["bench", "--links", "10000000"], "--links"),
+        (vec!["bench", "--hidden", "100000"], "--hidden"),
+        (vec!["bench", "--recurrent", "99999999"], "--recurrent"),
     ] {
         let (code, err) = mmevo(&args);
         assert_eq!(code, 2, "{args:?}: {err}");
@@ -262,6 +320,33 @@ fn a_checkpoint_edited_by_hand_with_a_valid_checksum_is_refused_naming_the_field
         assert!(!err.contains("panicked"), "{field}: {err}");
         assert!(err.contains(field), "{field}: {err}");
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_record_file_replaced_by_other_bytes_of_its_length_is_refused_on_resume() {
+    let dir = stopped_run("replaced-records");
+    for file in ["generations.csv", "goals.csv"] {
+        let path = dir.join(file);
+        let original = std::fs::read(&path).unwrap();
+        // The same length, one byte changed: only the checksum can tell.
+        let mut edited = original.clone();
+        let last = edited.len() - 2;
+        edited[last] = if edited[last] == b'7' { b'8' } else { b'7' };
+        std::fs::write(&path, &edited).unwrap();
+        let (code, err) = resume(&dir);
+        assert_eq!(code, 2, "{file}: {err}");
+        assert!(!err.contains("panicked"), "{file}: {err}");
+        assert!(
+            err.contains(file) && err.contains("checksum mismatch"),
+            "{file}: {err}"
+        );
+        // Nothing was cut or written: the edited file is still there as it was.
+        assert_eq!(std::fs::read(&path).unwrap(), edited, "{file}");
+        std::fs::write(&path, &original).unwrap();
+    }
+    let (code, err) = resume(&dir);
+    assert_eq!(code, 0, "the untouched run resumes: {err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
