@@ -13,6 +13,37 @@ use rand::SeedableRng;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+/// `println!` to standard output, but a failed write is an error ([`stdout_failed`]) instead of
+/// a panic: `mmevo inspect g.ron --dot | head -1` or `> /dev/full` must not crash.
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout(), $($t)*).map_err(stdout_failed)?
+    }};
+}
+
+/// `print!` to standard output, reporting a failed write like [`outln!`].
+macro_rules! out {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        write!(std::io::stdout(), $($t)*).map_err(stdout_failed)?
+    }};
+}
+
+/// What a failed write to standard output becomes. A closed pipe (the reader has all it
+/// wanted, as with `| head`) ends the command quietly; any other failure (a full disk) is an
+/// error that says so.
+fn stdout_failed(e: std::io::Error) -> UserError {
+    if e.kind() == std::io::ErrorKind::BrokenPipe {
+        UserError(CLOSED_PIPE.to_string())
+    } else {
+        UserError(format!("cannot write to standard output: {e}"))
+    }
+}
+
+/// The message of [`stdout_failed`] for a closed pipe: never printed.
+const CLOSED_PIPE: &str = "\0standard output was closed";
+
 #[derive(Parser, Debug)]
 #[command(
     name = "mmevo",
@@ -125,7 +156,8 @@ pub struct RunArgs {
     /// Continue the stopped run in this folder.
     #[arg(long, value_name = "DIR")]
     pub resume: Option<PathBuf>,
-    /// Episodes per world (default 4096); changes no result, only speed and memory.
+    /// Episodes per world (0: the engine's default, 256); changes no result, only speed and
+    /// memory.
     #[arg(long, default_value_t = 0, value_name = "N")]
     pub world_episodes: usize,
     /// Stop after this many generations of this session, leaving a resumable run.
@@ -188,11 +220,19 @@ pub struct BenchArgs {
     /// Instead of the world alone, time whole generations of this run configuration: how much
     /// of a generation's wall time is simulation and how much everything else (mutation,
     /// compilation, building the world, selection, records, checkpoint).
-    #[arg(long, value_name = "CONFIG")]
+    /// (The world's flags do not apply to it and are refused with it.)
+    #[arg(
+        long,
+        value_name = "CONFIG",
+        conflicts_with_all = [
+            "episodes", "steps", "task", "level", "hidden", "links", "recurrent", "networks",
+            "world_episodes", "seed", "path", "repeat",
+        ]
+    )]
     pub generation: Option<PathBuf>,
-    /// With --generation: generations to time (after generation 0).
-    #[arg(long, default_value_t = 20, requires = "generation")]
-    pub generations: u32,
+    /// With --generation: generations to time (after generation 0), 1 to 100,000.
+    #[arg(long, default_value_t = 20, requires = "generation", value_parser = at_most::<100_000>)]
+    pub generations: usize,
     /// Episodes in the batch (at most 1,000,000: about 2.5 KB each, networks aside).
     #[arg(long, default_value_t = 10_000, value_parser = at_most::<1_000_000>)]
     pub episodes: usize,
@@ -273,8 +313,11 @@ pub fn main() -> i32 {
     };
     match result {
         Ok(()) => 0,
+        Err(e) if e.0 == CLOSED_PIPE => 0,
         Err(e) => {
-            eprintln!("error: {e}");
+            // Standard error may be closed or full too: the exit code still says it failed.
+            use std::io::Write as _;
+            let _ = writeln!(std::io::stderr(), "error: {e}");
             2
         }
     }
@@ -351,7 +394,7 @@ fn print_outcome(o: &crate::run::RunOutcome) -> Result<(), UserError> {
     let cfg = RunConfig::load(&o.dir.join(crate::run::CONFIG_FILE))?;
     let st = &o.state;
     if !o.finished {
-        println!(
+        outln!(
             "stopped after generation {} in {}; continue with `mmevo run --resume {}`",
             st.generation,
             o.dir.display(),
@@ -359,7 +402,7 @@ fn print_outcome(o: &crate::run::RunOutcome) -> Result<(), UserError> {
         );
         return Ok(());
     }
-    println!(
+    outln!(
         "{}: {} after {} generations ({} episodes) in {}",
         if cfg.name.is_empty() {
             "run"
@@ -377,12 +420,12 @@ fn print_outcome(o: &crate::run::RunOutcome) -> Result<(), UserError> {
     );
     for (speed, b) in cfg.levels.iter().zip(&st.goals.beaten_at) {
         match b {
-            Some(g) => println!("  speed {speed:<5} beaten at generation {g}"),
-            None => println!("  speed {speed:<5} not beaten"),
+            Some(g) => outln!("  speed {speed:<5} beaten at generation {g}"),
+            None => outln!("  speed {speed:<5} not beaten"),
         }
     }
     if st.goals.raises > 0 {
-        println!(
+        outln!(
             "  goals raised {} times after the last level (open-ended TUG)",
             st.goals.raises
         );
@@ -393,9 +436,11 @@ fn print_outcome(o: &crate::run::RunOutcome) -> Result<(), UserError> {
         .zip(&st.goals.means)
         .zip(&st.goals.goals)
     {
-        println!(
+        outln!(
             "  {:<20} parents' mean {:>9.3}   (goal {})",
-            o.name, x, goal
+            o.name,
+            x,
+            goal
         );
     }
     Ok(())
@@ -404,7 +449,7 @@ fn print_outcome(o: &crate::run::RunOutcome) -> Result<(), UserError> {
 fn pareto(a: ParetoArgs) -> Result<(), UserError> {
     let text = crate::load::read_text(&a.file)?;
     let out = crate::pareto::annotate(&a.file.display().to_string(), &text, a.minimize, a.select)?;
-    print!("{out}");
+    out!("{out}");
     Ok(())
 }
 
@@ -449,7 +494,7 @@ fn episode(a: EpisodeArgs) -> Result<(), UserError> {
     let (mut outs, _) = run_batch(&cfg, Arc::new(vec![net]), &[spec], false)
         .map_err(|e| UserError(e.to_string()))?;
     let out = outs.pop().expect("one outcome");
-    println!(
+    outln!(
         "task {}  level {}  seed {}  steps {}  end {}",
         a.trial.task.name(),
         a.trial.level,
@@ -458,14 +503,14 @@ fn episode(a: EpisodeArgs) -> Result<(), UserError> {
         out.end.name()
     );
     for (spec, v) in a.trial.task.objectives(&cfg).iter().zip(&out.objectives) {
-        println!("  {:<20} {:>9.3}   (goal {})", spec.name, v, spec.goal);
+        outln!("  {:<20} {:>9.3}   (goal {})", spec.name, v, spec.goal);
     }
     if let (Some(path), Some(trace)) = (&a.trace, &out.trace) {
         let json = serde_json::to_vec(trace)
             .map_err(|e| UserError(format!("cannot encode the trace: {e}")))?;
         write_atomic(path, &json)
             .map_err(|e| UserError::in_file(path, format!("cannot write: {e}")))?;
-        println!("trace: {} ({} frames)", path.display(), trace.frames.len());
+        outln!("trace: {} ({} frames)", path.display(), trace.frames.len());
     }
     Ok(())
 }
@@ -480,6 +525,11 @@ pub fn peak_memory_bytes() -> Option<u64> {
 
 /// `bench --generation`: a real run in a scratch folder, timed generation by generation.
 fn bench_generation(path: &Path, a: &BenchArgs) -> Result<(), UserError> {
+    if a.generations == 0 {
+        return Err(UserError(
+            "--generations: must be at least 1 (generations to time)".into(),
+        ));
+    }
     let mut cfg = RunConfig::load(path)?;
     cfg.generations = u32::MAX;
     let threads = init_threads(a.threads);
@@ -487,7 +537,7 @@ fn bench_generation(path: &Path, a: &BenchArgs) -> Result<(), UserError> {
     let _ = std::fs::remove_dir_all(&dir);
     let opts = RunOptions {
         parallel: threads > 1,
-        stop_after: Some(a.generations),
+        stop_after: Some(a.generations as u32),
         ..RunOptions::default()
     };
     let t = std::time::Instant::now();
@@ -528,13 +578,13 @@ fn bench_generation(path: &Path, a: &BenchArgs) -> Result<(), UserError> {
             "other_seconds_per_generation": other / n.max(1) as f64,
             "other_share": share,
         });
-        println!("{obj}");
+        outln!("{obj}");
     } else {
-        println!("config          {}", path.display());
-        println!("generations     {n} (after generation 0), threads {threads}");
-        println!("per generation  {:.4} s wall", wall / n.max(1) as f64);
-        println!("  simulation    {:.4} s", sim / n.max(1) as f64);
-        println!(
+        outln!("config          {}", path.display());
+        outln!("generations     {n} (after generation 0), threads {threads}");
+        outln!("per generation  {:.4} s wall", wall / n.max(1) as f64);
+        outln!("  simulation    {:.4} s", sim / n.max(1) as f64);
+        outln!(
             "  everything else (mutation, compilation, world building, selection, records, checkpoint) {:.4} s = {:.1}%",
             other / n.max(1) as f64,
             100.0 * share
@@ -549,6 +599,12 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
     }
     if a.episodes == 0 {
         return Err(UserError("--episodes: must be at least 1".into()));
+    }
+    if a.recurrent > a.links {
+        return Err(UserError(format!(
+            "--recurrent: {} recurrent links, but the networks have --links {}: at most that many",
+            a.recurrent, a.links
+        )));
     }
     mmevo_systems::check_level_speed(a.level)
         .map_err(|e| UserError(format!("--level: {}", e.message)))?;
@@ -653,17 +709,17 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
             "path": path.name(),
             "runs_monster_steps_per_s": rates,
         });
-        println!("{obj}");
+        outln!("{obj}");
     } else {
-        println!("episodes        {}", stats.episodes);
-        println!("steps           {}", stats.steps);
-        println!("monster-steps   {}", stats.monster_steps);
-        println!("threads         {threads}");
-        println!("build           {:.3} s", stats.build_seconds);
-        println!("run             {:.3} s", stats.run_seconds);
-        println!("path            {}", path.name());
+        outln!("episodes        {}", stats.episodes);
+        outln!("steps           {}", stats.steps);
+        outln!("monster-steps   {}", stats.monster_steps);
+        outln!("threads         {threads}");
+        outln!("build           {:.3} s", stats.build_seconds);
+        outln!("run             {:.3} s", stats.run_seconds);
+        outln!("path            {}", path.name());
         if runs.len() > 1 {
-            println!(
+            outln!(
                 "throughput      {:.3} million monster-steps/s (median of {} runs; {:.3} to {:.3})",
                 rate / 1e6,
                 runs.len(),
@@ -671,24 +727,24 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
                 fastest / 1e6
             );
         } else {
-            println!("throughput      {:.3} million monster-steps/s", rate / 1e6);
+            outln!("throughput      {:.3} million monster-steps/s", rate / 1e6);
         }
         if let Some(p) = peak {
-            println!("peak memory     {:.1} MiB", p as f64 / (1024.0 * 1024.0));
+            outln!("peak memory     {:.1} MiB", p as f64 / (1024.0 * 1024.0));
         }
-        println!(
+        outln!(
             "per episode     {} bytes of components and table (networks aside)",
             stats.bytes_per_episode
         );
         // Thread-seconds: each world steps on one thread, and the stages of all worlds add up.
         let staged: f64 = timed.stage_seconds.iter().map(|(_, s)| s).sum();
-        println!(
+        outln!(
             "time per stage (a run with stage timers, played first: {:.3} s, {:+.1}% against the untimed run; thread-seconds, summed over worlds):",
             timed.run_seconds,
             100.0 * (timed.run_seconds / stats.run_seconds - 1.0)
         );
         for (name, s) in &timed.stage_seconds {
-            println!(
+            outln!(
                 "  {name:<16} {s:>8.3} s  {:>5.1}%",
                 100.0 * s / staged.max(1e-12)
             );
@@ -706,22 +762,27 @@ fn experiment(a: ExperimentArgs) -> Result<(), UserError> {
         progress: !a.quiet,
     };
     let o = run_experiment(&a.configs, &a.out, &opts)?;
-    println!(
+    outln!(
         "{} runs in {:.1} s with {} jobs; experiment folder {}",
         o.runs.len(),
         o.seconds,
         o.jobs,
         a.out.display()
     );
-    println!(
+    outln!(
         "  {:<24} {:>5} {:>9} {:>8} {:>8} {:>7}",
-        "condition", "runs", "successes", "skipped", "resumed", "failed"
+        "condition",
+        "runs",
+        "successes",
+        "skipped",
+        "resumed",
+        "failed"
     );
     let mut failures = Vec::new();
     for (i, c) in o.conditions.iter().enumerate() {
         let runs: Vec<_> = o.runs.iter().filter(|r| r.condition == i).collect();
         let count = |f: &dyn Fn(&RunStatus) -> bool| runs.iter().filter(|r| f(&r.status)).count();
-        println!(
+        outln!(
             "  {:<24} {:>5} {:>9} {:>8} {:>8} {:>7}",
             c.name,
             runs.len(),
@@ -743,7 +804,7 @@ fn experiment(a: ExperimentArgs) -> Result<(), UserError> {
             failures.join("\n  ")
         )));
     }
-    println!("report: mmevo report {}", a.out.display());
+    outln!("report: mmevo report {}", a.out.display());
     Ok(())
 }
 
@@ -751,9 +812,9 @@ fn report(a: ReportArgs) -> Result<(), UserError> {
     let an = crate::report::analyse(&a.dir)?;
     let out = a.out.clone().unwrap_or_else(|| a.dir.join("report"));
     let files = crate::report::write_report(&an, &out)?;
-    println!("report: {}", files.markdown.display());
+    outln!("report: {}", files.markdown.display());
     for f in &files.figures {
-        println!("  {}", f.display());
+        outln!("  {}", f.display());
     }
     Ok(())
 }
@@ -768,7 +829,7 @@ fn replay(a: ReplayArgs) -> Result<(), UserError> {
         a.trial.seed,
         &a.out,
     )?;
-    println!(
+    outln!(
         "{}: {:?} of a {} episode at speed {}, seed {} ({} steps, end {}; {})",
         path.display(),
         format,
@@ -785,10 +846,10 @@ fn replay(a: ReplayArgs) -> Result<(), UserError> {
 fn inspect(a: InspectArgs) -> Result<(), UserError> {
     let g = load_genome(&a.genome)?;
     if a.dot {
-        print!("{}", crate::inspect::dot(&g, a.all_inputs));
+        out!("{}", crate::inspect::dot(&g, a.all_inputs));
     } else {
-        println!("{}", a.genome.display());
-        print!("{}", crate::inspect::summary(&g));
+        outln!("{}", a.genome.display());
+        out!("{}", crate::inspect::summary(&g));
     }
     Ok(())
 }

@@ -21,6 +21,7 @@ pub const GENERATIONS_FILE: &str = "generations.csv";
 pub const GOALS_FILE: &str = "goals.csv";
 const GOALS_HEADER: &str = "generation,objective,old_goal,new_goal\n";
 pub const TIMING_FILE: &str = "timing.csv";
+const TIMING_HEADER: &str = "generation,seconds,peak_rss_kb,sim_seconds\n";
 pub const SUMMARY_FILE: &str = "summary.json";
 const CHECKPOINT_MAGIC: &str = "mmevo-checkpoint-v1";
 
@@ -42,6 +43,12 @@ pub struct Checkpoint {
     pub generations_fnv: Option<u64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub goals_fnv: Option<u64>,
+    /// FNV-1a of the run's resolved configuration as `config.ron` holds it, so a run resumes
+    /// only with the configuration it started with: another seed, episode length, goal or
+    /// rate would make a run that is neither the one begun nor a new one. (Absent in older
+    /// checkpoints.)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub config_fnv: Option<u64>,
 }
 
 /// The running checksums of the record files the checkpoint covers ([`Checkpoint`]): updated
@@ -50,6 +57,7 @@ pub struct Checkpoint {
 struct Ledger {
     generations: u64,
     goals: u64,
+    config: u64,
 }
 
 /// The FNV-1a offset basis: the checksum of no bytes.
@@ -236,9 +244,15 @@ fn truncate_to(path: &Path, len: u64) -> std::io::Result<()> {
 /// of generations after the checkpoint and any torn last line. A missing file is left missing.
 fn truncate_timing(path: &Path, generation: u32) -> Result<(), UserError> {
     if !path.exists() {
-        return Ok(());
+        // Deleted since: a new one, with its header (readers skip the first line).
+        return write_atomic(path, TIMING_HEADER.as_bytes()).map_err(|e| io_err(path, e));
     }
     let bytes = crate::load::read_bytes(path)?;
+    if !bytes.starts_with(TIMING_HEADER.as_bytes()) {
+        // Garbled since: the timings (machine data, not part of the run's results) start
+        // again from a new header rather than carry on under a wrong one.
+        return write_atomic(path, TIMING_HEADER.as_bytes()).map_err(|e| io_err(path, e));
+    }
     let mut keep = 0;
     for (i, line) in bytes.split_inclusive(|&b| b == b'\n').enumerate() {
         let complete = line.ends_with(b"\n");
@@ -304,7 +318,7 @@ fn remove_stale_temporaries(dir: &Path) {
     };
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
-        if name.starts_with('.') && name.contains(".tmp") {
+        if is_own_temporary(&name) {
             let _ = std::fs::remove_file(e.path());
         }
     }
@@ -314,33 +328,103 @@ fn remove_stale_temporaries(dir: &Path) {
     }
 }
 
+/// Whether `name` is a temporary file of [`write_atomic`] (`.<file>.tmp<pid>`) for one of the
+/// files a run writes; nothing else in a run folder is ever removed.
+fn is_own_temporary(name: &str) -> bool {
+    let Some(rest) = name.strip_prefix('.') else {
+        return false;
+    };
+    let Some((file, pid)) = rest.rsplit_once(".tmp") else {
+        return false;
+    };
+    let ours = [
+        CONFIG_FILE,
+        GENERATIONS_FILE,
+        GOALS_FILE,
+        TIMING_FILE,
+        SUMMARY_FILE,
+        CHECKPOINT_FILE,
+        "scores.csv",
+    ]
+    .contains(&file)
+        || (file.ends_with(".ron") && (file.starts_with("best_") || file.starts_with("parent_")));
+    ours && !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit())
+}
+
+/// The lock file of a run folder: held for as long as a process plays the run.
+const LOCK_FILE: &str = ".mmevo.lock";
+
+/// Takes the run folder's lock, so two processes never write one run at once (their rows
+/// would interleave and their temporary files collide). The lock goes with the returned file,
+/// when it is dropped or the process ends, however it ends.
+fn lock_run(dir: &Path) -> Result<std::fs::File, UserError> {
+    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+    let path = dir.join(LOCK_FILE);
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(|e| io_err(&path, e))?;
+    match file.try_lock() {
+        Ok(()) => Ok(file),
+        Err(std::fs::TryLockError::WouldBlock) => Err(UserError(format!(
+            "{}: another mmevo process is playing this run now; wait for it to end, or choose \
+             another --out",
+            dir.display()
+        ))),
+        Err(std::fs::TryLockError::Error(e)) => Err(UserError::in_file(
+            &path,
+            format!("cannot lock the run folder: {e}"),
+        )),
+    }
+}
+
 /// Starts a new run in `dir` (which must not hold one already).
 pub fn start(cfg: &RunConfig, dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
+    if dir.join(CHECKPOINT_FILE).exists() {
+        return Err(already_holds_a_run(dir));
+    }
+    let _lock = lock_run(dir)?;
+    start_locked(cfg, dir, opts)
+}
+
+fn already_holds_a_run(dir: &Path) -> UserError {
+    UserError(format!(
+        "{}: already holds a run; continue it with `mmevo run --resume {}` or choose another --out",
+        dir.display(),
+        dir.display()
+    ))
+}
+
+/// [`start`], the run folder's lock held.
+fn start_locked(cfg: &RunConfig, dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
     remove_stale_temporaries(dir);
     if dir.join(CHECKPOINT_FILE).exists() {
+        return Err(already_holds_a_run(dir));
+    }
+    if dir.join(SUMMARY_FILE).exists() {
         return Err(UserError(format!(
-            "{}: already holds a run; continue it with `mmevo run --resume {}` or choose another --out",
-            dir.display(),
+            "{}: holds a finished run ({SUMMARY_FILE}) but no {CHECKPOINT_FILE}, so it cannot be \
+             resumed, and starting again would mix two runs' files; choose another --out or \
+             remove the folder",
             dir.display()
         )));
     }
-    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
     let cfg_path = dir.join(CONFIG_FILE);
-    write_atomic(&cfg_path, cfg.to_ron().as_bytes()).map_err(|e| io_err(&cfg_path, e))?;
+    let cfg_text = cfg.to_ron();
+    write_atomic(&cfg_path, cfg_text.as_bytes()).map_err(|e| io_err(&cfg_path, e))?;
     let gen_path = dir.join(GENERATIONS_FILE);
     let header = csv_header(cfg);
     write_atomic(&gen_path, header.as_bytes()).map_err(|e| io_err(&gen_path, e))?;
     let timing_path = dir.join(TIMING_FILE);
-    write_atomic(
-        &timing_path,
-        b"generation,seconds,peak_rss_kb,sim_seconds\n",
-    )
-    .map_err(|e| io_err(&timing_path, e))?;
+    write_atomic(&timing_path, TIMING_HEADER.as_bytes()).map_err(|e| io_err(&timing_path, e))?;
     let goals_path = dir.join(GOALS_FILE);
     write_atomic(&goals_path, GOALS_HEADER.as_bytes()).map_err(|e| io_err(&goals_path, e))?;
     let mut ledger = Ledger {
         generations: fnv1a(header.as_bytes()),
         goals: fnv1a(GOALS_HEADER.as_bytes()),
+        config: fnv1a(cfg_text.as_bytes()),
     };
     let t = Instant::now();
     let (state, rep) =
@@ -360,10 +444,17 @@ pub fn start(cfg: &RunConfig, dir: &Path, opts: &RunOptions) -> Result<RunOutcom
 /// Continues a stopped run from its checkpoint. A run stopped before its first checkpoint (in
 /// generation 0) starts again from the start: nothing of it was recorded yet.
 pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
+    if !dir.join(CONFIG_FILE).exists() {
+        return Err(UserError(format!(
+            "{}: not a run folder (it has no {CONFIG_FILE}); give the --out folder of a run",
+            dir.display()
+        )));
+    }
     let cfg = RunConfig::load(&dir.join(CONFIG_FILE))?;
+    let _lock = lock_run(dir)?;
     remove_stale_temporaries(dir);
     if !dir.join(CHECKPOINT_FILE).exists() {
-        return start(&cfg, dir, opts);
+        return start_locked(&cfg, dir, opts);
     }
     let cp = read_checkpoint(dir)?;
     cp.state.check(&cfg).map_err(|(field, what)| {
@@ -375,12 +466,29 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
             ),
         )
     })?;
+    let config = fnv1a(cfg.to_ron().as_bytes());
+    if cp.config_fnv.is_some_and(|h| h != config) {
+        return Err(UserError::in_file(
+            &dir.join(CONFIG_FILE),
+            format!(
+                "differs from the configuration the run was checkpointed with (checksum \
+                 mismatch: was it edited, or {CHECKPOINT_FILE} copied from another run?); a run \
+                 resumes only with the configuration it started with"
+            ),
+        ));
+    }
     let gen_path = dir.join(GENERATIONS_FILE);
     let timing_path = dir.join(TIMING_FILE);
     // Every file is checked before any is cut back.
     let generations = check_prefix(&gen_path, cp.generations_len, cp.generations_fnv)?;
     let goals_path = dir.join(GOALS_FILE);
     let goals = if !goals_path.exists() {
+        if cp.goals_len > 0 {
+            return Err(UserError::in_file(
+                &goals_path,
+                "is missing, but the checkpoint records its rows: the run folder was damaged",
+            ));
+        }
         // A run from before goals.csv existed.
         None
     } else if cp.goals_len > 0 {
@@ -404,7 +512,11 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
             fnv1a(GOALS_HEADER.as_bytes())
         }
     };
-    let ledger = Ledger { generations, goals };
+    let ledger = Ledger {
+        generations,
+        goals,
+        config,
+    };
     drive(&cfg, dir, cp.state, opts, ledger)
 }
 
@@ -452,6 +564,7 @@ fn record(
         goals_len: file_len(&goals_path),
         generations_fnv: Some(ledger.generations),
         goals_fnv: Some(ledger.goals),
+        config_fnv: Some(ledger.config),
     };
     write_checkpoint(dir, &cp).map_err(|e| io_err(&dir.join(CHECKPOINT_FILE), e))
 }

@@ -183,6 +183,28 @@ fn count_flags_beyond_their_bounds_are_usage_errors_naming_the_flag() {
         (vec!["bench", "--links", "10000000"], "--links"),
         (vec!["bench", "--hidden", "100000"], "--hidden"),
         (vec!["bench", "--recurrent", "99999999"], "--recurrent"),
+        (
+            vec!["bench", "--links", "5", "--recurrent", "6"],
+            "--recurrent",
+        ),
+        (
+            vec!["bench", "--generation", "x.ron", "--generations", "0"],
+            "--generations",
+        ),
+        (
+            vec![
+                "bench",
+                "--generation",
+                "x.ron",
+                "--generations",
+                "4294967295",
+            ],
+            "--generations",
+        ),
+        (
+            vec!["bench", "--generation", "x.ron", "--episodes", "5"],
+            "--episodes",
+        ),
     ] {
         let (code, err) = mmevo(&args);
         assert_eq!(code, 2, "{args:?}: {err}");
@@ -456,5 +478,157 @@ fn a_byte_order_mark_before_a_configuration_is_ignored() {
         "--quiet",
     ]);
     assert_eq!(code, 0, "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[cfg(unix)]
+#[test]
+fn output_to_a_closed_pipe_or_a_full_disk_is_no_panic() {
+    let dir = fresh_dir("closed-stdout");
+    let csv = dir.join("points.csv");
+    let mut text = String::from("a,b\n");
+    for i in 0..20_000 {
+        text.push_str(&format!("{i},{}\n", 20_000 - i));
+    }
+    std::fs::write(&csv, text).unwrap();
+    let f = csv.to_str().unwrap();
+    // A reader that has all it wanted (`| head -1`): the read end is closed at once.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mmevo"))
+        .args(["pareto", f])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(
+        err.is_empty(),
+        "a closed pipe ends the command quietly: {err}"
+    );
+    // A full disk is an error that says so.
+    let full = std::fs::OpenOptions::new().write(true).open("/dev/full");
+    if let Ok(full) = full {
+        let out = Command::new(env!("CARGO_BIN_EXE_mmevo"))
+            .args(["pareto", f])
+            .stdout(full)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains("cannot write to standard output"), "{err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_run_resumes_only_with_the_configuration_and_the_checkpoint_it_started_with() {
+    let dir = stopped_run("config-checksum");
+    let cfg = dir.join("config.ron");
+    let text = std::fs::read_to_string(&cfg).unwrap();
+    // Edits that still fit the checkpoint's shape: another seed, another episode length.
+    for (from, to) in [("seed: 1,", "seed: 99,"), ("steps: 30,", "steps: 600,")] {
+        assert!(text.contains(from), "`{from}` in {text}");
+        std::fs::write(&cfg, text.replace(from, to)).unwrap();
+        let (code, err) = resume(&dir);
+        assert_eq!(code, 2, "{to}: {err}");
+        assert!(
+            err.contains("config.ron") && err.contains("checksum mismatch"),
+            "{to}: {err}"
+        );
+    }
+    std::fs::write(&cfg, &text).unwrap();
+    // The checkpoint and records of another run (another seed) copied in.
+    let other = fresh_dir("config-checksum-other").join("run");
+    let other_cfg = other.with_extension("ron");
+    tiny_config(&other_cfg, "", 5, 30);
+    std::fs::write(
+        &other_cfg,
+        std::fs::read_to_string(&other_cfg)
+            .unwrap()
+            .replace("seed: 1,", "seed: 2,"),
+    )
+    .unwrap();
+    let (code, err) = mmevo(&[
+        "run",
+        other_cfg.to_str().unwrap(),
+        "--out",
+        other.to_str().unwrap(),
+        "--quiet",
+        "--stop-after",
+        "1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    for f in ["checkpoint.json", "generations.csv", "goals.csv"] {
+        std::fs::copy(dir.join(f), other.join(f)).unwrap();
+    }
+    let (code, err) = resume(&other);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("checksum mismatch"), "{err}");
+    let (code, err) = resume(&dir);
+    assert_eq!(code, 0, "the untouched run resumes: {err}");
+    let _ = std::fs::remove_dir_all(dir.parent().unwrap());
+    let _ = std::fs::remove_dir_all(other.parent().unwrap());
+}
+
+#[test]
+fn a_run_folder_damaged_between_stop_and_resume_is_refused_or_mended() {
+    let dir = stopped_run("damaged-folder");
+    // goals.csv deleted: its rows are lost, so the run cannot go on.
+    let goals = dir.join("goals.csv");
+    let kept = std::fs::read(&goals).unwrap();
+    std::fs::remove_file(&goals).unwrap();
+    let (code, err) = resume(&dir);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("goals.csv") && err.contains("missing"),
+        "{err}"
+    );
+    std::fs::write(&goals, kept).unwrap();
+    // timing.csv deleted: machine data, made again with its header.
+    std::fs::remove_file(dir.join("timing.csv")).unwrap();
+    // Users' own files that look like temporaries stay; mmevo's own stale ones go.
+    std::fs::write(dir.join(".notes.tmp.txt"), "mine").unwrap();
+    std::fs::write(dir.join(".x.tmp"), "mine").unwrap();
+    std::fs::write(dir.join(".generations.csv.tmp123"), "stale").unwrap();
+    let (code, err) = resume(&dir);
+    assert_eq!(code, 0, "{err}");
+    let timing = std::fs::read_to_string(dir.join("timing.csv")).unwrap();
+    assert!(timing.starts_with("generation,seconds,"), "{timing}");
+    assert!(dir.join(".notes.tmp.txt").exists() && dir.join(".x.tmp").exists());
+    assert!(!dir.join(".generations.csv.tmp123").exists());
+    // A finished run whose checkpoint is gone is not started again over its old files.
+    std::fs::remove_file(dir.join("checkpoint.json")).unwrap();
+    let (code, err) = resume(&dir);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("finished run"), "{err}");
+    let _ = std::fs::remove_dir_all(dir.parent().unwrap());
+}
+
+#[test]
+fn a_run_folder_another_process_is_playing_is_refused() {
+    let dir = stopped_run("locked");
+    let lock = std::fs::OpenOptions::new()
+        .write(true)
+        .open(dir.join(".mmevo.lock"))
+        .unwrap();
+    lock.lock().unwrap();
+    let (code, err) = resume(&dir);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("another mmevo process"), "{err}");
+    lock.unlock().unwrap();
+    drop(lock);
+    let (code, err) = resume(&dir);
+    assert_eq!(code, 0, "{err}");
+    let _ = std::fs::remove_dir_all(dir.parent().unwrap());
+}
+
+#[test]
+fn resuming_a_folder_that_holds_no_run_says_so() {
+    let dir = fresh_dir("no-run");
+    let (code, err) = resume(&dir);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("not a run folder"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
