@@ -183,9 +183,9 @@ pub struct ParetoArgs {
 /// The episode to play: task, opponent speed, seed.
 #[derive(Args, Debug, Clone, Copy)]
 pub struct TrialArgs {
-    /// fight or flight.
-    #[arg(long, default_value = "fight")]
-    pub task: Task,
+    /// fight or flight [default: fight; replay --run: the task of the chosen objective].
+    #[arg(long)]
+    pub task: Option<Task>,
     /// The opponent's speed as a fraction of the monsters' (0 to 1).
     #[arg(long, default_value_t = 1.0)]
     pub level: f32,
@@ -485,7 +485,7 @@ fn episode(a: EpisodeArgs) -> Result<(), UserError> {
     };
     init_threads(1);
     let spec = EpisodeSpec {
-        task: a.trial.task,
+        task: a.trial.task.unwrap_or(Task::Fight),
         level_speed: a.trial.level,
         networks: [0; 4],
         seed: a.trial.seed,
@@ -496,13 +496,20 @@ fn episode(a: EpisodeArgs) -> Result<(), UserError> {
     let out = outs.pop().expect("one outcome");
     outln!(
         "task {}  level {}  seed {}  steps {}  end {}",
-        a.trial.task.name(),
+        a.trial.task.unwrap_or(Task::Fight).name(),
         a.trial.level,
         a.trial.seed,
         out.steps_run,
         out.end.name()
     );
-    for (spec, v) in a.trial.task.objectives(&cfg).iter().zip(&out.objectives) {
+    for (spec, v) in a
+        .trial
+        .task
+        .unwrap_or(Task::Fight)
+        .objectives(&cfg)
+        .iter()
+        .zip(&out.objectives)
+    {
         outln!("  {:<20} {:>9.3}   (goal {})", spec.name, v, spec.goal);
     }
     if let (Some(path), Some(trace)) = (&a.trace, &out.trace) {

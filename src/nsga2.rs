@@ -298,9 +298,11 @@ fn first_front_not_dominating<F>(fronts: &[F], dominates: impl Fn(&F) -> bool) -
 ///
 /// Per active objective the front is sorted ascending by that objective (NaN lowest; ties by
 /// point index, then by position in `front`); the first and last get `f64::INFINITY`, and each
-/// inner point adds `(next - previous) / (max - min)`, nothing when `max == min`. A term that is
-/// not a number (NaN or infinite values) adds nothing. With no active objective every distance
-/// is 0.
+/// inner point adds `(next - previous) / (max - min)`, nothing when `max == min`. When
+/// `max - min` is not finite (finite values more than `f64::MAX` apart, or an infinite end) the
+/// term is computed from halved values, `(next / 2 - previous / 2) / (max / 2 - min / 2)`, so
+/// an overflowing range does not make every term 0. A term that is not a number (NaN or
+/// infinite values) adds nothing. With no active objective every distance is 0.
 ///
 /// # Panics
 /// If `points` is malformed, `active.len() != points.m` or an index is out of range.
@@ -340,10 +342,24 @@ fn crowding_into(
         if range.is_nan() || range <= 0.0 {
             continue;
         }
-        for w in buf.windows(3) {
-            let term = (value(&w[2]) - value(&w[0])) / range;
-            if !term.is_nan() {
-                out[w[1].2] += term;
+        if range.is_finite() {
+            for w in buf.windows(3) {
+                let term = (value(&w[2]) - value(&w[0])) / range;
+                if !term.is_nan() {
+                    out[w[1].2] += term;
+                }
+            }
+        } else {
+            // `max - min` overflowed (finite values more than `f64::MAX` apart) or an end is
+            // infinite: the same ratio from halved values, whose differences cannot overflow.
+            // With an infinite end this adds what the branch above adds (0, or nothing for
+            // NaN); only finite ends more than `f64::MAX` apart get other (now right) terms.
+            let range = value(&buf[f - 1]) / 2.0 - value(&buf[0]) / 2.0;
+            for w in buf.windows(3) {
+                let term = (value(&w[2]) / 2.0 - value(&w[0]) / 2.0) / range;
+                if !term.is_nan() {
+                    out[w[1].2] += term;
+                }
             }
         }
     }
@@ -539,9 +555,11 @@ mod tests {
             if min.is_nan() || max == min {
                 continue;
             }
+            // Halved values when `max - min` overflows (as the spec of `crowding_distance`).
+            let h = if (max - min).is_finite() { 1.0 } else { 0.5 };
             for s in 1..last {
-                let term =
-                    (p.get(front[pos[s + 1]], j) - p.get(front[pos[s - 1]], j)) / (max - min);
+                let term = (h * p.get(front[pos[s + 1]], j) - h * p.get(front[pos[s - 1]], j))
+                    / (h * max - h * min);
                 if !term.is_nan() {
                     dist[pos[s]] += term;
                 }
@@ -834,6 +852,110 @@ mod tests {
         // (inf - 2) / inf = NaN, which is skipped.
         let d = crowding_distance(p, &[1, 2, 3, 5], &[true]);
         assert_eq!(d, vec![f64::INFINITY, f64::INFINITY, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn crowding_of_finite_values_more_than_f64_max_apart_does_not_overflow() {
+        // `max - min` of objective a is 3.4e308, which overflows to infinity; the terms are
+        // computed from halved values instead of all becoming 0.
+        #[rustfmt::skip]
+        let v = [
+            1.7e308, 0.0,  // 0
+            -1.7e308, 1.0, // 1
+            0.0, 0.5,      // 2
+            1e308, 0.2,    // 3
+        ];
+        let p = Points::new(&v, 2);
+        let all = [true, true];
+        let d = crowding_distance(p, &[0, 1, 2, 3], &all);
+        // a ascending: 1, 2, 3, 0. Point 2: (1e308 + 1.7e308) / 3.4e308 = 27 / 34; point 3:
+        // (1.7e308 - 0) / 3.4e308 = 0.5. b ascending: 0, 3, 2, 1. Point 3: (0.5 - 0) / 1;
+        // point 2: (1 - 0.2) / 1.
+        assert_eq!((d[0], d[1]), (f64::INFINITY, f64::INFINITY));
+        assert!((d[2] - (27.0 / 34.0 + 0.8)).abs() < 1e-12, "{d:?}");
+        assert!((d[3] - 1.0).abs() < 1e-12, "{d:?}");
+        // The same in `rank_and_crowding` (one front) and in survival: the point with the
+        // smaller distance is the one dropped.
+        let (rank, crowd) = rank_and_crowding(p, &all);
+        assert_eq!(rank, vec![0; 4]);
+        assert_eq!(crowd, d);
+        assert_eq!(survival(p, &all, 3), vec![0, 1, 2]);
+        // Where objective a decides: b alone favours point 3 (0.95 against 0.9), a favours point
+        // 2 by more.
+        #[rustfmt::skip]
+        let v = [
+            1.7e308, 0.0,   // 0
+            -1.7e308, 1.0,  // 1
+            0.0, 0.95,      // 2
+            1e308, 0.1,     // 3
+        ];
+        let p = Points::new(&v, 2);
+        let d = crowding_distance(p, &[0, 1, 2, 3], &all);
+        assert!((d[2] - (27.0 / 34.0 + 0.9)).abs() < 1e-12, "{d:?}");
+        assert!((d[3] - 1.45).abs() < 1e-12, "{d:?}");
+        assert_eq!(survival(p, &all, 3), vec![0, 1, 2]);
+        // Minimised (negated) values overflow the same way.
+        let neg: Vec<f64> = v.iter().map(|x| -x).collect();
+        let d = crowding_distance(Points::new(&neg, 2), &[0, 1, 2, 3], &all);
+        assert!((d[2] - (27.0 / 34.0 + 0.9)).abs() < 1e-12, "{d:?}");
+        assert!((d[3] - 1.45).abs() < 1e-12, "{d:?}");
+    }
+
+    #[test]
+    fn crowding_with_a_finite_range_is_bit_identical_to_the_plain_formula() {
+        // The halved computation must not touch any front whose `max - min` is finite: every
+        // distance equals, bit for bit, the plain `(next - previous) / (max - min)` sum, also for
+        // values close to (but not more than `f64::MAX` apart) the f64 limits.
+        fn plain(p: Points, front: &[usize], active: &[bool]) -> Vec<f64> {
+            let mut dist = vec![0.0; front.len()];
+            for j in (0..p.m).filter(|&j| active[j]) {
+                let mut pos: Vec<usize> = (0..front.len()).collect();
+                pos.sort_by(|&a, &b| {
+                    ref_cmp(p.get(front[a], j), p.get(front[b], j))
+                        .then(front[a].cmp(&front[b]))
+                        .then(a.cmp(&b))
+                });
+                let last = pos.len() - 1;
+                dist[pos[0]] = f64::INFINITY;
+                dist[pos[last]] = f64::INFINITY;
+                let (min, max) = (p.get(front[pos[0]], j), p.get(front[pos[last]], j));
+                assert!((max - min).is_finite());
+                if max == min {
+                    continue;
+                }
+                for s in 1..last {
+                    let term =
+                        (p.get(front[pos[s + 1]], j) - p.get(front[pos[s - 1]], j)) / (max - min);
+                    dist[pos[s]] += term;
+                }
+            }
+            dist
+        }
+        let mut rng = Pcg64Mcg::seed_from_u64(11);
+        for case in 0..2000 {
+            let n = rng.random_range(1..60);
+            let m = rng.random_range(1..5);
+            // Values are within [-4, 4]: at 2.2e307 the range is at most 1.76e308, still finite.
+            let scale = [1.0, 1e-300, 1e300, 2.2e307, 1e-320][case % 5];
+            let values: Vec<f64> = random_values(&mut rng, n, m)
+                .into_iter()
+                .map(|x| x * scale)
+                .collect();
+            let active = random_mask(&mut rng, m);
+            let p = Points::new(&values, m);
+            let front: Vec<usize> = (0..rng.random_range(1..n + 1))
+                .map(|_| rng.random_range(0..n))
+                .collect();
+            let got: Vec<u64> = crowding_distance(p, &front, &active)
+                .iter()
+                .map(|x| x.to_bits())
+                .collect();
+            let want: Vec<u64> = plain(p, &front, &active)
+                .iter()
+                .map(|x| x.to_bits())
+                .collect();
+            assert_eq!(got, want, "{values:?}");
+        }
     }
 
     #[test]

@@ -58,6 +58,10 @@ pub struct ReplaySource {
     pub battle: BattleConfig,
     /// Where the genome came from, for titles.
     pub label: String,
+    /// The task the genome is played in when none is asked for: with `--run`, the task of the
+    /// chosen objective (the run's first task for objectives of no task, like diversity);
+    /// otherwise Fight.
+    pub task: Task,
 }
 
 /// Finds the genome: a genome file, or a run folder's `best_<objective>.ron` (default: the
@@ -78,6 +82,7 @@ pub fn resolve(
                 genome: crate::cli::load_genome(path)?,
                 battle: BattleConfig::default(),
                 label: path.display().to_string(),
+                task: Task::Fight,
             })
         }
         (None, Some(dir)) => {
@@ -100,6 +105,12 @@ pub fn resolve(
                 }
                 None => names[0].clone(),
             };
+            let task = cfg
+                .tasks
+                .iter()
+                .copied()
+                .find(|t| t.objectives(&cfg.battle).iter().any(|o| o.name == name))
+                .unwrap_or(cfg.tasks[0]);
             let path = dir.join(format!("best_{name}.ron"));
             if !path.exists() {
                 return Err(UserError::in_file(
@@ -108,6 +119,7 @@ pub fn resolve(
                 ));
             }
             Ok(ReplaySource {
+                task,
                 genome: crate::cli::load_genome(&path)?,
                 battle: cfg.battle.clone(),
                 label: format!(
@@ -972,14 +984,14 @@ pub fn replay(
     genome: Option<&Path>,
     run: Option<&Path>,
     objective: Option<&str>,
-    task: Task,
+    task: Option<Task>,
     level: f32,
     seed: u64,
     out: &Path,
 ) -> Result<(PathBuf, Format, Trace), UserError> {
     Format::of(out)?;
     let src = resolve(genome, run, objective)?;
-    let trace = play(&src, task, level, seed)?;
+    let trace = play(&src, task.unwrap_or(src.task), level, seed)?;
     let format = write(&trace, &src.battle, &src.label, out)?;
     Ok((out.to_path_buf(), format, trace))
 }

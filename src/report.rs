@@ -189,13 +189,111 @@ fn parse_summary(path: &Path) -> Result<RunSummary, UserError> {
     })
 }
 
-/// Reads the `generation` column and the `<objective>_mean` columns of `generations.csv`.
-/// Rows that do not parse (a partly written last row of a running run) are skipped.
+/// Checks a run's `summary.json` against its `config.ron`: as `mmevo run` writes it, the run
+/// stops at the generation cap at the latest, levels are beaten one after another (at most one
+/// per generation, so at strictly rising generations, none after one not beaten), no level
+/// after the generations run, and `success` says whether every level was beaten.
+fn check_summary(path: &Path, s: &RunSummary, cfg: &RunConfig) -> Result<(), UserError> {
+    let bad = |field: &str, what: String| {
+        Err(UserError::in_file(
+            path,
+            format!(
+                "field `{field}`: {what}; `mmevo run` writes no such summary (was the file \
+                 edited, or copied from another run?)"
+            ),
+        ))
+    };
+    if s.beaten_at.len() != cfg.levels.len() {
+        return Err(UserError::in_file(
+            path,
+            format!(
+                "field `levels`: {} levels, but the run's config.ron has {}",
+                s.beaten_at.len(),
+                cfg.levels.len()
+            ),
+        ));
+    }
+    let cap = cfg.generations;
+    if s.generations_run > cap {
+        return bad(
+            "generations_run",
+            format!(
+                "{} generations, beyond the run's cap of {cap} (`generations` in config.ron); \
+                 a run ends at the cap at the latest",
+                s.generations_run
+            ),
+        );
+    }
+    let mut previous: Option<(usize, u32)> = None;
+    let mut first_unbeaten: Option<usize> = None;
+    for (l, b) in s.beaten_at.iter().enumerate() {
+        let field = format!("levels[{l}].beaten_at");
+        match (*b, first_unbeaten) {
+            (None, None) => first_unbeaten = Some(l),
+            (None, Some(_)) => {}
+            (Some(g), Some(u)) => {
+                return bad(
+                    &field,
+                    format!(
+                        "generation {g}, but level {u} before it was never beaten (null); \
+                         levels are beaten in order"
+                    ),
+                );
+            }
+            (Some(g), None) => {
+                if g > s.generations_run {
+                    return bad(
+                        &field,
+                        format!(
+                            "generation {g}, after the run's last generation \
+                             (`generations_run` {})",
+                            s.generations_run
+                        ),
+                    );
+                }
+                if let Some((p, at)) = previous
+                    && g <= at
+                {
+                    return bad(
+                        &field,
+                        format!(
+                            "generation {g}, not after level {p}'s generation {at}; levels are \
+                             beaten in order, one generation after another"
+                        ),
+                    );
+                }
+                previous = Some((l, g));
+            }
+        }
+    }
+    match (s.success, first_unbeaten) {
+        (true, Some(u)) => bad(
+            "success",
+            format!(
+                "true, but level {u} was never beaten (`levels[{u}].beaten_at` is null); \
+                 success means every level was beaten"
+            ),
+        ),
+        (false, None) => bad(
+            "success",
+            "false, but every level has a `beaten_at`; success means every level was beaten"
+                .to_string(),
+        ),
+        _ => Ok(()),
+    }
+}
+
+/// Reads the `generation` column and the `<objective>_mean` columns of `generations.csv`,
+/// checking the `level` and `level_speed` columns against the run's levels: one row per
+/// generation, 0, 1, 2, ... in order, each cell read a number. Only a last line without its
+/// line break, in a run that has not `ended`, is skipped: a row being written.
 fn parse_generations(
     path: &Path,
-    objectives: &[String],
-    cap: u32,
+    cfg: &RunConfig,
+    ended: bool,
 ) -> Result<Vec<(u32, Vec<f64>)>, UserError> {
+    let objectives = cfg.objective_names();
+    let cap = cfg.generations;
     let text = read_text(path)?;
     let mut lines = text.lines();
     let header: Vec<&str> = lines
@@ -210,38 +308,93 @@ fn parse_generations(
             .ok_or_else(|| UserError::in_file(path, format!("has no column `{name}`")))
     };
     let g_col = col("generation")?;
+    let level_col = col("level")?;
+    let speed_col = col("level_speed")?;
     let cols: Vec<usize> = objectives
         .iter()
         .map(|o| col(&format!("{o}_mean")))
         .collect::<Result<_, _>>()?;
+    let n_lines = text.lines().count();
+    let unterminated = !text.ends_with('\n');
     let mut rows = Vec::new();
-    for line in lines {
-        let cells: Vec<&str> = line.split(',').collect();
-        if cells.len() != header.len() {
+    for (i, line) in lines.enumerate() {
+        let line_no = i + 2;
+        if line.trim().is_empty() {
             continue;
         }
-        let Ok(g) = cells[g_col].parse::<u32>() else {
+        if !ended && unterminated && line_no == n_lines {
+            // The row a running (or killed) run was writing.
             continue;
+        }
+        let at = |what: String| Err(UserError::in_file(path, format!("line {line_no}: {what}")));
+        let cells: Vec<&str> = line.split(',').collect();
+        if cells.len() != header.len() {
+            return at(format!(
+                "{} cells, but the header names {} columns",
+                cells.len(),
+                header.len()
+            ));
+        }
+        let Ok(g) = cells[g_col].parse::<u32>() else {
+            return at(format!(
+                "`generation` is `{}`, not a generation number (a whole number from 0)",
+                cells[g_col]
+            ));
         };
         if g > cap {
             return Err(UserError::in_file(
                 path,
-                format!("generation {g} is beyond the run's cap of {cap} generations"),
+                format!(
+                    "line {line_no}: generation {g} is beyond the run's cap of {cap} generations"
+                ),
             ));
         }
-        let means: Vec<f64> = cols
-            .iter()
-            .map(|&c| cells[c].parse::<f64>().unwrap_or(f64::NAN))
-            .collect();
-        if let Some((o, v)) = objectives
-            .iter()
-            .zip(&means)
-            .find(|(_, v)| !plausible(**v, true))
-        {
-            return Err(UserError::in_file(
-                path,
-                format!("generation {g}: `{o}_mean` is {v}; {PLAUSIBLE}"),
+        let expected = rows.len() as u32;
+        if g != expected {
+            let before = match expected {
+                0 => "it is the first row".to_string(),
+                e => format!("the row before it is generation {}", e - 1),
+            };
+            return at(format!(
+                "`generation` is {g}, but {before}; the rows are generations 0, 1, 2, ... in \
+                 order, one row each"
             ));
+        }
+        let n_levels = cfg.levels.len();
+        let level = match cells[level_col].parse::<usize>() {
+            Ok(l) if l < n_levels => l,
+            _ => {
+                return at(format!(
+                    "`level` is `{}`; the run's config.ron has {n_levels} levels, so it is a \
+                     level index from 0 to {}",
+                    cells[level_col],
+                    n_levels - 1
+                ));
+            }
+        };
+        let speed = cfg.levels[level];
+        if cells[speed_col].parse::<f32>() != Ok(speed) {
+            return at(format!(
+                "`level_speed` is `{}`, but level {level}'s speed in the run's config.ron is {speed}",
+                cells[speed_col]
+            ));
+        }
+        let mut means = Vec::with_capacity(cols.len());
+        for (o, &c) in objectives.iter().zip(&cols) {
+            let Ok(v) = cells[c].parse::<f64>() else {
+                return at(format!(
+                    "`{o}_mean` is `{}`, not a number (a decimal number, or NaN when there was \
+                     nothing to average)",
+                    cells[c]
+                ));
+            };
+            if !plausible(v, true) {
+                return Err(UserError::in_file(
+                    path,
+                    format!("line {line_no}: generation {g}: `{o}_mean` is {v}; {PLAUSIBLE}"),
+                ));
+            }
+            means.push(v);
         }
         rows.push((g, means));
     }
@@ -305,31 +458,62 @@ pub fn read_run(root: &Path, rel: &str) -> Result<Option<(RunConfig, RunRecord)>
     let summary_path = dir.join(run::SUMMARY_FILE);
     let summary = if summary_path.exists() {
         let s = parse_summary(&summary_path)?;
-        if s.beaten_at.len() != cfg.levels.len() {
-            return Err(UserError::in_file(
-                &summary_path,
-                format!(
-                    "{} levels, but the run's config.ron has {}",
-                    s.beaten_at.len(),
-                    cfg.levels.len()
-                ),
-            ));
-        }
+        check_summary(&summary_path, &s, &cfg)?;
         Some(s)
     } else {
         None
     };
     let gen_path = dir.join(run::GENERATIONS_FILE);
     let means = if gen_path.exists() {
-        parse_generations(&gen_path, &objectives, cfg.generations)?
+        parse_generations(&gen_path, &cfg, summary.is_some())?
+    } else if summary.is_some() {
+        return Err(UserError::in_file(
+            &gen_path,
+            format!(
+                "is missing, but the run ended ({} exists): every run records its generations \
+                 there, and the report's objective means need them; restore the file or move \
+                 the run folder out of the experiment",
+                run::SUMMARY_FILE
+            ),
+        ));
     } else {
         Vec::new()
     };
+    if let Some(s) = &summary {
+        // An ended run recorded every generation it ran.
+        let last = means.last().map(|(g, _)| *g);
+        if last != Some(s.generations_run) {
+            return Err(UserError::in_file(
+                &gen_path,
+                format!(
+                    "{}, but the run's {} says `generations_run` is {}: an ended run has one \
+                     row per generation, 0 to {}",
+                    match last {
+                        Some(g) => format!("its rows end at generation {g}"),
+                        None => "it has no rows".to_string(),
+                    },
+                    run::SUMMARY_FILE,
+                    s.generations_run,
+                    s.generations_run
+                ),
+            ));
+        }
+    }
     let scores_path = dir.join("parents").join("scores.csv");
-    let final_scores = if summary.is_some() && scores_path.exists() {
+    let final_scores = if summary.is_none() {
+        Vec::new()
+    } else if scores_path.exists() {
         parse_scores(&scores_path, objectives.len())?
     } else {
-        Vec::new()
+        return Err(UserError::in_file(
+            &scores_path,
+            format!(
+                "is missing, but the run ended ({} exists): every run writes its final \
+                 parents' scores there before it ends, and the report's Pareto figure needs \
+                 them; restore the file or move the run folder out of the experiment",
+                run::SUMMARY_FILE
+            ),
+        ));
     };
     Ok(Some((
         cfg.clone(),
@@ -996,6 +1180,13 @@ fn md(text: &str) -> String {
     text.replace('|', "\\|").replace(['\r', '\n'], " ")
 }
 
+/// Text inside a Markdown heading: line breaks (which would end the heading and start a
+/// paragraph) as spaces, and every `#` escaped, so no name can end in what Markdown takes for
+/// the heading's closing `#`s.
+fn heading(text: &str) -> String {
+    text.replace(['\r', '\n'], " ").replace('#', "\\#")
+}
+
 fn cells(t: &stats::Table2x2, row: usize) -> String {
     format!("{} / {}", t.cells[row][0], t.cells[row][1])
 }
@@ -1082,7 +1273,7 @@ pub struct ReportFiles {
 pub fn markdown(an: &Analysis) -> String {
     let mut s = String::new();
     let total: usize = an.conditions.iter().map(|c| c.runs.len()).sum();
-    let _ = writeln!(s, "# Report: {}\n", an.dir.display());
+    let _ = writeln!(s, "# Report: {}\n", heading(&an.dir.display().to_string()));
     let _ = writeln!(
         s,
         "Made by `mmevo report` from the run folders alone (nothing was re-run): {total} runs in {} conditions. \
@@ -1177,7 +1368,8 @@ pub fn markdown(an: &Analysis) -> String {
             let _ = writeln!(
                 s,
                 "### {} vs {}\n",
-                an.conditions[a].name, an.conditions[b].name
+                heading(&an.conditions[a].name),
+                heading(&an.conditions[b].name)
             );
             s.push_str(&pair_table(an, &t));
             s.push('\n');
@@ -1231,5 +1423,11 @@ mod tests {
     fn table_cells_escape_bars_and_cannot_break_a_row() {
         assert_eq!(super::md("a|b\nc\r\nd"), "a\\|b c  d");
         assert_eq!(super::md("plain"), "plain");
+    }
+
+    #[test]
+    fn heading_text_has_no_line_breaks_and_no_closing_hashes() {
+        assert_eq!(super::heading("a\nb\r\n# c ##"), "a b  \\# c \\#\\#");
+        assert_eq!(super::heading("plain"), "plain");
     }
 }

@@ -87,3 +87,51 @@ fn pareto_rejects_a_header_of_numbers_or_a_name_given_twice() {
     assert_eq!(code, 0, "{err}");
     assert!(out.starts_with("a,2,rank"), "{out}");
 }
+
+/// The crowding column as numbers (`inf` included), and the `selected` column if there is one.
+fn crowding_and_selected(out: &str) -> (Vec<f64>, Vec<String>) {
+    let rows: Vec<Vec<&str>> = out
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    let crowd = rows.iter().map(|r| r[3].parse::<f64>().unwrap()).collect();
+    let sel = rows
+        .iter()
+        .filter_map(|r| r.get(4).map(|s| s.to_string()))
+        .collect();
+    (crowd, sel)
+}
+
+#[test]
+fn pareto_crowding_of_points_more_than_f64_max_apart_does_not_overflow() {
+    // Objective a spans 3.4e308, whose range overflows: rows 3 and 4 are
+    // (1e308 + 1.7e308) / 3.4e308 + (1 - 0.2) / 1 = 1.594... and 1.7e308 / 3.4e308 + 0.5 / 1 = 1.
+    let points = "a,b\n1.7e308,0\n-1.7e308,1\n0,0.5\n1e308,0.2\n";
+    let (code, out, err) = pareto(points, &["--select", "3"]);
+    assert_eq!(code, 0, "{err}");
+    let (crowd, sel) = crowding_and_selected(&out);
+    assert_eq!(crowd[..2], [f64::INFINITY, f64::INFINITY], "{out}");
+    assert!((crowd[2] - (27.0 / 34.0 + 0.8)).abs() < 1e-12, "{out}");
+    assert!((crowd[3] - 1.0).abs() < 1e-12, "{out}");
+    // --select drops the most crowded point, the one with the smallest distance.
+    assert_eq!(sel, ["1", "1", "1", "0"], "{out}");
+    // Minimising negates the values; the distances stay the same.
+    let (code, out, err) = pareto(
+        "a,b\n-1.7e308,0\n1.7e308,-1\n0,-0.5\n-1e308,-0.2\n",
+        &["--minimize"],
+    );
+    assert_eq!(code, 0, "{err}");
+    let (crowd, _) = crowding_and_selected(&out);
+    assert!((crowd[2] - (27.0 / 34.0 + 0.8)).abs() < 1e-12, "{out}");
+    assert!((crowd[3] - 1.0).abs() < 1e-12, "{out}");
+    // Where the overflowing objective decides which point --select keeps: b alone would rank
+    // row 4 (0.95) above row 3 (0.9); with a counted, row 3 (1.69...) is above row 4 (1.45).
+    let points = "a,b\n1.7e308,0\n-1.7e308,1\n0,0.95\n1e308,0.1\n";
+    let (code, out, err) = pareto(points, &["--select", "3"]);
+    assert_eq!(code, 0, "{err}");
+    let (crowd, sel) = crowding_and_selected(&out);
+    assert!((crowd[2] - (27.0 / 34.0 + 0.9)).abs() < 1e-12, "{out}");
+    assert!((crowd[3] - 1.45).abs() < 1e-12, "{out}");
+    assert_eq!(sel, ["1", "1", "1", "0"], "{out}");
+}

@@ -228,3 +228,43 @@ fn experiment_and_report_refuse_bad_input_with_exit_2() {
     assert_eq!(code, 2);
     assert!(err.contains("no runs found"), "{err}");
 }
+
+#[test]
+fn replay_of_a_run_plays_the_task_of_the_chosen_objective_unless_told() {
+    let dir = scratch().join("flight-run");
+    let cfg = scratch().join("tiny-flight.ron");
+    std::fs::write(
+        &cfg,
+        "(name: \"tiny-flight\", seed: 2, generations: 1, population: 8, teams: homogeneous, selection: nsga2, tasks: [flight], levels: [0.0], battle: (steps: 60))",
+    )
+    .unwrap();
+    let (code, _, err) = mmevo(&[
+        "run",
+        cfg.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--quiet",
+        "--threads",
+        "1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let out = scratch().join("flight.png");
+    let play = |extra: &[&str]| {
+        let mut args = vec![
+            "replay",
+            "--run",
+            dir.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        mmevo(&args)
+    };
+    let (code, text, err) = play(&[]);
+    assert_eq!(code, 0, "{err}");
+    assert!(text.contains("a flight episode"), "{text}");
+    // Asked for, the other task is played.
+    let (code, text, err) = play(&["--task", "fight"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(text.contains("a fight episode"), "{text}");
+}

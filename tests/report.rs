@@ -440,3 +440,283 @@ fn experiment_index_keeps_conditions_run_by_earlier_commands() {
     assert_eq!(an.conditions[1].ended().len(), 2);
     let _ = std::fs::remove_dir_all(&root);
 }
+
+// ---------------------------------------------------------------------------------------------
+// Run files that do not fit together
+
+/// One hand-made ended run (cap 200, levels 0, 0.4, 0.8) with `edit` applied to its folder:
+/// what `analyse` says. `Ok` is the report's condition count.
+fn analyse_edited(name: &str, beaten: &[Option<u32>], edit: impl FnOnce(&Path)) -> String {
+    let root = scratch(name);
+    fake_run(&root, "c", "C", 1, beaten, 200);
+    edit(&root.join("c/seed-1"));
+    let out = match analyse(&root) {
+        Ok(an) => format!("Ok({})", an.conditions.len()),
+        Err(e) => e.0,
+    };
+    let _ = std::fs::remove_dir_all(&root);
+    out
+}
+
+/// Writes `summary.json` with these fields.
+fn summary(dir: &Path, success: bool, run: u32, beaten: [Option<u32>; 3]) {
+    let levels: Vec<serde_json::Value> = beaten
+        .iter()
+        .map(|b| serde_json::json!({"beaten_at": b}))
+        .collect();
+    std::fs::write(
+        dir.join("summary.json"),
+        serde_json::json!({"success": success, "generations_run": run, "levels": levels})
+            .to_string(),
+    )
+    .unwrap();
+}
+
+/// Replaces the first `from` in `generations.csv` by `to`.
+fn edit_generations(dir: &Path, from: &str, to: &str) {
+    let p = dir.join("generations.csv");
+    let text = std::fs::read_to_string(&p).unwrap();
+    assert!(text.contains(from), "{text}");
+    std::fs::write(&p, text.replacen(from, to, 1)).unwrap();
+}
+
+#[test]
+fn report_refuses_a_summary_that_does_not_fit_the_config_or_itself() {
+    let n = None;
+    let all = [Some(10), Some(40), Some(100)];
+    // Untouched, both kinds of run are read.
+    assert_eq!(analyse_edited("sum-ok", &all, |_| {}), "Ok(1)");
+    assert_eq!(
+        analyse_edited("sum-ok2", &[Some(10), n, n], |_| {}),
+        "Ok(1)"
+    );
+    // More generations than the cap of 200 (generations.csv made to match, so only the summary
+    // is wrong).
+    let err = analyse_edited("sum-cap", &[Some(10), n, n], |d| {
+        summary(d, false, 250, [Some(10), n, n]);
+        let mut csv = std::fs::read_to_string(d.join("generations.csv")).unwrap();
+        for g in 201..=250 {
+            csv.push_str(&format!("{g},0,0,1,1,1\n"));
+        }
+        std::fs::write(d.join("generations.csv"), csv).unwrap();
+    });
+    assert!(
+        err.contains("summary.json")
+            && err.contains("`generations_run`")
+            && err.contains("250")
+            && err.contains("cap of 200"),
+        "{err}"
+    );
+    // Success without every level beaten, and failure with every level beaten.
+    let err = analyse_edited("sum-success", &[Some(10), Some(40), n], |d| {
+        summary(d, true, 200, [Some(10), Some(40), n]);
+    });
+    assert!(
+        err.contains("summary.json") && err.contains("`success`") && err.contains("level 2"),
+        "{err}"
+    );
+    let err = analyse_edited("sum-failure", &all, |d| summary(d, false, 100, all));
+    assert!(
+        err.contains("summary.json") && err.contains("`success`") && err.contains("false"),
+        "{err}"
+    );
+    // A level beaten after the last generation run.
+    let err = analyse_edited("sum-after", &all, |d| {
+        summary(d, true, 100, [Some(10), Some(40), Some(150)]);
+    });
+    assert!(
+        err.contains("`levels[2].beaten_at`") && err.contains("150") && err.contains("100"),
+        "{err}"
+    );
+    // Levels beaten out of order, two in one generation, or one after a level never beaten.
+    for (case, beaten, field) in [
+        ("sum-order", [Some(40), Some(10), Some(100)], "levels[1]"),
+        ("sum-same", [Some(10), Some(10), Some(100)], "levels[1]"),
+        ("sum-gap", [Some(10), n, Some(100)], "levels[2]"),
+    ] {
+        let err = analyse_edited(case, &all, |d| summary(d, true, 100, beaten));
+        assert!(
+            err.contains("summary.json")
+                && err.contains(&format!("`{field}.beaten_at`"))
+                && err.contains("in order"),
+            "{case}: {err}"
+        );
+    }
+}
+
+#[test]
+fn report_refuses_generation_rows_that_do_not_fit_the_config() {
+    let beaten = [Some(10), None, None];
+    // (case, from, to, what the message names)
+    for (case, from, to, needles) in [
+        // Not a level of the config (it has 3), or not that level's speed.
+        (
+            "gen-level",
+            "\n5,0,0,",
+            "\n5,3,0,",
+            &["line 7", "`level`", "`3`", "0 to 2"][..],
+        ),
+        (
+            "gen-level-text",
+            "\n5,0,0,",
+            "\n5,x,0,",
+            &["line 7", "`level`", "`x`"],
+        ),
+        (
+            "gen-speed",
+            "\n5,0,0,",
+            "\n5,1,0,",
+            &["line 7", "`level_speed`", "0.4"],
+        ),
+        (
+            "gen-speed-text",
+            "\n5,0,0,",
+            "\n5,0,fast,",
+            &["line 7", "`level_speed`", "`fast`"],
+        ),
+        // Generation numbers: a duplicate, a gap, out of order, not a number.
+        (
+            "gen-dup",
+            "\n5,",
+            "\n4,",
+            &["line 7", "`generation` is 4", "generation 4"],
+        ),
+        (
+            "gen-gap",
+            "\n5,",
+            "\n6,",
+            &["line 7", "`generation` is 6", "0, 1, 2"],
+        ),
+        (
+            "gen-swap",
+            "\n0,",
+            "\n1,",
+            &["line 2", "`generation` is 1", "first row"],
+        ),
+        (
+            "gen-text",
+            "\n5,",
+            "\nfive,",
+            &["line 7", "`generation`", "`five`"],
+        ),
+        // A mean that is not a number, a row of the wrong length.
+        (
+            "gen-mean",
+            "\n5,0,0,6,",
+            "\n5,0,0,abc,",
+            &["line 7", "`damage_dealt_mean`", "`abc`"],
+        ),
+        ("gen-cells", "\n5,0,0,6,", "\n5,0,0,", &["line 7", "cells"]),
+    ] {
+        let err = analyse_edited(case, &beaten, |d| edit_generations(d, from, to));
+        assert!(err.contains("generations.csv"), "{case}: {err}");
+        for n in needles {
+            assert!(err.contains(n), "{case}: `{n}` not in: {err}");
+        }
+    }
+    // Rows missing at the end (or none at all) of an ended run.
+    let err = analyse_edited("gen-short", &beaten, |d| {
+        let p = d.join("generations.csv");
+        let text = std::fs::read_to_string(&p).unwrap();
+        let cut: Vec<&str> = text.lines().take(101).collect();
+        std::fs::write(&p, cut.join("\n") + "\n").unwrap();
+    });
+    assert!(
+        err.contains("generations.csv")
+            && err.contains("generation 99")
+            && err.contains("`generations_run` is 200"),
+        "{err}"
+    );
+    let err = analyse_edited("gen-empty", &beaten, |d| {
+        let p = d.join("generations.csv");
+        let text = std::fs::read_to_string(&p).unwrap();
+        std::fs::write(&p, text.lines().next().unwrap().to_string() + "\n").unwrap();
+    });
+    assert!(
+        err.contains("generations.csv") && err.contains("no rows"),
+        "{err}"
+    );
+}
+
+#[test]
+fn report_reads_a_running_runs_half_written_last_row_but_not_an_ended_runs() {
+    // A run still going (no summary.json) may be writing its last row: it is skipped.
+    let half = |d: &Path| {
+        let p = d.join("generations.csv");
+        let mut text = std::fs::read_to_string(&p).unwrap();
+        text.push_str("201,0,0,ab");
+        std::fs::write(&p, text).unwrap();
+    };
+    let out = analyse_edited("half-running", &[None, None, None], |d| {
+        std::fs::remove_file(d.join("summary.json")).unwrap();
+        half(d);
+    });
+    assert_eq!(out, "Ok(1)");
+    let err = analyse_edited("half-ended", &[None, None, None], half);
+    assert!(
+        err.contains("generations.csv") && err.contains("line 203"),
+        "{err}"
+    );
+}
+
+#[test]
+fn report_refuses_an_ended_run_without_its_generations_or_final_scores() {
+    let beaten = [Some(10), Some(40), Some(100)];
+    let err = analyse_edited("no-generations", &beaten, |d| {
+        std::fs::remove_file(d.join("generations.csv")).unwrap();
+    });
+    assert!(
+        err.contains("generations.csv") && err.contains("missing") && err.contains("summary.json"),
+        "{err}"
+    );
+    let err = analyse_edited("no-scores", &beaten, |d| {
+        std::fs::remove_file(d.join("parents/scores.csv")).unwrap();
+    });
+    assert!(
+        err.contains("scores.csv") && err.contains("missing") && err.contains("summary.json"),
+        "{err}"
+    );
+    // A run that has not ended may lack both.
+    let out = analyse_edited("no-both-running", &beaten, |d| {
+        for f in ["summary.json", "generations.csv", "parents/scores.csv"] {
+            std::fs::remove_file(d.join(f)).unwrap();
+        }
+    });
+    assert_eq!(out, "Ok(1)");
+    // Through the binary: exit code 2 and the message, no panic.
+    let root = scratch("no-generations-cli");
+    fake_run(&root, "c", "C", 1, &beaten, 200);
+    std::fs::remove_file(root.join("c/seed-1/generations.csv")).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_mmevo"))
+        .args(["report", root.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("generations.csv") && !err.contains("panicked"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn condition_names_with_line_breaks_or_hashes_cannot_break_report_headings() {
+    let root = scratch("heading");
+    let beaten = [Some(10), Some(40), Some(100)];
+    // In config.ron's RON string, `\n` is a line break.
+    fake_run(&root, "a", "First\\nline ##", 1, &beaten, 200);
+    fake_run(&root, "b", "B\\r\\n# not a heading", 1, &beaten, 200);
+    let an = analyse(&root).unwrap();
+    assert_eq!(an.conditions[0].name, "First\nline ##");
+    let md = report::markdown(&an);
+    let heading = md
+        .lines()
+        .find(|l| l.starts_with("### First"))
+        .unwrap_or_else(|| panic!("{md}"));
+    assert_eq!(heading, "### First line \\#\\# vs B  \\# not a heading");
+    // No line of the report starts a heading from inside a name.
+    assert!(!md.lines().any(|l| l.starts_with("# not")), "{md}");
+    assert!(!md.lines().any(|l| l.starts_with("line ")), "{md}");
+    let _ = std::fs::remove_dir_all(&root);
+}
