@@ -377,6 +377,7 @@ fn run(a: RunArgs) -> Result<(), UserError> {
         }
         cfg.validate()
             .map_err(|e| UserError(format!("after the command-line overrides: {e}")))?;
+        warn(path, &cfg);
         let dir = a.out.clone().unwrap_or_else(|| {
             let stem = path
                 .file_stem()
@@ -388,6 +389,14 @@ fn run(a: RunArgs) -> Result<(), UserError> {
     };
     print_outcome(&outcome)?;
     Ok(())
+}
+
+/// Prints a configuration's [`RunConfig::warnings`] to standard error.
+pub fn warn(path: &Path, cfg: &RunConfig) {
+    use std::io::Write as _;
+    for w in cfg.warnings() {
+        let _ = writeln!(std::io::stderr(), "warning: {}: {w}", path.display());
+    }
 }
 
 fn print_outcome(o: &crate::run::RunOutcome) -> Result<(), UserError> {

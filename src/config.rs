@@ -209,6 +209,12 @@ fn default_levels() -> Vec<f32> {
 fn default_alpha() -> f64 {
     0.15
 }
+/// Largest population with a diversity objective (see [`RunConfig::validate`]).
+pub const MAX_DIVERSITY_POPULATION: u64 = 8_192;
+/// Largest population^2 x syllabus x tasks with a diversity objective: about a minute of
+/// distance arithmetic per generation on one core.
+pub const MAX_DIVERSITY_WORK: u64 = 100_000_000_000;
+
 fn default_syllabus() -> usize {
     10
 }
@@ -337,8 +343,72 @@ impl RunConfig {
         }
         if let Diversity::Behaviour { syllabus, .. } = &self.diversity {
             check_int("diversity.syllabus", *syllabus as i64, 1, 10_000)?;
+            // Each generation compares every pair of the pool (parents and children: twice
+            // the population), keeping the (2 p)^2 distances: bounded so that a generation
+            // fits in memory (2 GiB) and in minutes, not hours.
+            let p = self.population as u64;
+            if p > MAX_DIVERSITY_POPULATION {
+                return Err(FieldError::new(
+                    "population",
+                    format!(
+                        "{p} with a diversity objective: at most {MAX_DIVERSITY_POPULATION} (the \
+                         pool's pairwise distances take (2 x population)^2 x 8 bytes)"
+                    ),
+                ));
+            }
+            let work = p * p * *syllabus as u64 * self.tasks.len() as u64;
+            if work > MAX_DIVERSITY_WORK {
+                return Err(FieldError::new(
+                    "diversity.syllabus",
+                    format!(
+                        "{syllabus} input vectors for a population of {p} and {} task(s): \
+                         population^2 x syllabus x tasks is {work}, at most \
+                         {MAX_DIVERSITY_WORK} (each generation compares every pair of \
+                         behaviours); use a shorter syllabus or a smaller population",
+                        self.tasks.len()
+                    ),
+                ));
+            }
         }
         Ok(())
+    }
+
+    /// What in a valid configuration is most likely a mistake: a goal no trial can reach (so no
+    /// level is ever beaten), levels that do not rise, z-score weights that are all 0. The
+    /// run is made as configured; `mmevo run` and `mmevo experiment` print these first.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut w = Vec::new();
+        let goals = &self.battle.goals;
+        if self.tasks.contains(&Task::Fight) {
+            if goals.time_alive > self.battle.steps as f32 {
+                w.push(format!(
+                    "battle.goals.time_alive is {}, but a trial lasts battle.steps = {} steps: \
+                     no trial can reach the goal, so no level can be beaten",
+                    goals.time_alive, self.battle.steps
+                ));
+            }
+            if goals.damage_received > 0.0 {
+                w.push(format!(
+                    "battle.goals.damage_received is {}, but the objective is at most 0 (minus \
+                     the damage taken): no level can be beaten",
+                    goals.damage_received
+                ));
+            }
+        }
+        if let Some(i) = (1..self.levels.len()).find(|&i| self.levels[i] <= self.levels[i - 1]) {
+            w.push(format!(
+                "levels[{i}] is {} after {}: the levels do not rise, as incremental evolution's \
+                 speeds usually do",
+                self.levels[i],
+                self.levels[i - 1]
+            ));
+        }
+        if let Selection::ZScores { weights } = &self.selection
+            && weights.iter().all(|&x| x == 0.0)
+        {
+            w.push("selection.weights are all 0: selection has no objective to prefer".into());
+        }
+        w
     }
 
     /// Reads, parses and validates a run configuration.

@@ -234,3 +234,53 @@ fn bench_runs_on_each_vector_path_with_the_same_monster_steps_and_refuses_unknow
         "{err}"
     );
 }
+
+#[test]
+fn likely_mistakes_in_a_valid_configuration_are_warned_about_and_shipped_ones_have_none() {
+    use mmevo::config::RunConfig;
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+    let mut files = vec![root.join("quickstart.ron")];
+    for e in std::fs::read_dir(root.join("seed")).unwrap() {
+        files.push(e.unwrap().path());
+    }
+    for f in &files {
+        let cfg = RunConfig::load(f).unwrap();
+        assert!(
+            cfg.warnings().is_empty(),
+            "{}: {:?}",
+            f.display(),
+            cfg.warnings()
+        );
+    }
+    let p = write(
+        "warn.ron",
+        "(teams: homogeneous, selection: z_scores(weights: [0.0, 0.0, 0.0]), \
+         levels: [0.5, 0.5], battle: (steps: 30, goals: (damage_received: 5.0)))",
+    );
+    let w = RunConfig::load(&p).unwrap().warnings().join("\n");
+    for needle in [
+        "battle.goals.time_alive",
+        "battle.goals.damage_received",
+        "levels[1]",
+        "selection.weights",
+    ] {
+        assert!(w.contains(needle), "`{needle}` in: {w}");
+    }
+    // The run prints them and goes on as configured.
+    let out = std::env::temp_dir().join(format!("mmevo-cli-warn-run-{}", std::process::id()));
+    let (code, _, err) = mmevo(&[
+        "run",
+        p.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--generations",
+        "0",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("warning:") && err.contains("levels[1]"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
