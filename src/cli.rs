@@ -448,8 +448,8 @@ fn print_outcome(o: &crate::run::RunOutcome) -> Result<(), UserError> {
         outln!(
             "  {:<20} parents' mean {:>9.3}   (goal {})",
             o.name,
-            x,
-            goal
+            x + 0.0,
+            goal + 0.0
         );
     }
     Ok(())
@@ -519,7 +519,13 @@ fn episode(a: EpisodeArgs) -> Result<(), UserError> {
         .iter()
         .zip(&out.objectives)
     {
-        outln!("  {:<20} {:>9.3}   (goal {})", spec.name, v, spec.goal);
+        // `+ 0.0`: no damage received is 0, not "-0.000" (the objective is minus a sum).
+        outln!(
+            "  {:<20} {:>9.3}   (goal {})",
+            spec.name,
+            v + 0.0,
+            spec.goal + 0.0
+        );
     }
     if let (Some(path), Some(trace)) = (&a.trace, &out.trace) {
         let json = serde_json::to_vec(trace)

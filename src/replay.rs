@@ -958,6 +958,9 @@ fn script_json(v: &impl serde::Serialize) -> String {
 
 const VIEWER: &str = include_str!("replay_viewer.html");
 
+/// Longest episode the HTML player is made for: it holds every frame (about 1.5 KB each).
+pub const MAX_HTML_STEPS: u32 = 20_000;
+
 /// The self-contained HTML viewer of a trace.
 pub fn html(trace: &Trace, battle: &BattleConfig, label: &str) -> String {
     let world = serde_json::json!({
@@ -989,8 +992,17 @@ pub fn replay(
     seed: u64,
     out: &Path,
 ) -> Result<(PathBuf, Format, Trace), UserError> {
-    Format::of(out)?;
+    let format = Format::of(out)?;
     let src = resolve(genome, run, objective)?;
+    if format == Format::Html && src.battle.steps > MAX_HTML_STEPS {
+        return Err(UserError(format!(
+            "--out {}: an episode of battle.steps = {} steps is too long for the HTML player \
+             (at most {MAX_HTML_STEPS} steps, a page of about 30 MB: every frame is in the \
+             page); draw it as .png or .svg (trajectories) or .gif (an animation of 300 frames)",
+            out.display(),
+            src.battle.steps
+        )));
+    }
     let trace = play(&src, task.unwrap_or(src.task), level, seed)?;
     let format = write(&trace, &src.battle, &src.label, out)?;
     Ok((out.to_path_buf(), format, trace))

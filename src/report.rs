@@ -1280,6 +1280,23 @@ pub fn markdown(an: &Analysis) -> String {
          Only runs that ended (`summary.json` written) count in the figures and tests.\n",
         an.conditions.len()
     );
+    let with_runs: Vec<&ConditionData> = an
+        .conditions
+        .iter()
+        .filter(|c| !c.runs.is_empty())
+        .collect();
+    if with_runs.windows(2).any(|w| w[0].levels != w[1].levels) {
+        let _ = writeln!(
+            s,
+            "**The conditions' levels differ**, so levels are compared by their place in each \
+             condition's list (level 1, level 2, ...), not by speed:\n"
+        );
+        for c in &with_runs {
+            let speeds: Vec<String> = c.levels.iter().map(|v| v.to_string()).collect();
+            let _ = writeln!(s, "- {}: {}", md(&c.name), speeds.join(", "));
+        }
+        let _ = writeln!(s);
+    }
     let _ = writeln!(s, "## Success counts\n");
     let _ = writeln!(
         s,

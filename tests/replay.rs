@@ -268,3 +268,36 @@ fn replay_of_a_run_plays_the_task_of_the_chosen_objective_unless_told() {
     assert_eq!(code, 0, "{err}");
     assert!(text.contains("a fight episode"), "{text}");
 }
+
+#[test]
+fn the_html_player_refuses_episodes_too_long_for_a_page() {
+    let dir = scratch().join("long-run");
+    let cfg = scratch().join("tiny-long.ron");
+    std::fs::write(
+        &cfg,
+        "(name: \"tiny-long\", seed: 2, generations: 1, population: 4, evaluations: 1, teams: homogeneous, selection: nsga2, levels: [0.0], battle: (steps: 25000, goals: (time_alive: 1.0)))",
+    )
+    .unwrap();
+    let (code, _, err) = mmevo(&[
+        "run",
+        cfg.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let page = scratch().join("long.html");
+    let (code, _, err) = mmevo(&[
+        "replay",
+        "--run",
+        dir.to_str().unwrap(),
+        "--out",
+        page.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("battle.steps") && err.contains(".png"),
+        "{err}"
+    );
+    assert!(!page.exists());
+}

@@ -720,3 +720,20 @@ fn condition_names_with_line_breaks_or_hashes_cannot_break_report_headings() {
     assert!(!md.lines().any(|l| l.starts_with("line ")), "{md}");
     let _ = std::fs::remove_dir_all(&root);
 }
+
+#[test]
+fn a_report_on_conditions_with_different_levels_says_levels_are_compared_by_place() {
+    let root = scratch("different-levels");
+    hand_made(&root);
+    let md = report::markdown(&analyse(&root).unwrap());
+    assert!(!md.contains("levels differ"), "{md}");
+    for k in 1..=6 {
+        let p = root.join(format!("b/seed-{k}/config.ron"));
+        let text = std::fs::read_to_string(&p).unwrap();
+        std::fs::write(&p, text.replace("[0.0, 0.4, 0.8]", "[0.0, 0.5, 0.8]")).unwrap();
+    }
+    let md = report::markdown(&analyse(&root).unwrap());
+    assert!(md.contains("levels differ"), "{md}");
+    assert!(md.contains("- B: 0, 0.5, 0.8"), "{md}");
+    let _ = std::fs::remove_dir_all(&root);
+}
