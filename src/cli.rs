@@ -111,7 +111,7 @@ pub struct ExperimentArgs {
     #[arg(required = true)]
     pub configs: Vec<PathBuf>,
     /// Runs per configuration: seeds 1..=runs (at most 100,000).
-    #[arg(long, value_parser = at_most::<100_000>)]
+    #[arg(long, value_parser = between::<1, 100_000>)]
     pub runs: usize,
     /// The experiment's folder: runs go to OUT/<config file stem>/seed-<k>.
     #[arg(long)]
@@ -231,10 +231,10 @@ pub struct BenchArgs {
     )]
     pub generation: Option<PathBuf>,
     /// With --generation: generations to time (after generation 0), 1 to 100,000.
-    #[arg(long, default_value_t = 20, requires = "generation", value_parser = at_most::<100_000>)]
+    #[arg(long, default_value_t = 20, requires = "generation", value_parser = between::<1, 100_000>)]
     pub generations: usize,
     /// Episodes in the batch (at most 1,000,000: about 2.5 KB each, networks aside).
-    #[arg(long, default_value_t = 10_000, value_parser = at_most::<1_000_000>)]
+    #[arg(long, default_value_t = 10_000, value_parser = between::<1, 1_000_000>)]
     pub episodes: usize,
     #[arg(long, default_value_t = 600)]
     pub steps: u32,
@@ -272,7 +272,7 @@ pub struct BenchArgs {
     pub path: Option<String>,
     /// Untimed runs of the batch; the throughput reported is their median (with the fastest
     /// and slowest), which is steadier on a shared machine than one run (at most 1,000).
-    #[arg(long, default_value_t = 1, value_parser = at_most::<1_000>)]
+    #[arg(long, default_value_t = 1, value_parser = between::<1, 1_000>)]
     pub repeat: usize,
     /// Print one JSON object instead of a table.
     #[arg(long)]
@@ -281,6 +281,20 @@ pub struct BenchArgs {
 
 /// A count flag's value: a whole number from 0 to `MAX` (clap reports anything else as a usage
 /// error, exit code 2, with the flag's name).
+/// A count flag from `MIN` to `MAX`: a usage error (exit 2) naming the flag otherwise.
+fn between<const MIN: usize, const MAX: usize>(s: &str) -> Result<usize, String> {
+    let n: usize = s
+        .parse()
+        .map_err(|_| format!("`{s}` is not a whole number from {MIN} to {MAX}"))?;
+    if n < MIN {
+        return Err(format!("{n} is too small: at least {MIN}"));
+    }
+    if n > MAX {
+        return Err(format!("{n} is too large: at most {MAX}"));
+    }
+    Ok(n)
+}
+
 fn at_most<const MAX: usize>(s: &str) -> Result<usize, String> {
     let n: usize = s
         .parse()

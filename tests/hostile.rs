@@ -632,3 +632,23 @@ fn resuming_a_folder_that_holds_no_run_says_so() {
     assert!(err.contains("not a run folder"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn counts_that_must_be_at_least_one_say_so_in_the_usage_error() {
+    for (args, needle) in [
+        (vec!["bench", "--repeat", "0"], "at least 1"),
+        (vec!["bench", "--episodes", "0"], "at least 1"),
+        (
+            vec!["experiment", "x.ron", "--runs=-1", "--out", "x"],
+            "from 1 to 100000",
+        ),
+        (
+            vec!["experiment", "x.ron", "--runs", "0", "--out", "x"],
+            "at least 1",
+        ),
+    ] {
+        let (code, err) = mmevo(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}
