@@ -43,10 +43,10 @@ pub struct Checkpoint {
     pub generations_fnv: Option<u64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub goals_fnv: Option<u64>,
-    /// FNV-1a of the run's resolved configuration as `config.ron` holds it, so a run resumes
-    /// only with the configuration it started with: another seed, episode length, goal or
-    /// rate would make a run that is neither the one begun nor a new one. (Absent in older
-    /// checkpoints.)
+    /// FNV-1a of `config.ron`'s bytes (the resolved configuration as the run wrote it), so a
+    /// run resumes only with the configuration it started with: another seed, episode length,
+    /// goal or rate would make a run that is neither the one begun nor a new one. (Absent in
+    /// older checkpoints.)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub config_fnv: Option<u64>,
 }
@@ -466,7 +466,9 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
             ),
         )
     })?;
-    let config = fnv1a(cfg.to_ron().as_bytes());
+    // The file's bytes, as the run wrote them at its start (not the configuration written out
+    // again, which a later mmevo with more fields would write differently).
+    let config = fnv1a(&crate::load::read_bytes(&dir.join(CONFIG_FILE))?);
     if cp.config_fnv.is_some_and(|h| h != config) {
         return Err(UserError::in_file(
             &dir.join(CONFIG_FILE),
