@@ -906,31 +906,7 @@ mod tests {
         // The halved computation must not touch any front whose `max - min` is finite: every
         // distance equals, bit for bit, the plain `(next - previous) / (max - min)` sum, also for
         // values close to (but not more than `f64::MAX` apart) the f64 limits.
-        fn plain(p: Points, front: &[usize], active: &[bool]) -> Vec<f64> {
-            let mut dist = vec![0.0; front.len()];
-            for j in (0..p.m).filter(|&j| active[j]) {
-                let mut pos: Vec<usize> = (0..front.len()).collect();
-                pos.sort_by(|&a, &b| {
-                    ref_cmp(p.get(front[a], j), p.get(front[b], j))
-                        .then(front[a].cmp(&front[b]))
-                        .then(a.cmp(&b))
-                });
-                let last = pos.len() - 1;
-                dist[pos[0]] = f64::INFINITY;
-                dist[pos[last]] = f64::INFINITY;
-                let (min, max) = (p.get(front[pos[0]], j), p.get(front[pos[last]], j));
-                assert!((max - min).is_finite());
-                if max == min {
-                    continue;
-                }
-                for s in 1..last {
-                    let term =
-                        (p.get(front[pos[s + 1]], j) - p.get(front[pos[s - 1]], j)) / (max - min);
-                    dist[pos[s]] += term;
-                }
-            }
-            dist
-        }
+        // `ref_crowding` with a finite range is the plain formula (its halving factor is 1).
         let mut rng = Pcg64Mcg::seed_from_u64(11);
         for case in 0..2000 {
             let n = rng.random_range(1..60);
@@ -950,7 +926,7 @@ mod tests {
                 .iter()
                 .map(|x| x.to_bits())
                 .collect();
-            let want: Vec<u64> = plain(p, &front, &active)
+            let want: Vec<u64> = ref_crowding(p, &front, &active)
                 .iter()
                 .map(|x| x.to_bits())
                 .collect();

@@ -14,28 +14,32 @@ fn scratch() -> PathBuf {
     d
 }
 
+/// A finished run of the configuration `text`, in the scratch folder `name`.
+fn finished_run(name: &str, text: &str) -> PathBuf {
+    let dir = scratch().join(name);
+    let cfg = scratch().join(format!("{name}.ron"));
+    std::fs::write(&cfg, text).unwrap();
+    let (code, _, err) = mmevo(&[
+        "run",
+        cfg.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--quiet",
+        "--threads",
+        "1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    dir
+}
+
 /// A finished tiny run (made once per test process).
 fn run_dir() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
-        let dir = scratch().join("run");
-        let cfg = scratch().join("tiny.ron");
-        std::fs::write(
-            &cfg,
+        finished_run(
+            "run",
             "(name: \"tiny\", seed: 2, generations: 2, population: 8, teams: homogeneous, selection: nsga2, levels: [0.0], battle: (steps: 120))",
         )
-        .unwrap();
-        let (code, _, err) = mmevo(&[
-            "run",
-            cfg.to_str().unwrap(),
-            "--out",
-            dir.to_str().unwrap(),
-            "--quiet",
-            "--threads",
-            "1",
-        ]);
-        assert_eq!(code, 0, "{err}");
-        dir
     })
 }
 
@@ -231,23 +235,10 @@ fn experiment_and_report_refuse_bad_input_with_exit_2() {
 
 #[test]
 fn replay_of_a_run_plays_the_task_of_the_chosen_objective_unless_told() {
-    let dir = scratch().join("flight-run");
-    let cfg = scratch().join("tiny-flight.ron");
-    std::fs::write(
-        &cfg,
+    let dir = finished_run(
+        "flight-run",
         "(name: \"tiny-flight\", seed: 2, generations: 1, population: 8, teams: homogeneous, selection: nsga2, tasks: [flight], levels: [0.0], battle: (steps: 60))",
-    )
-    .unwrap();
-    let (code, _, err) = mmevo(&[
-        "run",
-        cfg.to_str().unwrap(),
-        "--out",
-        dir.to_str().unwrap(),
-        "--quiet",
-        "--threads",
-        "1",
-    ]);
-    assert_eq!(code, 0, "{err}");
+    );
     let out = scratch().join("flight.png");
     let play = |extra: &[&str]| {
         let mut args = vec![
@@ -271,21 +262,10 @@ fn replay_of_a_run_plays_the_task_of_the_chosen_objective_unless_told() {
 
 #[test]
 fn the_html_player_refuses_episodes_too_long_for_a_page() {
-    let dir = scratch().join("long-run");
-    let cfg = scratch().join("tiny-long.ron");
-    std::fs::write(
-        &cfg,
+    let dir = finished_run(
+        "long-run",
         "(name: \"tiny-long\", seed: 2, generations: 1, population: 4, evaluations: 1, teams: homogeneous, selection: nsga2, levels: [0.0], battle: (steps: 25000, goals: (time_alive: 1.0)))",
-    )
-    .unwrap();
-    let (code, _, err) = mmevo(&[
-        "run",
-        cfg.to_str().unwrap(),
-        "--out",
-        dir.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert_eq!(code, 0, "{err}");
+    );
     let page = scratch().join("long.html");
     let (code, _, err) = mmevo(&[
         "replay",
