@@ -13,36 +13,51 @@ use rand::SeedableRng;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-/// `println!` to standard output, but a failed write is an error ([`stdout_failed`]) instead of
-/// a panic: `mmevo inspect g.ron --dot | head -1` or `> /dev/full` must not crash.
+/// `println!` to standard output, but a failed write never panics and never stops the
+/// command: `mmevo inspect g.ron --dot | head -1` or `> /dev/full` must not crash, and a command
+/// whose printout nobody reads still does all it was asked (writes its trace, reports its
+/// failed runs). The first failure is kept ([`stdout_write`]) and decides the exit code.
 macro_rules! outln {
-    ($($t:tt)*) => {{
-        use std::io::Write as _;
-        writeln!(std::io::stdout(), $($t)*).map_err(stdout_failed)?
-    }};
+    ($($t:tt)*) => {
+        stdout_write(|w| std::io::Write::write_fmt(w, format_args!("{}\n", format_args!($($t)*))))
+    };
 }
 
-/// `print!` to standard output, reporting a failed write like [`outln!`].
+/// `print!` to standard output, like [`outln!`].
 macro_rules! out {
-    ($($t:tt)*) => {{
-        use std::io::Write as _;
-        write!(std::io::stdout(), $($t)*).map_err(stdout_failed)?
-    }};
+    ($($t:tt)*) => {
+        stdout_write(|w| std::io::Write::write_fmt(w, format_args!($($t)*)))
+    };
 }
 
-/// What a failed write to standard output becomes. A closed pipe (the reader has all it
-/// wanted, as with `| head`) ends the command quietly; any other failure (a full disk) is an
-/// error that says so.
-fn stdout_failed(e: std::io::Error) -> UserError {
-    if e.kind() == std::io::ErrorKind::BrokenPipe {
-        UserError(CLOSED_PIPE.to_string())
-    } else {
-        UserError(format!("cannot write to standard output: {e}"))
+/// The first failed write to standard output, if any; once one failed, nothing more is
+/// written.
+static STDOUT_FAILED: std::sync::Mutex<Option<std::io::ErrorKind>> = std::sync::Mutex::new(None);
+
+/// Writes to standard output unless an earlier write failed; keeps the first failure.
+fn stdout_write(f: impl FnOnce(&mut std::io::StdoutLock<'_>) -> std::io::Result<()>) {
+    let mut failed = STDOUT_FAILED.lock().unwrap_or_else(|e| e.into_inner());
+    if failed.is_some() {
+        return;
+    }
+    if let Err(e) = f(&mut std::io::stdout().lock()) {
+        *failed = Some(e.kind());
     }
 }
 
-/// The message of [`stdout_failed`] for a closed pipe: never printed.
-const CLOSED_PIPE: &str = "\0standard output was closed";
+/// What a failed write to standard output makes of a command that otherwise succeeded: a
+/// closed pipe (the reader had all it wanted, as with `| head`) is no failure; any other (a full
+/// disk) is an error that says so.
+fn stdout_outcome() -> Result<(), UserError> {
+    let failed = *STDOUT_FAILED.lock().unwrap_or_else(|e| e.into_inner());
+    match failed {
+        None | Some(std::io::ErrorKind::BrokenPipe) => Ok(()),
+        Some(kind) => Err(UserError(format!(
+            "cannot write to standard output: {}",
+            std::io::Error::from(kind)
+        ))),
+    }
+}
 
 #[derive(Parser, Debug)]
 #[command(
@@ -279,9 +294,8 @@ pub struct BenchArgs {
     pub json: bool,
 }
 
-/// A count flag's value: a whole number from 0 to `MAX` (clap reports anything else as a usage
-/// error, exit code 2, with the flag's name).
-/// A count flag from `MIN` to `MAX`: a usage error (exit 2) naming the flag otherwise.
+/// A count flag from `MIN` to `MAX` (clap reports anything else as a usage error, exit code 2,
+/// with the flag's name).
 fn between<const MIN: usize, const MAX: usize>(s: &str) -> Result<usize, String> {
     let n: usize = s
         .parse()
@@ -295,6 +309,7 @@ fn between<const MIN: usize, const MAX: usize>(s: &str) -> Result<usize, String>
     Ok(n)
 }
 
+/// A count flag from 0 to `MAX`: a usage error (exit 2) naming the flag otherwise.
 fn at_most<const MAX: usize>(s: &str) -> Result<usize, String> {
     let n: usize = s
         .parse()
@@ -325,9 +340,8 @@ pub fn main() -> i32 {
         Command::Replay(a) => replay(a),
         Command::Inspect(a) => inspect(a),
     };
-    match result {
+    match result.and_then(|()| stdout_outcome()) {
         Ok(()) => 0,
-        Err(e) if e.0 == CLOSED_PIPE => 0,
         Err(e) => {
             // Standard error may be closed or full too: the exit code still says it failed.
             use std::io::Write as _;

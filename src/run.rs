@@ -77,6 +77,24 @@ fn fnv1a_extend(mut h: u64, bytes: &[u8]) -> u64 {
     h
 }
 
+/// The FNV-1a of the first `len` bytes of a file (all of it if shorter), and how many bytes
+/// that was; read in blocks, so a file of any length costs no more memory than one block.
+fn fnv1a_of_file(path: &Path, len: u64) -> Result<(u64, u64), UserError> {
+    use std::io::Read;
+    let cannot = |e: std::io::Error| UserError::in_file(path, format!("cannot read: {e}"));
+    let mut f = std::fs::File::open(path).map_err(cannot)?.take(len);
+    let (mut h, mut read) = (FNV_START, 0u64);
+    let mut buf = vec![0u8; 1 << 16];
+    loop {
+        let n = f.read(&mut buf).map_err(cannot)?;
+        if n == 0 {
+            return Ok((read, h));
+        }
+        h = fnv1a_extend(h, &buf[..n]);
+        read += n as u64;
+    }
+}
+
 /// The checksum of the first `len` bytes of a record file, checked against the one the
 /// checkpoint recorded (if it recorded one). A file shorter than `len`, or whose bytes differ,
 /// was damaged or replaced after the checkpoint.
@@ -87,15 +105,16 @@ fn check_prefix(path: &Path, len: u64, recorded: Option<u64>) -> Result<u64, Use
             format!("{why} than the checkpoint records: the run folder was damaged"),
         )
     };
-    let bytes = if len == 0 {
-        Vec::new()
+    // Streamed, with no size limit: `len` comes from the checksummed checkpoint, and a run of
+    // millions of generations writes a record file of hundreds of megabytes.
+    let (read, h) = if len == 0 {
+        (0, FNV_START)
     } else {
-        crate::load::read_bytes(path)?
+        fnv1a_of_file(path, len)?
     };
-    if (bytes.len() as u64) < len {
+    if read < len {
         return Err(damaged("shorter"));
     }
-    let h = fnv1a(&bytes[..len as usize]);
     if recorded.is_some_and(|r| r != h) {
         return Err(UserError::in_file(
             path,
@@ -241,20 +260,31 @@ fn truncate_to(path: &Path, len: u64) -> std::io::Result<()> {
 }
 
 /// Keeps the header of `timing.csv` and its rows up to generation `generation`, dropping rows
-/// of generations after the checkpoint and any torn last line. A missing file is left missing.
+/// of generations after the checkpoint and any torn last line. A missing or garbled file is
+/// made again with its header. Read line by line, with no size limit (a run of millions of
+/// generations writes a long one).
 fn truncate_timing(path: &Path, generation: u32) -> Result<(), UserError> {
+    use std::io::BufRead;
+    let fresh = || write_atomic(path, TIMING_HEADER.as_bytes()).map_err(|e| io_err(path, e));
     if !path.exists() {
         // Deleted since: a new one, with its header (readers skip the first line).
-        return write_atomic(path, TIMING_HEADER.as_bytes()).map_err(|e| io_err(path, e));
+        return fresh();
     }
-    let bytes = crate::load::read_bytes(path)?;
-    if !bytes.starts_with(TIMING_HEADER.as_bytes()) {
-        // Garbled since: the timings (machine data, not part of the run's results) start
-        // again from a new header rather than carry on under a wrong one.
-        return write_atomic(path, TIMING_HEADER.as_bytes()).map_err(|e| io_err(path, e));
-    }
-    let mut keep = 0;
-    for (i, line) in bytes.split_inclusive(|&b| b == b'\n').enumerate() {
+    let cannot = |e: std::io::Error| UserError::in_file(path, format!("cannot read: {e}"));
+    let file = std::fs::File::open(path).map_err(cannot)?;
+    let total = file.metadata().map_err(cannot)?.len();
+    let mut lines = std::io::BufReader::new(file);
+    let (mut keep, mut line) = (0u64, Vec::new());
+    for i in 0.. {
+        line.clear();
+        if lines.read_until(b'\n', &mut line).map_err(cannot)? == 0 {
+            break;
+        }
+        if i == 0 && line != TIMING_HEADER.as_bytes() {
+            // Garbled since: the timings (machine data, not part of the run's results) start
+            // again from a new header rather than carry on under a wrong one.
+            return fresh();
+        }
         let complete = line.ends_with(b"\n");
         let in_range = i == 0
             || line
@@ -265,10 +295,13 @@ fn truncate_timing(path: &Path, generation: u32) -> Result<(), UserError> {
         if !complete || !in_range {
             break;
         }
-        keep += line.len();
+        keep += line.len() as u64;
     }
-    if keep < bytes.len() {
-        truncate_to(path, keep as u64).map_err(|e| io_err(path, e))?;
+    if keep == 0 {
+        return fresh();
+    }
+    if keep < total {
+        truncate_to(path, keep).map_err(|e| io_err(path, e))?;
     }
     Ok(())
 }
@@ -356,8 +389,9 @@ const LOCK_FILE: &str = ".mmevo.lock";
 
 /// Takes the run folder's lock, so two processes never write one run at once (their rows
 /// would interleave and their temporary files collide). The lock goes with the returned file,
-/// when it is dropped or the process ends, however it ends.
-fn lock_run(dir: &Path) -> Result<std::fs::File, UserError> {
+/// when it is dropped or the process ends, however it ends. On a file system without locks
+/// (some network mounts) the run goes on unlocked, with a warning.
+fn lock_run(dir: &Path) -> Result<Option<std::fs::File>, UserError> {
     std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
     let path = dir.join(LOCK_FILE);
     let file = std::fs::OpenOptions::new()
@@ -367,7 +401,17 @@ fn lock_run(dir: &Path) -> Result<std::fs::File, UserError> {
         .open(&path)
         .map_err(|e| io_err(&path, e))?;
     match file.try_lock() {
-        Ok(()) => Ok(file),
+        Ok(()) => Ok(Some(file)),
+        Err(std::fs::TryLockError::Error(e)) if e.kind() == std::io::ErrorKind::Unsupported => {
+            use std::io::Write as _;
+            let _ = writeln!(
+                std::io::stderr(),
+                "warning: {}: this file system has no file locks, so nothing stops another \
+                 process from playing this run at the same time",
+                dir.display()
+            );
+            Ok(None)
+        }
         Err(std::fs::TryLockError::WouldBlock) => Err(UserError(format!(
             "{}: another mmevo process is playing this run now; wait for it to end, or choose \
              another --out",
@@ -497,7 +541,7 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
         Some(check_prefix(&goals_path, cp.goals_len, cp.goals_fnv)?)
     } else {
         // A checkpoint from before goals.csv's length was recorded: the file as it is.
-        Some(fnv1a(&crate::load::read_bytes(&goals_path)?))
+        Some(fnv1a_of_file(&goals_path, u64::MAX)?.1)
     };
     truncate_to(&gen_path, cp.generations_len).map_err(|e| io_err(&gen_path, e))?;
     truncate_timing(&timing_path, cp.state.generation)?;

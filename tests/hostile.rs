@@ -507,6 +507,22 @@ fn output_to_a_closed_pipe_or_a_full_disk_is_no_panic() {
         err.is_empty(),
         "a closed pipe ends the command quietly: {err}"
     );
+    // ... and the command still does everything else it was asked: here, write its trace.
+    let trace = dir.join("t.json");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mmevo"))
+        .args(["episode", "--random-network", "1", "--level", "0.5"])
+        .args(["--trace", trace.to_str().unwrap()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{out:?}");
+    assert!(
+        trace.exists(),
+        "the trace is written though nobody reads the printout"
+    );
     // A full disk is an error that says so.
     let full = std::fs::OpenOptions::new().write(true).open("/dev/full");
     if let Ok(full) = full {
