@@ -575,11 +575,6 @@ pub fn peak_memory_bytes() -> Option<u64> {
 
 /// `bench --generation`: a real run in a scratch folder, timed generation by generation.
 fn bench_generation(path: &Path, a: &BenchArgs) -> Result<(), UserError> {
-    if a.generations == 0 {
-        return Err(UserError(
-            "--generations: must be at least 1 (generations to time)".into(),
-        ));
-    }
     let mut cfg = RunConfig::load(path)?;
     cfg.generations = u32::MAX;
     let threads = init_threads(a.threads);
@@ -647,9 +642,6 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
     if let Some(path) = &a.generation {
         return bench_generation(path, &a);
     }
-    if a.episodes == 0 {
-        return Err(UserError("--episodes: must be at least 1".into()));
-    }
     if a.recurrent > a.links {
         return Err(UserError(format!(
             "--recurrent: {} recurrent links, but the networks have --links {}: at most that many",
@@ -693,9 +685,6 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
         .collect();
     if a.world_episodes == 0 {
         return Err(UserError("--world-episodes: must be at least 1".into()));
-    }
-    if a.repeat == 0 {
-        return Err(UserError("--repeat: must be at least 1".into()));
     }
     let path = match &a.path {
         Some(name) => {

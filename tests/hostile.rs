@@ -237,9 +237,16 @@ fn tiny_config(path: &Path, prefix: &str, generations: u32, steps: u32) {
 
 /// A stopped run of a tiny configuration, ready to resume.
 fn stopped_run(name: &str) -> PathBuf {
+    stopped_run_of_seed(name, 1)
+}
+
+/// [`stopped_run`] with another seed.
+fn stopped_run_of_seed(name: &str, seed: u64) -> PathBuf {
     let dir = fresh_dir(name).join("run");
     let cfg = dir.with_extension("ron");
     tiny_config(&cfg, "", 5, 30);
+    let text = std::fs::read_to_string(&cfg).unwrap();
+    std::fs::write(&cfg, text.replace("seed: 1,", &format!("seed: {seed},"))).unwrap();
     let (code, err) = mmevo(&[
         "run",
         cfg.to_str().unwrap(),
@@ -556,26 +563,7 @@ fn a_run_resumes_only_with_the_configuration_and_the_checkpoint_it_started_with(
     }
     std::fs::write(&cfg, &text).unwrap();
     // The checkpoint and records of another run (another seed) copied in.
-    let other = fresh_dir("config-checksum-other").join("run");
-    let other_cfg = other.with_extension("ron");
-    tiny_config(&other_cfg, "", 5, 30);
-    std::fs::write(
-        &other_cfg,
-        std::fs::read_to_string(&other_cfg)
-            .unwrap()
-            .replace("seed: 1,", "seed: 2,"),
-    )
-    .unwrap();
-    let (code, err) = mmevo(&[
-        "run",
-        other_cfg.to_str().unwrap(),
-        "--out",
-        other.to_str().unwrap(),
-        "--quiet",
-        "--stop-after",
-        "1",
-    ]);
-    assert_eq!(code, 0, "{err}");
+    let other = stopped_run_of_seed("config-checksum-other", 2);
     for f in ["checkpoint.json", "generations.csv", "goals.csv"] {
         std::fs::copy(dir.join(f), other.join(f)).unwrap();
     }
