@@ -268,6 +268,7 @@ fn likely_mistakes_in_a_valid_configuration_are_warned_about_and_shipped_ones_ha
     }
     // The run prints them and goes on as configured.
     let out = std::env::temp_dir().join(format!("mmevo-cli-warn-run-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
     let (code, _, err) = mmevo(&[
         "run",
         p.to_str().unwrap(),

@@ -8,10 +8,17 @@ use common::{mmevo, png_colours};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
+/// This test process's scratch folder, emptied once when first used: a folder left by an
+/// earlier process of the same id must not hold runs already.
 fn scratch() -> PathBuf {
-    let d = std::env::temp_dir().join(format!("mmevo-replay-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let d = std::env::temp_dir().join(format!("mmevo-replay-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    })
+    .clone()
 }
 
 /// A finished run of the configuration `text`, in the scratch folder `name`.
