@@ -485,6 +485,21 @@ fn print_outcome(o: &crate::run::RunOutcome) -> Result<(), UserError> {
 
 fn pareto(a: ParetoArgs) -> Result<(), UserError> {
     let text = crate::load::read_text(&a.file)?;
+    // With 4 or more objectives the sort's worst case is quadratic in the points (ENS-BS,
+    // `nsga2::non_dominated_sort`): say so before a long wait.
+    let mut rows = text.lines().filter(|l| !l.trim().is_empty());
+    let m = rows.next().map_or(0, |h| h.split(',').count());
+    let n = rows.count();
+    if m >= 4 && n > 20_000 {
+        use std::io::Write as _;
+        let _ = writeln!(
+            std::io::stderr(),
+            "warning: {}: {n} points of {m} objectives: with 4 or more objectives the sort can \
+             take time growing with the square of the points (60,000 points of 20 objectives \
+             take about half a minute on a 2-core machine)",
+            a.file.display()
+        );
+    }
     let out = crate::pareto::annotate(&a.file.display().to_string(), &text, a.minimize, a.select)?;
     out!("{out}");
     Ok(())

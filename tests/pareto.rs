@@ -135,3 +135,31 @@ fn pareto_crowding_of_points_more_than_f64_max_apart_does_not_overflow() {
     assert!((crowd[3] - 1.45).abs() < 1e-12, "{out}");
     assert_eq!(sel, ["1", "1", "1", "0"], "{out}");
 }
+
+#[test]
+fn pareto_warns_before_a_long_sort_of_many_points_in_many_objectives() {
+    let points = |m: usize| {
+        let mut t = (0..m)
+            .map(|j| format!("o{j}"))
+            .collect::<Vec<_>>()
+            .join(",");
+        t.push('\n');
+        for i in 0..20_001u64 {
+            let row: Vec<String> = (0..m as u64)
+                .map(|j| ((i * 7919 + j * 104_729) % 10_007).to_string())
+                .collect();
+            t.push_str(&row.join(","));
+            t.push('\n');
+        }
+        t
+    };
+    let (code, _, err) = pareto(&points(4), &[]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("warning:") && err.contains("4 objectives"),
+        "{err}"
+    );
+    let (code, _, err) = pareto(&points(3), &[]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.is_empty(), "3 objectives sort in O(N log^2 N): {err}");
+}
