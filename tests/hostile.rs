@@ -260,6 +260,14 @@ fn stopped_run_of_seed(name: &str, seed: u64) -> PathBuf {
     dir
 }
 
+/// Resumes the stopped run in `dir` (made by [`stopped_run`]), which must succeed, then removes
+/// its scratch folder.
+fn resumes_and_is_removed(dir: &Path) {
+    let (code, err) = resume(dir);
+    assert_eq!(code, 0, "the run resumes: {err}");
+    let _ = std::fs::remove_dir_all(dir.parent().unwrap());
+}
+
 fn resume(dir: &Path) -> (i32, String) {
     mmevo(&["run", "--resume", dir.to_str().unwrap(), "--quiet"])
 }
@@ -294,9 +302,7 @@ fn a_run_whose_config_was_edited_after_its_checkpoint_is_refused_on_resume() {
         );
     }
     std::fs::write(&cfg, &text).unwrap();
-    let (code, err) = resume(&dir);
-    assert_eq!(code, 0, "the unedited run resumes: {err}");
-    let _ = std::fs::remove_dir_all(&dir);
+    resumes_and_is_removed(&dir);
 }
 
 #[test]
@@ -374,9 +380,7 @@ fn a_record_file_replaced_by_other_bytes_of_its_length_is_refused_on_resume() {
         assert_eq!(std::fs::read(&path).unwrap(), edited, "{file}");
         std::fs::write(&path, &original).unwrap();
     }
-    let (code, err) = resume(&dir);
-    assert_eq!(code, 0, "the untouched run resumes: {err}");
-    let _ = std::fs::remove_dir_all(&dir);
+    resumes_and_is_removed(&dir);
 }
 
 #[test]
@@ -570,9 +574,7 @@ fn a_run_resumes_only_with_the_configuration_and_the_checkpoint_it_started_with(
     let (code, err) = resume(&other);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("checksum mismatch"), "{err}");
-    let (code, err) = resume(&dir);
-    assert_eq!(code, 0, "the untouched run resumes: {err}");
-    let _ = std::fs::remove_dir_all(dir.parent().unwrap());
+    resumes_and_is_removed(&dir);
     let _ = std::fs::remove_dir_all(other.parent().unwrap());
 }
 
@@ -623,9 +625,7 @@ fn a_run_folder_another_process_is_playing_is_refused() {
     assert!(err.contains("another mmevo process"), "{err}");
     lock.unlock().unwrap();
     drop(lock);
-    let (code, err) = resume(&dir);
-    assert_eq!(code, 0, "{err}");
-    let _ = std::fs::remove_dir_all(dir.parent().unwrap());
+    resumes_and_is_removed(&dir);
 }
 
 #[test]
