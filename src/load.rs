@@ -98,25 +98,85 @@ pub fn parse_ron<T: DeserializeOwned>(path: &Path, text: &str) -> Result<T, User
     let value = match serde_path_to_error::deserialize(&mut de) {
         Ok(v) => v,
         Err(e) => {
-            let field = e.path().to_string();
+            // `?` marks a place serde could not name (a tuple-like node): it is left out.
+            let field = e.path().to_string().replace(".?", "");
             let spanned = de.span_error(e.into_inner());
             // `.` is the root and `?` an unknown place: neither names a field.
-            let where_ = if field == "." || field.is_empty() || field.starts_with('?') {
-                String::new()
-            } else {
-                format!("field `{field}`: ")
+            let parent = !(field == "." || field.is_empty() || field.starts_with('?'));
+            let (line, col) = (spanned.position.line, spanned.position.col);
+            // The parser stopped after a value it read in full (`8` of `8.0`, `fight` of
+            // `fight x`) and wanted a comma: serde's path no longer names that field, so the
+            // field is found in the text, written before the place the parser stopped.
+            let stopped = match spanned.code {
+                ron::Error::ExpectedComma => value_cut_short(text, line, col),
+                _ => None,
+            };
+            let message = match stopped {
+                Some((key, read, rest)) => {
+                    let name = if parent {
+                        format!("{field}.{key}")
+                    } else {
+                        key
+                    };
+                    let whole = format!("{read}{rest}");
+                    if rest.starts_with(['.', 'e', 'E']) && number_like(&whole) {
+                        format!(
+                            "field `{name}`: `{whole}` is not a whole number, and this field takes only whole numbers"
+                        )
+                    } else {
+                        format!("field `{name}`: expected a comma after `{read}`, found `{rest}`")
+                    }
+                }
+                None if parent => format!("field `{field}`: {}", spanned.code),
+                None => spanned.code.to_string(),
             };
             return Err(UserError(format!(
-                "{}:{}:{}: {where_}{}",
-                path.display(),
-                spanned.position.line,
-                spanned.position.col,
-                spanned.code
+                "{}:{line}:{col}: {message}",
+                path.display()
             )));
         }
     };
     de.end().map_err(|e| at(de.span_error(e)))?;
     Ok(value)
+}
+
+/// Where the parser stopped at `line:col` (1-based, in characters) in the middle of a value
+/// written after `key:` on the same line: the key, what the parser read of the value, and what
+/// follows up to the next `,`, `)`, `]` or space. `None` when the text before the stop is not
+/// `key: value`.
+fn value_cut_short(text: &str, line: usize, col: usize) -> Option<(String, String, String)> {
+    let row = text.lines().nth(line.checked_sub(1)?)?;
+    let at = row
+        .char_indices()
+        .nth(col.checked_sub(1)?)
+        .map_or(row.len(), |(i, _)| i);
+    let (before, after) = row.split_at(at);
+    let colon = before.rfind(':')?;
+    let read = before[colon + 1..].trim();
+    if read.is_empty() || read.contains([',', '(', '[', '"', '\'']) {
+        return None;
+    }
+    let key = before[..colon].trim_end();
+    let start = key
+        .rfind(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+        .map_or(0, |i| i + 1);
+    let key = &key[start..];
+    if key.is_empty() || key.starts_with(|c: char| c.is_ascii_digit()) {
+        return None;
+    }
+    let rest_end = after
+        .find(|c: char| c == ',' || c == ')' || c == ']' || c.is_whitespace())
+        .unwrap_or(after.len());
+    Some((
+        key.to_string(),
+        read.to_string(),
+        after[..rest_end].to_string(),
+    ))
+}
+
+/// Whether `s` reads as a number (`8.0`, `-1e3`, `.5`).
+fn number_like(s: &str) -> bool {
+    s.parse::<f64>().is_ok()
 }
 
 /// Reads and parses a RON file.
@@ -147,4 +207,68 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         let _ = std::fs::remove_file(&tmp);
     }
     written
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug, serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    #[allow(dead_code)]
+    struct Inner {
+        count: u32,
+    }
+
+    #[derive(Debug, serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    #[allow(dead_code)]
+    struct Outer {
+        size: u32,
+        inner: Inner,
+    }
+
+    fn err(text: &str) -> String {
+        parse_ron::<Outer>(Path::new("c.ron"), text).unwrap_err().0
+    }
+
+    #[test]
+    fn a_fraction_where_a_whole_number_belongs_names_the_field_and_the_value() {
+        assert_eq!(
+            err("(size: 8.0, inner: (count: 1))"),
+            "c.ron:1:9: field `size`: `8.0` is not a whole number, and this field takes only whole numbers"
+        );
+        assert_eq!(
+            err("(size: 8,\n inner: (count: 2.5))"),
+            "c.ron:2:18: field `inner.count`: `2.5` is not a whole number, and this field takes only whole numbers"
+        );
+    }
+
+    #[test]
+    fn two_values_where_one_belongs_names_the_field_and_both_values() {
+        assert_eq!(
+            err("(size: 5 6, inner: (count: 1))"),
+            "c.ron:1:10: field `size`: expected a comma after `5`, found `6`"
+        );
+    }
+
+    #[test]
+    fn a_missing_comma_between_fields_keeps_the_parser_s_message() {
+        // Not a value cut short: the text before the stop is a whole list.
+        let e = err("(size: 5, inner: (count: 1) (x))");
+        assert!(e.starts_with("c.ron:1:"), "{e}");
+        assert!(!e.contains("whole number"), "{e}");
+    }
+
+    #[test]
+    fn value_cut_short_reads_the_key_and_the_value_around_the_stop() {
+        let text = "a: 1,\n  speed_x: 12.5,";
+        assert_eq!(
+            value_cut_short(text, 2, 14),
+            Some(("speed_x".into(), "12".into(), ".5".into()))
+        );
+        assert_eq!(value_cut_short(text, 3, 1), None);
+        assert_eq!(value_cut_short(text, 0, 1), None);
+        assert_eq!(value_cut_short("[1, 2] 3", 1, 8), None);
+    }
 }
