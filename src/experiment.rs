@@ -301,9 +301,22 @@ pub fn run_experiment(
     opts: &ExperimentOptions,
 ) -> Result<ExperimentOutcome, UserError> {
     let t0 = Instant::now();
+    // One experiment process per folder: a second one would plan the same runs and fail on
+    // each run the first is playing, or race it on `experiment.ron`. A folder that exists is
+    // locked before its runs are planned; a new one only once the configurations are valid, so
+    // a mistake in them leaves no folder behind.
+    let existed = dir.is_dir();
+    let mut lock = None;
+    if existed {
+        lock = Some(run::lock_folder(dir, "experiment")?);
+    }
     let (conditions, jobs) = plan(configs, dir, opts)?;
     std::fs::create_dir_all(dir)
         .map_err(|e| UserError::in_file(dir, format!("cannot create the folder: {e}")))?;
+    if !existed {
+        lock = Some(run::lock_folder(dir, "experiment")?);
+    }
+    let _lock = lock;
     let experiment = merge(dir, conditions.clone(), opts.generations)?;
     experiment.write(dir)?;
 

@@ -384,14 +384,20 @@ fn is_own_temporary(name: &str) -> bool {
     ours && !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit())
 }
 
-/// The lock file of a run folder: held for as long as a process plays the run.
-const LOCK_FILE: &str = ".mmevo.lock";
+/// The lock file of a run folder (or an experiment's folder): held for as long as a process
+/// plays the run (or the experiment).
+pub const LOCK_FILE: &str = ".mmevo.lock";
 
 /// Takes the run folder's lock, so two processes never write one run at once (their rows
 /// would interleave and their temporary files collide). The lock goes with the returned file,
 /// when it is dropped or the process ends, however it ends. On a file system without locks
 /// (some network mounts) the run goes on unlocked, with a warning.
 fn lock_run(dir: &Path) -> Result<Option<std::fs::File>, UserError> {
+    lock_folder(dir, "run")
+}
+
+/// [`lock_run`] for a folder holding `what` (`run` or `experiment`), named in the messages.
+pub fn lock_folder(dir: &Path, what: &str) -> Result<Option<std::fs::File>, UserError> {
     std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
     let path = dir.join(LOCK_FILE);
     let file = std::fs::OpenOptions::new()
@@ -407,19 +413,19 @@ fn lock_run(dir: &Path) -> Result<Option<std::fs::File>, UserError> {
             let _ = writeln!(
                 std::io::stderr(),
                 "warning: {}: this file system has no file locks, so nothing stops another \
-                 process from playing this run at the same time",
+                 process from playing this {what} at the same time",
                 dir.display()
             );
             Ok(None)
         }
         Err(std::fs::TryLockError::WouldBlock) => Err(UserError(format!(
-            "{}: another mmevo process is playing this run now; wait for it to end, or choose \
-             another --out",
+            "{}: another mmevo process is playing this {what} now; wait for it to end, or \
+             choose another --out",
             dir.display()
         ))),
         Err(std::fs::TryLockError::Error(e)) => Err(UserError::in_file(
             &path,
-            format!("cannot lock the run folder: {e}"),
+            format!("cannot lock the {what} folder: {e}"),
         )),
     }
 }

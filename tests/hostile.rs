@@ -629,6 +629,56 @@ fn a_run_folder_another_process_is_playing_is_refused() {
 }
 
 #[test]
+fn an_experiment_folder_another_process_is_playing_is_refused() {
+    let root = fresh_dir("exp-locked");
+    let cfg = root.join("tiny.ron");
+    tiny_config(&cfg, "", 2, 30);
+    let exp = root.join("exp");
+    let args = [
+        "experiment",
+        cfg.to_str().unwrap(),
+        "--runs",
+        "1",
+        "--out",
+        exp.to_str().unwrap(),
+    ];
+    std::fs::create_dir_all(&exp).unwrap();
+    let lock = std::fs::File::create(exp.join(".mmevo.lock")).unwrap();
+    lock.lock().unwrap();
+    let (code, err) = mmevo(&args);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("another mmevo process is playing this experiment"),
+        "{err}"
+    );
+    // Nothing was planned or written while the lock was held.
+    assert!(!exp.join("experiment.ron").exists());
+    lock.unlock().unwrap();
+    drop(lock);
+    let (code, err) = mmevo(&args);
+    assert_eq!(code, 0, "{err}");
+    assert!(exp.join("experiment.ron").exists(), "{err}");
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn an_experiment_with_a_bad_configuration_leaves_no_folder() {
+    let root = fresh_dir("exp-bad");
+    let cfg = root.join("bad.ron");
+    std::fs::write(&cfg, "(name: 3)").unwrap();
+    let exp = root.join("exp");
+    let (code, err) = mmevo(&[
+        "experiment",
+        cfg.to_str().unwrap(),
+        "--out",
+        exp.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(!exp.exists(), "{err}");
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
 fn resuming_a_folder_that_holds_no_run_says_so() {
     let dir = fresh_dir("no-run");
     let (code, err) = resume(&dir);
