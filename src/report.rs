@@ -287,11 +287,18 @@ fn check_summary(path: &Path, s: &RunSummary, cfg: &RunConfig) -> Result<(), Use
 /// checking the `level` and `level_speed` columns against the run's levels: one row per
 /// generation, 0, 1, 2, ... in order, each cell read a number. Only a last line without its
 /// line break, in a run that has not `ended`, is skipped: a row being written.
+///
+/// A generation's level is the number of levels beaten before it (the last level once every
+/// one is beaten), so with the run's summary (`ended`) each row's level must be that count of
+/// its `beaten_at`; without one, levels rise by at most one a row and never fall.
 fn parse_generations(
     path: &Path,
     cfg: &RunConfig,
-    ended: bool,
+    ended: Option<&RunSummary>,
 ) -> Result<Vec<(u32, Vec<f64>)>, UserError> {
+    let summary = ended;
+    let ended = summary.is_some();
+    let mut previous_level: Option<usize> = None;
     let objectives = cfg.objective_names();
     let cap = cfg.generations;
     let text = read_text(path)?;
@@ -379,6 +386,46 @@ fn parse_generations(
                 cells[speed_col]
             ));
         }
+        match summary {
+            Some(s) => {
+                let beaten = s
+                    .beaten_at
+                    .iter()
+                    .filter(|b| b.is_some_and(|b| b < g))
+                    .count();
+                let expected = beaten.min(n_levels - 1);
+                if level != expected {
+                    return at(format!(
+                        "generation {g} is at level {level}, but {}; a generation plays the \
+                         level after the last one beaten before it, so level {expected}",
+                        match beaten {
+                            0 =>
+                                format!("{} says no level was beaten before it", run::SUMMARY_FILE),
+                            1 => format!("{} says 1 level was beaten before it", run::SUMMARY_FILE),
+                            b => format!(
+                                "{} says {b} levels were beaten before it",
+                                run::SUMMARY_FILE
+                            ),
+                        }
+                    ));
+                }
+            }
+            None => match previous_level {
+                None if level != 0 => {
+                    return at(format!(
+                        "generation {g} is at level {level}; every run starts at level 0"
+                    ));
+                }
+                Some(p) if level < p || level > p + 1 => {
+                    return at(format!(
+                        "generation {g} is at level {level}, after a generation at level {p}; \
+                         levels rise by at most one a generation and never fall"
+                    ));
+                }
+                _ => {}
+            },
+        }
+        previous_level = Some(level);
         let mut means = Vec::with_capacity(cols.len());
         for (o, &c) in objectives.iter().zip(&cols) {
             let Ok(v) = cells[c].parse::<f64>() else {
@@ -465,7 +512,7 @@ pub fn read_run(root: &Path, rel: &str) -> Result<Option<(RunConfig, RunRecord)>
     };
     let gen_path = dir.join(run::GENERATIONS_FILE);
     let means = if gen_path.exists() {
-        parse_generations(&gen_path, &cfg, summary.is_some())?
+        parse_generations(&gen_path, &cfg, summary.as_ref())?
     } else if summary.is_some() {
         return Err(UserError::in_file(
             &gen_path,

@@ -114,8 +114,15 @@ fn fake_run(root: &Path, folder: &str, name: &str, seed: u64, beaten: &[Option<u
         "generation,level,level_speed,damage_dealt_mean,damage_received_mean,time_alive_mean\n",
     );
     for g in 0..=run {
+        // The level after the last one beaten before generation `g`.
+        let level = beaten
+            .iter()
+            .filter(|b| b.is_some_and(|b| b < g))
+            .count()
+            .min(2);
+        let speed = [0.0, 0.4, 0.8][level];
         csv.push_str(&format!(
-            "{g},0,0,{},{},{}\n",
+            "{g},{level},{speed},{},{},{}\n",
             g as f64 + seed as f64,
             -(g as f64),
             10.0 * g as f64
@@ -568,6 +575,30 @@ fn report_refuses_generation_rows_that_do_not_fit_the_config() {
             "\n5,1,0,",
             &["line 7", "`level_speed`", "0.4"],
         ),
+        // A level that does not fit `beaten_at` (level 0 is beaten at generation 10, so
+        // generations 0 to 10 play level 0 and 11 on level 1).
+        (
+            "gen-level-early",
+            "\n5,0,0,",
+            "\n5,1,0.4,",
+            &[
+                "line 7",
+                "generation 5 is at level 1",
+                "no level was beaten",
+                "level 0",
+            ],
+        ),
+        (
+            "gen-level-late",
+            "\n11,1,0.4,",
+            "\n11,0,0,",
+            &[
+                "line 13",
+                "generation 11 is at level 0",
+                "1 level was beaten",
+                "level 1",
+            ],
+        ),
         (
             "gen-speed-text",
             "\n5,0,0,",
@@ -731,9 +762,63 @@ fn a_report_on_conditions_with_different_levels_says_levels_are_compared_by_plac
         let p = root.join(format!("b/seed-{k}/config.ron"));
         let text = std::fs::read_to_string(&p).unwrap();
         std::fs::write(&p, text.replace("[0.0, 0.4, 0.8]", "[0.0, 0.5, 0.8]")).unwrap();
+        let p = root.join(format!("b/seed-{k}/generations.csv"));
+        let text = std::fs::read_to_string(&p).unwrap();
+        std::fs::write(&p, text.replace(",1,0.4,", ",1,0.5,")).unwrap();
     }
     let md = report::markdown(&analyse(&root).unwrap());
     assert!(md.contains("levels differ"), "{md}");
     assert!(md.contains("- B: 0, 0.5, 0.8"), "{md}");
     let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn report_refuses_a_running_run_whose_levels_fall_or_skip() {
+    // Without summary.json the levels are checked as a run writes them: level 0 first, then
+    // up by at most one a generation, never down.
+    let beaten = [Some(10), Some(40), None];
+    let running = |edit: fn(String) -> String| {
+        move |d: &Path| {
+            std::fs::remove_file(d.join("summary.json")).unwrap();
+            let p = d.join("generations.csv");
+            let text = std::fs::read_to_string(&p).unwrap();
+            std::fs::write(&p, edit(text)).unwrap();
+        }
+    };
+    assert_eq!(
+        analyse_edited("lv-running-ok", &beaten, running(|t| t)),
+        "Ok(1)"
+    );
+    for (case, edit, needles) in [
+        (
+            "lv-first",
+            (|t: String| t.replacen("\n0,0,0,", "\n0,1,0.4,", 1)) as fn(String) -> String,
+            &["line 2", "generation 0 is at level 1", "starts at level 0"][..],
+        ),
+        (
+            "lv-skip",
+            |t: String| t.replacen("\n11,1,0.4,", "\n11,2,0.8,", 1),
+            &[
+                "line 13",
+                "generation 11 is at level 2",
+                "level 0",
+                "at most one",
+            ],
+        ),
+        (
+            "lv-fall",
+            |t: String| t.replacen("\n45,2,0.8,", "\n45,0,0,", 1),
+            &[
+                "line 47",
+                "generation 45 is at level 0",
+                "level 2",
+                "never fall",
+            ],
+        ),
+    ] {
+        let err = analyse_edited(case, &beaten, running(edit));
+        for n in needles {
+            assert!(err.contains(n), "{case}: `{n}` not in: {err}");
+        }
+    }
 }
