@@ -161,7 +161,27 @@ pub struct Block<'a, const W: usize> {
     pub ox: Wv<W>,
     pub oy: Wv<W>,
     pub oh: Wv<W>,
+    /// Each lane's flags, one bit each (the `BIT_*` constants): the conditions the sensors read
+    /// from the rows, gathered once for the block so each is a vector test, not a gather.
+    bits: [u32; W],
 }
+
+/// The opponent is knocked back.
+const BIT_KNOCKBACK: u32 = 1 << 0;
+/// The opponent holds its bat.
+const BIT_HAS_BAT: u32 = 1 << 1;
+/// The bat hit some monster of the team in the previous step.
+const BIT_ANY_BAT_HIT: u32 = 1 << 2;
+/// The bat hit this lane's monster.
+const BIT_BAT_HIT: u32 = 1 << 3;
+/// The opponent touched some monster of the team.
+const BIT_ANY_CONTACT: u32 = 1 << 4;
+/// The opponent touched this lane's monster.
+const BIT_CONTACT: u32 = 1 << 5;
+/// Bit `BIT_MATE_CONTACT << j`: teammate `j` (not this lane's monster) is alive and was touched.
+const BIT_MATE_CONTACT: u32 = 1 << 8;
+/// Bit `BIT_MATE_SEEN << j`: teammate `j` (not this lane's monster) is alive.
+const BIT_MATE_SEEN: u32 = 1 << 12;
 
 impl<'a, const W: usize> Block<'a, W> {
     #[inline(always)]
@@ -181,43 +201,71 @@ impl<'a, const W: usize> Block<'a, W> {
             ox: Wv([0.0; W]),
             oy: Wv([0.0; W]),
             oh: Wv([0.0; W]),
+            bits: [0; W],
         };
         for (g, row) in rows.iter().enumerate() {
+            let opp = &row.opponent;
+            let ev = &row.events;
+            let mut team = 0;
+            if opp.knockback > 0 {
+                team |= BIT_KNOCKBACK;
+            }
+            if opp.has_bat {
+                team |= BIT_HAS_BAT;
+            }
+            if ev.bat_hit.iter().any(|&h| h) {
+                team |= BIT_ANY_BAT_HIT;
+            }
+            if ev.contact.is_some() {
+                team |= BIT_ANY_CONTACT;
+            }
+            let mut mates = 0;
+            for (j, m) in row.monsters.iter().enumerate() {
+                if m.alive {
+                    mates |= BIT_MATE_SEEN << j;
+                    if ev.contact == Some(j as u8) {
+                        mates |= BIT_MATE_CONTACT << j;
+                    }
+                }
+            }
             for (s, m) in row.monsters.iter().enumerate() {
                 let l = 4 * g + s;
                 b.x.0[l] = m.pos.x;
                 b.y.0[l] = m.pos.y;
                 b.heading.0[l] = m.heading;
                 b.alive.0[l] = if m.alive { u32::MAX } else { 0 };
-                b.ox.0[l] = row.opponent.pos.x;
-                b.oy.0[l] = row.opponent.pos.y;
-                b.oh.0[l] = row.opponent.heading;
+                b.ox.0[l] = opp.pos.x;
+                b.oy.0[l] = opp.pos.y;
+                b.oh.0[l] = opp.heading;
+                let mut own = team | (mates & !((BIT_MATE_SEEN | BIT_MATE_CONTACT) << s));
+                if ev.bat_hit[s] {
+                    own |= BIT_BAT_HIT;
+                }
+                if ev.contact == Some(s as u8) {
+                    own |= BIT_CONTACT;
+                }
+                b.bits[l] = own;
             }
         }
         b
     }
 
-    /// The value `f(row, slot)` in every lane of a team (`false` past the last team).
+    /// The lanes whose flags include `bit` (none past the last team).
     #[inline(always)]
-    fn each(&self, f: impl Fn(&EpisodeRow, usize) -> bool) -> Wm<W> {
-        let mut m = [0; W];
-        for (g, row) in self.rows.iter().enumerate() {
-            for s in 0..4 {
-                m[4 * g + s] = if f(row, s) { u32::MAX } else { 0 };
-            }
-        }
-        Wm(m)
+    fn has(&self, bit: u32) -> Wm<W> {
+        Wm(self.bits.map(|b| if b & bit != 0 { u32::MAX } else { 0 }))
     }
 
-    /// Teammate `j`'s start-of-step position and heading in the lanes of its team.
+    /// Teammate `j`'s start-of-step position and heading in the lanes of its team: lane
+    /// `4 * g + s` takes lane `4 * g + j` (past the last team, the zeros of the lanes there).
     #[inline(always)]
     fn mate(&self, j: usize) -> (Wv<W>, Wv<W>, Wv<W>) {
         let (mut x, mut y, mut h) = ([0.0; W], [0.0; W], [0.0; W]);
-        for (g, row) in self.rows.iter().enumerate() {
-            let m = &row.monsters[j];
-            x[4 * g..4 * g + 4].fill(m.pos.x);
-            y[4 * g..4 * g + 4].fill(m.pos.y);
-            h[4 * g..4 * g + 4].fill(m.heading);
+        for l in 0..W {
+            let from = (l & !3) + j;
+            x[l] = self.x.0[from];
+            y[l] = self.y.0[from];
+            h[l] = self.heading.0[from];
         }
         (Wv(x), Wv(y), Wv(h))
     }
@@ -230,12 +278,12 @@ pub fn opponent_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::
     out[0] = [1.0; W];
     out[1] = (lanes::wrap(b.oh - b.heading) / pi).0;
     out[2] = (lanes::bearing(b.x, b.y, b.heading, b.ox, b.oy) / pi).0;
-    out[7] = b.each(|row, _| row.opponent.knockback > 0).flag();
+    out[7] = b.has(BIT_KNOCKBACK).flag();
     let facing = lanes::bearing(b.ox, b.oy, b.oh, b.x, b.y).abs();
     out[8] = facing.lt(Wv::splat(FRAC_PI_2)).flag();
     let reach = b.cfg.bat_length + b.cfg.radius;
     let d2 = lanes::dist2(b.x, b.y, b.ox, b.oy);
-    let bat = b.each(|row, _| row.opponent.has_bat);
+    let bat = b.has(BIT_HAS_BAT);
     out[9] = bat.and(d2.le(Wv::splat(reach * reach))).flag();
     let far = (2.0 * reach) * (2.0 * reach);
     out[10] = bat.and(d2.le(Wv::splat(far))).flag();
@@ -248,7 +296,7 @@ pub fn teammate_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::
     let zero = Wv::splat(0.0);
     for j in 0..4 {
         // A monster is not its own teammate.
-        let seen = b.each(|row, s| s != j && row.monsters[j].alive);
+        let seen = b.has(BIT_MATE_SEEN << j);
         if !seen.any() {
             out[11 + j] = [0.0; W];
             out[15 + j] = [0.0; W];
@@ -265,16 +313,12 @@ pub fn teammate_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::
 /// [`flag_inputs`] for every lane of a block.
 #[inline(always)]
 pub fn flag_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INPUTS]) {
-    out[3] = b
-        .each(|row, _| row.events.bat_hit.iter().any(|&h| h))
-        .flag();
-    out[4] = b.each(|row, s| row.events.bat_hit[s]).flag();
-    out[5] = b.each(|row, _| row.events.contact.is_some()).flag();
-    out[6] = b.each(|row, s| row.events.contact == Some(s as u8)).flag();
+    out[3] = b.has(BIT_ANY_BAT_HIT).flag();
+    out[4] = b.has(BIT_BAT_HIT).flag();
+    out[5] = b.has(BIT_ANY_CONTACT).flag();
+    out[6] = b.has(BIT_CONTACT).flag();
     for j in 0..4 {
-        out[19 + j] = b
-            .each(|row, s| s != j && row.monsters[j].alive && row.events.contact == Some(j as u8))
-            .flag();
+        out[19 + j] = b.has(BIT_MATE_CONTACT << j).flag();
     }
 }
 
@@ -292,7 +336,7 @@ pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INP
     let bat_reach = cfg.ray_length + cfg.bat_length + 1.0;
     let bat_near = b
         .alive
-        .and(b.each(|row, _| row.opponent.has_bat))
+        .and(b.has(BIT_HAS_BAT))
         .and(lanes::dist2(b.x, b.y, b.ox, b.oy).le(Wv::splat(bat_reach * bat_reach)));
     let mut mates = [Wm::none(); 4];
     let mut mate_at = [P {
@@ -301,9 +345,7 @@ pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INP
     }; 4];
     let mut any = opp_near.or(bat_near);
     for j in 0..4 {
-        let seen = b
-            .alive
-            .and(b.each(|row, s| s != j && row.monsters[j].alive));
+        let seen = b.alive.and(b.has(BIT_MATE_SEEN << j));
         if seen.any() {
             let (mx, my, _) = b.mate(j);
             mates[j] = seen.and(lanes::dist2(b.x, b.y, mx, my).le(reach2));
