@@ -184,8 +184,66 @@ pub fn load_ron<T: DeserializeOwned>(path: &Path) -> Result<T, UserError> {
     parse_ron(path, &read_text(path)?)
 }
 
-/// Writes a file atomically: a temporary file beside it, then a rename.
+/// Writes a file atomically: a temporary file beside it, then a rename. What the path names is
+/// kept: a symbolic link is followed (the file it points at is replaced, not the link), a device
+/// (`/dev/null`, a terminal) or a named pipe is written through, and a folder is refused.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::{Error, ErrorKind};
+    let link = std::fs::symlink_metadata(path)
+        .map(|m| m.file_type().is_symlink())
+        .unwrap_or(false);
+    match std::fs::metadata(path) {
+        Ok(m) if m.is_dir() => Err(Error::new(
+            ErrorKind::IsADirectory,
+            "is a folder, not a file",
+        )),
+        Ok(m) if !m.is_file() => write_through(path, bytes),
+        Ok(_) if link => replace_file(&std::fs::canonicalize(path)?, bytes),
+        // A link to nothing: the file it names is made (by opening through the link).
+        Err(e) if link && e.kind() == ErrorKind::NotFound => write_through(path, bytes),
+        _ => replace_file(path, bytes),
+    }
+}
+
+/// Writes `bytes` into what `path` opens as: a device or a pipe (or the file a dangling link
+/// names). A pipe that no process reads is refused rather than waited on.
+fn write_through(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    use std::io::{ErrorKind, Write};
+    let mut opts = std::fs::OpenOptions::new();
+    opts.write(true).create(true).truncate(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        // Opening a pipe for writing waits for a reader; without blocking it fails at once.
+        opts.custom_flags(libc::O_NONBLOCK);
+    }
+    let mut f = match opts.open(path) {
+        #[cfg(unix)]
+        Err(e) if e.raw_os_error() == Some(libc::ENXIO) => {
+            return Err(std::io::Error::other(
+                "is a named pipe that no process reads; start the reader first",
+            ));
+        }
+        r => r?,
+    };
+    let mut rest = bytes;
+    while !rest.is_empty() {
+        match f.write(rest) {
+            Ok(0) => return Err(ErrorKind::WriteZero.into()),
+            Ok(n) => rest = &rest[n..],
+            // A full pipe, written without blocking: wait for the reader.
+            Err(e) if e.kind() == ErrorKind::WouldBlock => {
+                std::thread::sleep(std::time::Duration::from_millis(1))
+            }
+            Err(e) if e.kind() == ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    f.flush()
+}
+
+/// [`write_atomic`] of a regular file (or one not there yet).
+fn replace_file(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     use std::io::Write;
     let dir = path
         .parent()

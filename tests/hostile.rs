@@ -706,3 +706,81 @@ fn counts_that_must_be_at_least_one_say_so_in_the_usage_error() {
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
+
+#[cfg(unix)]
+#[test]
+fn outputs_write_through_links_devices_and_pipes_instead_of_replacing_them() {
+    use std::os::unix::fs::FileTypeExt;
+    let dir = fresh_dir("out-kinds");
+    let trace = |to: &Path| {
+        mmevo(&[
+            "episode",
+            "--random-network",
+            "1",
+            "--level",
+            "0.5",
+            "--trace",
+            to.to_str().unwrap(),
+        ])
+    };
+    // A link to a file: the file gets the trace, the link stays a link.
+    let real = dir.join("real.json");
+    std::fs::write(&real, "old").unwrap();
+    let link = dir.join("link.json");
+    std::os::unix::fs::symlink(&real, &link).unwrap();
+    let (code, err) = trace(&link);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink()
+    );
+    assert!(std::fs::read_to_string(&real).unwrap().starts_with('{'));
+    // A link to nothing yet: the file it names is made.
+    let later = dir.join("later.json");
+    let dangling = dir.join("dangling.json");
+    std::os::unix::fs::symlink(&later, &dangling).unwrap();
+    let (code, err) = trace(&dangling);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        std::fs::symlink_metadata(&dangling)
+            .unwrap()
+            .file_type()
+            .is_symlink()
+    );
+    assert!(std::fs::read_to_string(&later).unwrap().starts_with('{'));
+    // A device, through a link (so a regression replaces the link, never the device).
+    let null = dir.join("null.json");
+    std::os::unix::fs::symlink("/dev/null", &null).unwrap();
+    let (code, err) = trace(&null);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        std::fs::symlink_metadata(&null)
+            .unwrap()
+            .file_type()
+            .is_symlink()
+    );
+    assert!(
+        std::fs::metadata("/dev/null")
+            .unwrap()
+            .file_type()
+            .is_char_device()
+    );
+    // A named pipe nobody reads: refused at once, not waited on, and left a pipe.
+    let fifo = dir.join("pipe.json");
+    let made = Command::new("mkfifo").arg(&fifo).status();
+    if made.is_ok_and(|s| s.success()) {
+        let (code, err) = trace(&fifo);
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains("no process reads"), "{err}");
+        assert!(std::fs::metadata(&fifo).unwrap().file_type().is_fifo());
+    }
+    // A folder where the file should be.
+    let folder = dir.join("folder.json");
+    std::fs::create_dir(&folder).unwrap();
+    let (code, err) = trace(&folder);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("folder"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
