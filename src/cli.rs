@@ -131,8 +131,8 @@ pub struct ExperimentArgs {
     /// The experiment's folder: runs go to OUT/<config file stem>/seed-<k>.
     #[arg(long)]
     pub out: PathBuf,
-    /// Runs played at once, each on one thread (0: one per core).
-    #[arg(long, default_value_t = 0)]
+    /// Runs played at once, each on one thread (0: one per core; at most 1024).
+    #[arg(long, default_value_t = 0, value_parser = at_most::<1024>)]
     pub jobs: usize,
     /// Override every configuration's generation cap.
     #[arg(long)]
@@ -245,9 +245,9 @@ pub struct BenchArgs {
         ]
     )]
     pub generation: Option<PathBuf>,
-    /// With --generation: generations to time (after generation 0), 1 to 100,000.
-    #[arg(long, default_value_t = 20, requires = "generation", value_parser = between::<1, 100_000>)]
-    pub generations: usize,
+    /// With --generation: generations to time (after generation 0), 1 to 100,000 [default: 20].
+    #[arg(long, requires = "generation", value_parser = between::<1, 100_000>)]
+    pub generations: Option<usize>,
     /// Episodes in the batch (at most 1,000,000: about 2.5 KB each, networks aside).
     #[arg(long, default_value_t = 10_000, value_parser = between::<1, 1_000_000>)]
     pub episodes: usize,
@@ -275,8 +275,9 @@ pub struct BenchArgs {
     /// memory-bound worst case). The default, 104, is what one generation holds (mu + lambda).
     #[arg(long, default_value_t = 104, value_parser = at_most::<1_000_000>)]
     pub networks: usize,
-    /// Most episodes in one world; a batch is cut into equal worlds, a multiple of the threads.
-    #[arg(long, default_value_t = mmevo_systems::MAX_WORLD_EPISODES)]
+    /// Most episodes in one world (1 to 256); a batch is cut into equal worlds, a multiple of
+    /// the threads.
+    #[arg(long, default_value_t = mmevo_systems::MAX_WORLD_EPISODES, value_parser = between::<1, { mmevo_systems::MAX_WORLD_EPISODES }>)]
     pub world_episodes: usize,
     /// Seed of the random networks and episodes.
     #[arg(long, default_value_t = 1)]
@@ -597,7 +598,7 @@ fn bench_generation(path: &Path, a: &BenchArgs) -> Result<(), UserError> {
     let _ = std::fs::remove_dir_all(&dir);
     let opts = RunOptions {
         parallel: threads > 1,
-        stop_after: Some(a.generations as u32),
+        stop_after: Some(a.generations.unwrap_or(20) as u32),
         ..RunOptions::default()
     };
     let t = std::time::Instant::now();
@@ -653,9 +654,21 @@ fn bench_generation(path: &Path, a: &BenchArgs) -> Result<(), UserError> {
     Ok(())
 }
 
+/// Most nodes and links (hidden nodes plus links, over all networks) the bench's random networks
+/// may hold: about 1.6 GB (measured: about 16 bytes each, genome and compiled network).
+const MAX_BENCH_NETWORK_ELEMENTS: u64 = 100_000_000;
+const BYTES_PER_NETWORK_ELEMENT: f64 = 16.0;
+
 fn bench(a: BenchArgs) -> Result<(), UserError> {
     if let Some(path) = &a.generation {
         return bench_generation(path, &a);
+    }
+    if a.generations.is_some() {
+        return Err(UserError(
+            "--generations: counts the generations of --generation CONFIG, which was not given; \
+             the world's bench plays one batch (see --episodes and --repeat)"
+                .into(),
+        ));
     }
     if a.recurrent > a.links {
         return Err(UserError(format!(
@@ -677,6 +690,25 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
     } else {
         a.networks.min(a.episodes)
     };
+    // The networks' memory grows with their count times their size: bounded as a whole, since
+    // each flag alone is within its limit but their product could ask for terabytes.
+    let elements = n_nets as u64 * (a.hidden as u64 + a.links as u64);
+    if elements > MAX_BENCH_NETWORK_ELEMENTS {
+        return Err(UserError(format!(
+            "--networks, --hidden and --links: {n_nets} networks{} of {} nodes and links each \
+             make {elements} nodes and links in all, about {:.1} GB; at most {} (about {:.1} GB): \
+             fewer or smaller networks",
+            if a.networks == 0 {
+                " (--networks 0: one per episode)"
+            } else {
+                ""
+            },
+            a.hidden + a.links,
+            elements as f64 * BYTES_PER_NETWORK_ELEMENT / 1e9,
+            MAX_BENCH_NETWORK_ELEMENTS,
+            MAX_BENCH_NETWORK_ELEMENTS as f64 * BYTES_PER_NETWORK_ELEMENT / 1e9,
+        )));
+    }
     let nets: Vec<CompiledNetwork> = (0..n_nets)
         .map(|i| {
             evolved_size_network(
@@ -698,9 +730,6 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
             trace: false,
         })
         .collect();
-    if a.world_episodes == 0 {
-        return Err(UserError("--world-episodes: must be at least 1".into()));
-    }
     let path = match &a.path {
         Some(name) => {
             mmevo_systems::wide::Path::parse(name).map_err(|e| UserError(format!("--path: {e}")))?

@@ -355,9 +355,13 @@ pub fn run_experiment(
         progress: false,
         ..RunOptions::default()
     };
+    // Workers the system would not start (too many threads) are done without: the others play
+    // every run; with none at all, the experiment stops with the system's reason.
+    let mut spawn_error = None;
     std::thread::scope(|s| {
+        let mut spawned = 0;
         for _ in 0..workers {
-            s.spawn(|| {
+            let worker = std::thread::Builder::new().spawn_scoped(s, || {
                 loop {
                     let k = next.fetch_add(1, Ordering::SeqCst);
                     let Some(&i) = todo.get(k) else { break };
@@ -393,9 +397,16 @@ pub fn run_experiment(
                     done.fetch_add(1, Ordering::SeqCst);
                 }
             });
+            match worker {
+                Ok(_) => spawned += 1,
+                Err(e) => {
+                    spawn_error = Some(e);
+                    break;
+                }
+            }
         }
         // The progress display: runs done, and what each running run is at.
-        while done.load(Ordering::SeqCst) < total {
+        while spawned > 0 && done.load(Ordering::SeqCst) < total {
             let now: Vec<usize> = running.lock().expect("lock").clone();
             let msg: Vec<String> = now
                 .iter()
@@ -419,6 +430,13 @@ pub fn run_experiment(
     });
     pb.set_position(total as u64);
     pb.finish_and_clear();
+    if let Some(e) = spawn_error
+        && done.load(Ordering::SeqCst) < total
+    {
+        return Err(UserError(format!(
+            "--jobs: cannot start a thread to play runs: {e}; give fewer --jobs"
+        )));
+    }
 
     let runs = jobs
         .iter()

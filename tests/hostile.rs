@@ -700,6 +700,45 @@ fn counts_that_must_be_at_least_one_say_so_in_the_usage_error() {
             vec!["experiment", "x.ron", "--runs", "0", "--out", "x"],
             "at least 1",
         ),
+        (
+            vec!["experiment", "x.ron", "--jobs", "3000", "--out", "x"],
+            "at most 1024",
+        ),
+        (vec!["bench", "--world-episodes", "0"], "at least 1"),
+        (
+            vec!["bench", "--world-episodes", "99999999999"],
+            "at most 256",
+        ),
+        // Counts whose product is what costs memory: refused before anything is built.
+        (
+            vec![
+                "bench",
+                "--episodes",
+                "1000000",
+                "--networks",
+                "0",
+                "--links",
+                "1000000",
+            ],
+            "at most 100000000",
+        ),
+        (
+            vec![
+                "bench",
+                "--networks",
+                "1000",
+                "--links",
+                "1000000",
+                "--episodes",
+                "1000",
+            ],
+            "--networks, --hidden and --links",
+        ),
+        // A flag of another mode of the bench.
+        (
+            vec!["bench", "--generations", "5", "--episodes", "10"],
+            "--generation CONFIG, which was not given",
+        ),
     ] {
         let (code, err) = mmevo(&args);
         assert_eq!(code, 2, "{args:?}: {err}");
