@@ -32,6 +32,10 @@ pub enum Credit {
     Own,
 }
 
+/// Largest z-score weight in magnitude: a z-score is at most the square root of the pool's
+/// size, so weighted sums of up to a few hundred objectives stay finite.
+pub const MAX_Z_WEIGHT: f64 = 1e300;
+
 /// Survival selection.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case", deny_unknown_fields)]
@@ -303,6 +307,16 @@ impl RunConfig {
                     return Err(FieldError::new(
                         format!("selection.weights[{i}]"),
                         format!("{w} is not a finite number"),
+                    ));
+                }
+                if w.abs() > MAX_Z_WEIGHT {
+                    return Err(FieldError::new(
+                        format!("selection.weights[{i}]"),
+                        format!(
+                            "{w:e} is beyond 1e300 in magnitude: the weighted sum of z-scores \
+                             would overflow; only the weights' ratios matter, so scale them \
+                             all down"
+                        ),
                     ));
                 }
             }

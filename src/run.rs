@@ -504,6 +504,31 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
     let _lock = lock_run(dir)?;
     remove_stale_temporaries(dir);
     if !dir.join(CHECKPOINT_FILE).exists() {
+        // A run writes each generation's row, then its checkpoint: a run killed before its
+        // first checkpoint holds one row at most. More rows mean the checkpoint was removed,
+        // and starting again would silently throw them away.
+        let gen_path = dir.join(GENERATIONS_FILE);
+        let rows = if gen_path.is_file() {
+            let bytes = crate::load::read_bytes(&gen_path)?;
+            bytes
+                .iter()
+                .filter(|&&b| b == b'\n')
+                .count()
+                .saturating_sub(1)
+        } else {
+            0
+        };
+        // (A finished run has its own message, from `start_locked`.)
+        if rows > 1 && !dir.join(SUMMARY_FILE).exists() {
+            return Err(UserError::in_file(
+                &dir.join(CHECKPOINT_FILE),
+                format!(
+                    "is missing, but {GENERATIONS_FILE} records {rows} generations: the \
+                     checkpoint was removed, so the run cannot go on where it stopped; to play \
+                     it again from generation 0, remove {GENERATIONS_FILE} (or the whole folder)"
+                ),
+            ));
+        }
         return start_locked(&cfg, dir, opts);
     }
     let cp = read_checkpoint(dir)?;

@@ -679,6 +679,36 @@ fn an_experiment_with_a_bad_configuration_leaves_no_folder() {
 }
 
 #[test]
+fn a_stopped_run_whose_checkpoint_was_removed_is_not_started_over_its_rows() {
+    let dir = stopped_run("no-checkpoint");
+    // Two generations recorded (0 and 1), then the checkpoint removed.
+    let (code, err) = mmevo(&[
+        "run",
+        "--resume",
+        dir.to_str().unwrap(),
+        "--quiet",
+        "--stop-after",
+        "1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    std::fs::remove_file(dir.join("checkpoint.json")).unwrap();
+    let rows = std::fs::read_to_string(dir.join("generations.csv")).unwrap();
+    let (code, err) = resume(&dir);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("checkpoint.json") && err.contains("is missing") && err.contains("records"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.join("generations.csv")).unwrap(),
+        rows
+    );
+    // With the rows removed too, the run plays again from generation 0, as the message says.
+    std::fs::remove_file(dir.join("generations.csv")).unwrap();
+    resumes_and_is_removed(&dir);
+}
+
+#[test]
 fn resuming_a_folder_that_holds_no_run_says_so() {
     let dir = fresh_dir("no-run");
     let (code, err) = resume(&dir);
