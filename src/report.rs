@@ -36,6 +36,9 @@ struct SummaryFile {
 #[derive(Deserialize)]
 struct LevelFile {
     beaten_at: Option<u32>,
+    /// The level's speed (as `mmevo run` writes it; checked against the config when there).
+    #[serde(default)]
+    speed: Option<f64>,
 }
 
 /// One run folder as a report sees it.
@@ -178,10 +181,25 @@ pub struct Analysis {
     pub conditions: Vec<ConditionData>,
 }
 
-fn parse_summary(path: &Path) -> Result<RunSummary, UserError> {
+fn parse_summary(path: &Path, cfg: &RunConfig) -> Result<RunSummary, UserError> {
     let text = read_text(path)?;
     let s: SummaryFile = serde_json::from_str(&text)
         .map_err(|e| UserError::in_file(path, format!("not a run summary: {e}")))?;
+    for (l, (level, want)) in s.levels.iter().zip(&cfg.levels).enumerate() {
+        if let Some(speed) = level.speed
+            && speed as f32 != *want
+        {
+            return Err(UserError::in_file(
+                path,
+                format!(
+                    "field `levels[{l}].speed`: {speed}, but level {l}'s speed in the run's \
+                     {} is {want}; `mmevo run` writes the config's speeds (was the file \
+                     edited, or copied from another run?)",
+                    run::CONFIG_FILE
+                ),
+            ));
+        }
+    }
     Ok(RunSummary {
         success: s.success,
         generations_run: s.generations_run,
@@ -498,13 +516,31 @@ pub fn read_run(root: &Path, rel: &str) -> Result<Option<(RunConfig, RunRecord)>
     let dir = root.join(rel);
     let cfg_path = dir.join(run::CONFIG_FILE);
     if !cfg_path.exists() {
+        // A run not started yet has no files; one with records but no config was damaged.
+        if let Some(f) = [
+            run::SUMMARY_FILE,
+            run::GENERATIONS_FILE,
+            run::CHECKPOINT_FILE,
+        ]
+        .into_iter()
+        .find(|f| dir.join(f).exists())
+        {
+            return Err(UserError::in_file(
+                &cfg_path,
+                format!(
+                    "is missing, but the run's folder holds its {f}: every run writes its \
+                     configuration there first, and the report needs it to read the records; \
+                     restore the file or move the run folder out of the experiment"
+                ),
+            ));
+        }
         return Ok(None);
     }
     let cfg = RunConfig::load(&cfg_path)?;
     let objectives = cfg.objective_names();
     let summary_path = dir.join(run::SUMMARY_FILE);
     let summary = if summary_path.exists() {
-        let s = parse_summary(&summary_path)?;
+        let s = parse_summary(&summary_path, &cfg)?;
         check_summary(&summary_path, &s, &cfg)?;
         Some(s)
     } else {
@@ -595,7 +631,18 @@ fn scan(dir: &Path) -> Result<Experiment, UserError> {
         let mut runs: Vec<String> = std::fs::read_dir(&sub)
             .map_err(|e| UserError::in_file(&sub, format!("cannot read the folder: {e}")))?
             .flatten()
-            .filter(|e| e.path().join(run::CONFIG_FILE).exists())
+            .filter(|e| {
+                // A run folder, or one that lost its config (refused when read, not skipped).
+                let p = e.path();
+                [
+                    run::CONFIG_FILE,
+                    run::SUMMARY_FILE,
+                    run::GENERATIONS_FILE,
+                    run::CHECKPOINT_FILE,
+                ]
+                .iter()
+                .any(|f| p.join(f).exists())
+            })
             .map(|e| format!("{folder}/{}", e.file_name().to_string_lossy()))
             .filter(|r| seed_of(r).is_some())
             .collect();
@@ -628,7 +675,15 @@ pub fn analyse(dir: &Path) -> Result<Analysis, UserError> {
         scan(dir)?
     };
     let mut conditions = Vec::new();
+    let mut listed: std::collections::BTreeMap<String, String> = Default::default();
     for c in &index.conditions {
+        for rel in &c.runs {
+            check_run_place(dir, rel, &c.name, &mut listed)?;
+        }
+    }
+    for c in &index.conditions {
+        // The first run's configuration, its seed aside: every run of a condition must match it.
+        let mut first: Option<(String, serde_json::Value)> = None;
         let mut data = ConditionData {
             name: c.name.clone(),
             folder: c.folder.clone(),
@@ -642,6 +697,7 @@ pub fn analyse(dir: &Path) -> Result<Analysis, UserError> {
             match read_run(dir, rel)? {
                 None => data.missing.push(rel.clone()),
                 Some((cfg, rec)) => {
+                    check_same_condition(dir, rel, &c.name, &cfg, &mut first)?;
                     if data.runs.is_empty() {
                         data.objectives = cfg.objective_names();
                         data.levels = cfg.levels.clone();
@@ -673,6 +729,125 @@ pub fn analyse(dir: &Path) -> Result<Analysis, UserError> {
         dir: dir.to_path_buf(),
         conditions,
     })
+}
+
+/// A run listed in an experiment must be a folder `<condition>/seed-<k>` inside it, listed once.
+fn check_run_place(
+    dir: &Path,
+    rel: &str,
+    condition: &str,
+    listed: &mut std::collections::BTreeMap<String, String>,
+) -> Result<(), UserError> {
+    use std::path::Component;
+    let path = Path::new(rel);
+    let inside = !rel.is_empty() && path.components().all(|c| matches!(c, Component::Normal(_)));
+    if !inside {
+        return Err(UserError::in_file(
+            &dir.join(EXPERIMENT_FILE),
+            format!(
+                "condition `{condition}` lists the run `{rel}`, which is not a folder inside the \
+                 experiment's folder; runs are listed as <condition>/seed-<k>"
+            ),
+        ));
+    }
+    if seed_of(rel).is_none() {
+        return Err(UserError::in_file(
+            &dir.join(EXPERIMENT_FILE),
+            format!(
+                "condition `{condition}` lists the run `{rel}`, whose folder is not named \
+                 seed-<k>; runs are listed as <condition>/seed-<k>"
+            ),
+        ));
+    }
+    if let Some(other) = listed.insert(rel.to_string(), condition.to_string()) {
+        return Err(UserError::in_file(
+            &dir.join(EXPERIMENT_FILE),
+            format!(
+                "the run `{rel}` is listed twice (in condition `{other}` and in `{condition}`); \
+                 each run counts once"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// A run's configuration must be that of the condition's first run, its seed aside, and its
+/// seed the `k` of its folder `seed-<k>`: a run copied in from elsewhere is refused, naming the
+/// first field that differs.
+fn check_same_condition(
+    dir: &Path,
+    rel: &str,
+    condition: &str,
+    cfg: &RunConfig,
+    first: &mut Option<(String, serde_json::Value)>,
+) -> Result<(), UserError> {
+    let path = dir.join(rel).join(run::CONFIG_FILE);
+    if let Some(k) = seed_of(rel)
+        && k != cfg.seed
+    {
+        return Err(UserError::in_file(
+            &path,
+            format!(
+                "field `seed`: {}, but the run's folder is seed-{k}; each run of an experiment \
+                 plays the seed its folder names (was the run copied in from elsewhere?)",
+                cfg.seed
+            ),
+        ));
+    }
+    let mut value = serde_json::to_value(cfg).map_err(|e| UserError::in_file(&path, e))?;
+    if let Some(m) = value.as_object_mut() {
+        m.remove("seed");
+    }
+    match first {
+        None => *first = Some((rel.to_string(), value)),
+        Some((first_rel, want)) => {
+            if let Some(field) = first_difference(want, &value, String::new()) {
+                return Err(UserError::in_file(
+                    &path,
+                    format!(
+                        "field `{field}` differs from the run `{first_rel}` of the same \
+                         condition `{condition}`; the runs of a condition differ only in their \
+                         seed (was the run copied in from another experiment?)"
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The path of the first field where `a` and `b` differ (`None` when they are equal).
+fn first_difference(a: &serde_json::Value, b: &serde_json::Value, at: String) -> Option<String> {
+    use serde_json::Value;
+    let join = |k: &str| {
+        if at.is_empty() {
+            k.to_string()
+        } else {
+            format!("{at}.{k}")
+        }
+    };
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            for (k, v) in x {
+                match y.get(k) {
+                    Some(w) => {
+                        if let Some(f) = first_difference(v, w, join(k)) {
+                            return Some(f);
+                        }
+                    }
+                    None => return Some(join(k)),
+                }
+            }
+            y.keys().find(|k| !x.contains_key(*k)).map(|k| join(k))
+        }
+        (Value::Array(x), Value::Array(y)) if x.len() == y.len() => x
+            .iter()
+            .zip(y)
+            .enumerate()
+            .find_map(|(i, (v, w))| first_difference(v, w, format!("{at}[{i}]"))),
+        _ if a == b => None,
+        _ => Some(if at.is_empty() { ".".into() } else { at }),
+    }
 }
 
 /// The median tests of a pair of conditions, one per level they share, and the "End" test.

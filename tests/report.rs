@@ -765,6 +765,9 @@ fn a_report_on_conditions_with_different_levels_says_levels_are_compared_by_plac
         let p = root.join(format!("b/seed-{k}/generations.csv"));
         let text = std::fs::read_to_string(&p).unwrap();
         std::fs::write(&p, text.replace(",1,0.4,", ",1,0.5,")).unwrap();
+        let p = root.join(format!("b/seed-{k}/summary.json"));
+        let text = std::fs::read_to_string(&p).unwrap();
+        std::fs::write(&p, text.replace("0.4", "0.5")).unwrap();
     }
     let md = report::markdown(&analyse(&root).unwrap());
     assert!(md.contains("levels differ"), "{md}");
@@ -821,4 +824,96 @@ fn report_refuses_a_running_run_whose_levels_fall_or_skip() {
             assert!(err.contains(n), "{case}: `{n}` not in: {err}");
         }
     }
+}
+
+#[test]
+fn report_refuses_runs_that_do_not_belong_to_their_condition() {
+    let beaten = [Some(10), None, None];
+    // A run of another configuration (another cap) beside the condition's runs.
+    let root = scratch("mixed-cap");
+    fake_run(&root, "c", "C", 1, &beaten, 200);
+    fake_run(&root, "c", "C", 2, &beaten, 150);
+    let err = analyse(&root).unwrap_err().0;
+    assert!(
+        err.contains("seed-2") && err.contains("field `generations`") && err.contains("c/seed-1"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&root);
+    // A run whose seed is not its folder's.
+    let err = analyse_edited("seed-moved", &beaten, |d| {
+        let p = d.join("config.ron");
+        let text = std::fs::read_to_string(&p).unwrap();
+        std::fs::write(&p, text.replace("seed: 1,", "seed: 6,")).unwrap();
+    });
+    assert!(
+        err.contains("field `seed`") && err.contains("seed-1"),
+        "{err}"
+    );
+    // An index that lists a run twice, or one outside the experiment's folder.
+    for (case, runs, needle) in [
+        (
+            "listed-twice",
+            r#"["c/seed-1", "c/seed-1"]"#,
+            "listed twice",
+        ),
+        (
+            "outside",
+            r#"["c/seed-1", "../elsewhere/seed-2"]"#,
+            "not a folder inside",
+        ),
+        ("absolute", r#"["/tmp/seed-2"]"#, "not a folder inside"),
+        ("not-a-seed", r#"["c/best"]"#, "not named seed-<k>"),
+    ] {
+        let root = scratch(case);
+        fake_run(&root, "c", "C", 1, &beaten, 200);
+        std::fs::write(
+            root.join("experiment.ron"),
+            format!(
+                "(conditions: [(name: \"C\", folder: \"c\", config: \"c.ron\", runs: {runs})])"
+            ),
+        )
+        .unwrap();
+        let err = analyse(&root).unwrap_err().0;
+        assert!(
+            err.contains("experiment.ron") && err.contains(needle),
+            "{case}: {err}"
+        );
+        let _ = std::fs::remove_dir_all(&root);
+    }
+}
+
+#[test]
+fn report_refuses_a_run_without_its_config_or_with_other_speeds() {
+    let beaten = [Some(10), Some(40), None];
+    let err = analyse_edited("no-config", &beaten, |d| {
+        std::fs::remove_file(d.join("config.ron")).unwrap();
+    });
+    assert!(
+        err.contains("config.ron") && err.contains("is missing") && err.contains("summary.json"),
+        "{err}"
+    );
+    let err = analyse_edited("speed-edited", &beaten, |d| {
+        let p = d.join("summary.json");
+        let text = std::fs::read_to_string(&p).unwrap();
+        std::fs::write(&p, text.replace("0.4", "0.77")).unwrap();
+    });
+    assert!(
+        err.contains("field `levels[1].speed`") && err.contains("0.77"),
+        "{err}"
+    );
+    // A run folder made but not started yet (no files) is listed as missing, not refused.
+    let out = analyse_edited("not-started", &beaten, |d| {
+        for f in std::fs::read_dir(d).unwrap() {
+            let p = f.unwrap().path();
+            if p.is_dir() {
+                std::fs::remove_dir_all(p).unwrap();
+            } else {
+                std::fs::remove_file(p).unwrap();
+            }
+        }
+    });
+    assert!(
+        out.starts_with("Ok(") || out.contains("no runs found"),
+        "{out}"
+    );
 }
