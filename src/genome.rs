@@ -829,6 +829,23 @@ impl Genome {
                 format!("the genome has {inputs} input nodes but the task provides {n_inputs}"),
             ));
         }
+        // Which sensor an input reads is its place in the list, and links name nodes by id: an
+        // input whose id is not its place would make the links read another sensor.
+        if let Some((i, n)) = self.nodes[..inputs]
+            .iter()
+            .enumerate()
+            .find(|(i, n)| n.id as usize != *i)
+        {
+            return Err(FieldError::new(
+                format!("nodes[{i}].id"),
+                format!(
+                    "input {i} has id {}; the inputs are ids 0 to {} in order (input i reads \
+                     sensor i)",
+                    n.id,
+                    inputs - 1
+                ),
+            ));
+        }
         let mut innovations: HashMap<u64, usize> = HashMap::with_capacity(self.links.len());
         let mut pairs: HashMap<(u32, u32), usize> = HashMap::with_capacity(self.links.len());
         for (i, l) in self.links.iter().enumerate() {
