@@ -532,7 +532,7 @@ impl RunState {
                 .max(max_link);
         }
         // Room for every node id a run can add (a genome holds at most `MAX_NODES`).
-        let node_room = u32::MAX - 4 * mmevo_systems::MAX_NODES as u32;
+        let node_room = crate::genome::Innovations::NODE_ROOM;
         if self.innovations.next_node <= max_node || self.innovations.next_node > node_room {
             return misfit(
                 "state.innovations.next_node",
@@ -543,14 +543,14 @@ impl RunState {
             );
         }
         if max_link.is_some_and(|m| self.innovations.next_link <= m)
-            || self.innovations.next_link > u64::MAX / 2
+            || self.innovations.next_link > crate::genome::Innovations::LINK_ROOM
         {
             return misfit(
                 "state.innovations.next_link",
                 format!(
                     "{} must be above every link innovation of the parents and at most {}",
                     self.innovations.next_link,
-                    u64::MAX / 2
+                    crate::genome::Innovations::LINK_ROOM
                 ),
             );
         }
@@ -634,6 +634,11 @@ impl RunState {
             let usage = &self.parents[p].mode_usage;
             child.mutate(&cfg.mutation, usage, &mut rng, &mut self.innovations);
             children.push(child);
+        }
+        // Ids that ran out may have repeated: stop before any such child is played (the last
+        // checkpoint, from the generation before, stays as it was).
+        if let Some(why) = self.innovations.exhausted() {
+            return Err(FieldError::new("state.innovations", why));
         }
         let speed = self.level_speed(cfg);
         let mut pool: Vec<Individual>;

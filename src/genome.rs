@@ -76,16 +76,47 @@ impl Innovations {
         }
     }
 
+    /// A new node id. The counter stops at `u32::MAX` rather than wrapping: a run checks it
+    /// against [`Innovations::NODE_ROOM`] after each generation's mutations and stops before
+    /// any genome with a repeated id is played.
     fn node(&mut self) -> u32 {
         let id = self.next_node;
-        self.next_node += 1;
+        self.next_node = self.next_node.saturating_add(1);
         id
     }
 
+    /// A new link innovation (the counter stops at `u64::MAX`, checked as node ids are).
     fn link(&mut self) -> u64 {
         let i = self.next_link;
-        self.next_link += 1;
+        self.next_link = self.next_link.saturating_add(1);
         i
+    }
+
+    /// The highest node counter a run may reach: below it, every id handed out was new (room
+    /// is left for the nodes of one more genome).
+    pub const NODE_ROOM: u32 = u32::MAX - 4 * mmevo_systems::MAX_NODES as u32;
+    /// The highest link counter a run may reach.
+    pub const LINK_ROOM: u64 = u64::MAX / 2;
+
+    /// Whether ids ran out: the counters went past their room, so ids may have repeated.
+    pub fn exhausted(&self) -> Option<String> {
+        if self.next_node > Self::NODE_ROOM {
+            Some(format!(
+                "the run has handed out node ids up to {}, past the {} there are room for: \
+                 node ids are exhausted (they are 32-bit), so the run cannot go on",
+                self.next_node,
+                Self::NODE_ROOM
+            ))
+        } else if self.next_link > Self::LINK_ROOM {
+            Some(format!(
+                "the run has handed out link innovations up to {}, past the {} there are room \
+                 for: link innovations are exhausted, so the run cannot go on",
+                self.next_link,
+                Self::LINK_ROOM
+            ))
+        } else {
+            None
+        }
     }
 }
 

@@ -740,3 +740,31 @@ fn read_csv(path: &Path) -> Csv {
         rows: lines.map(split).collect(),
     }
 }
+
+#[test]
+fn a_run_whose_node_ids_run_out_stops_before_playing_a_repeated_id() {
+    let c = small("teams: homogeneous, selection: nsga2, mutation: (splice: 1.0)");
+    let (mut st, _) = RunState::initial(&c, false).unwrap();
+    // Room for a few more ids, fewer than the splices of one generation of 8 children.
+    st.innovations.next_node = Innovations::NODE_ROOM - 3;
+    let parents: Vec<Genome> = st.parents.iter().map(|p| p.genome.clone()).collect();
+    let err = st.step(&c, false).unwrap_err().to_string();
+    assert!(err.contains("node ids are exhausted"), "{err}");
+    // Nothing was selected: the parents are those of the generation before.
+    let after: Vec<Genome> = st.parents.iter().map(|p| p.genome.clone()).collect();
+    assert_eq!(after, parents);
+    // The counter never wraps round to ids already used.
+    let mut innov = Innovations {
+        next_node: u32::MAX - 1,
+        next_link: u64::MAX - 1,
+    };
+    let mut g = parents[0].clone();
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(1);
+    for _ in 0..4 {
+        g.mutate(&c.mutation, &[1], &mut rng, &mut innov);
+    }
+    assert_eq!(innov.next_node, u32::MAX);
+    assert!(innov.exhausted().is_some());
+    // Well within room, nothing is reported.
+    assert!(Innovations::new(N_INPUTS).exhausted().is_none());
+}
