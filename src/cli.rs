@@ -865,9 +865,15 @@ fn experiment(a: ExperimentArgs) -> Result<(), UserError> {
     for (i, c) in o.conditions.iter().enumerate() {
         let runs: Vec<_> = o.runs.iter().filter(|r| r.condition == i).collect();
         let count = |f: &dyn Fn(&RunStatus) -> bool| runs.iter().filter(|r| f(&r.status)).count();
+        // A name's control characters (a line break) would break the table: shown escaped.
+        let name: String = if c.name.chars().any(char::is_control) {
+            c.name.escape_default().collect()
+        } else {
+            c.name.clone()
+        };
         outln!(
             "  {:<24} {:>5} {:>9} {:>8} {:>8} {:>7}",
-            c.name,
+            name,
             runs.len(),
             runs.iter().filter(|r| r.success == Some(true)).count(),
             count(&|s| *s == RunStatus::Skipped),
@@ -893,7 +899,10 @@ fn experiment(a: ExperimentArgs) -> Result<(), UserError> {
 
 fn report(a: ReportArgs) -> Result<(), UserError> {
     let an = crate::report::analyse(&a.dir)?;
-    let out = a.out.clone().unwrap_or_else(|| a.dir.join("report"));
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| a.dir.join(crate::experiment::REPORT_FOLDER));
     let files = crate::report::write_report(&an, &out)?;
     outln!("report: {}", files.markdown.display());
     for f in &files.figures {

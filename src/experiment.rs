@@ -18,6 +18,9 @@ use std::time::{Duration, Instant};
 /// The name of the experiment's index file.
 pub const EXPERIMENT_FILE: &str = "experiment.ron";
 
+/// The folder `mmevo report DIR` writes into by default (`DIR/report`): no condition may use it.
+pub const REPORT_FOLDER: &str = "report";
+
 /// One condition of an experiment.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -164,6 +167,28 @@ fn plan(
                 path.display()
             )));
         }
+        if folder == REPORT_FOLDER {
+            return Err(UserError::in_file(
+                path,
+                format!(
+                    "its file name `{folder}` would name its run folder DIR/{folder}, where \
+                     `mmevo report DIR` writes its report; rename the file"
+                ),
+            ));
+        }
+        let name = if base.name.is_empty() {
+            folder.clone()
+        } else {
+            base.name.clone()
+        };
+        if let Some(other) = conditions.iter().position(|x: &Condition| x.name == name) {
+            return Err(UserError(format!(
+                "{} and {} are both named `{name}`: reports tell conditions apart by name; give \
+                 each configuration its own `name`",
+                configs[other].display(),
+                path.display()
+            )));
+        }
         let mut runs = Vec::new();
         for k in 1..=opts.runs as u64 {
             let mut cfg = base.clone();
@@ -212,11 +237,7 @@ fn plan(
             runs.push(rel);
         }
         conditions.push(Condition {
-            name: if base.name.is_empty() {
-                folder.clone()
-            } else {
-                base.name.clone()
-            },
+            name,
             folder,
             config: path.display().to_string(),
             runs,
@@ -258,6 +279,22 @@ fn merge(
                 cap(generations)
             ),
         ));
+    }
+    for c in &new {
+        if let Some(oc) = old
+            .conditions
+            .iter()
+            .find(|oc| oc.name == c.name && oc.folder != c.folder)
+        {
+            return Err(UserError::in_file(
+                &path,
+                format!(
+                    "already holds a condition named `{}` (from {}, runs in {}/): reports tell \
+                     conditions apart by name; give {} another `name`",
+                    c.name, oc.config, oc.folder, c.config
+                ),
+            ));
+        }
     }
     let mut conditions = Vec::new();
     for oc in old.conditions {

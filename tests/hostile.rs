@@ -853,3 +853,43 @@ fn outputs_write_through_links_devices_and_pipes_instead_of_replacing_them() {
     assert!(err.contains("folder"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn an_experiment_refuses_conditions_a_report_could_not_tell_apart() {
+    let root = fresh_dir("exp-names");
+    let a = root.join("a.ron");
+    let b = root.join("b.ron");
+    tiny_config(&a, "", 1, 10);
+    tiny_config(&b, "", 1, 10);
+    let exp = root.join("exp");
+    let run = |cfgs: &[&Path]| {
+        let mut args = vec!["experiment".to_string()];
+        args.extend(cfgs.iter().map(|p| p.to_str().unwrap().to_string()));
+        args.extend(["--runs", "1", "--quiet", "--out"].map(String::from));
+        args.push(exp.to_str().unwrap().to_string());
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        mmevo(&args)
+    };
+    // Two configurations of one name, in one command.
+    let (code, err) = run(&[&a, &b]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("both named `tiny`"), "{err}");
+    // ... or one now, one added later to the same experiment.
+    let (code, err) = run(&[&a]);
+    assert_eq!(code, 0, "{err}");
+    let (code, err) = run(&[&b]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("already holds a condition named `tiny`"),
+        "{err}"
+    );
+    // A configuration whose file would name its runs' folder `report`.
+    let r = root.join("report.ron");
+    tiny_config(&r, "", 1, 10);
+    let text = std::fs::read_to_string(&r).unwrap();
+    std::fs::write(&r, text.replace("\"tiny\"", "\"other\"")).unwrap();
+    let (code, err) = run(&[&r]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("`mmevo report DIR` writes"), "{err}");
+    let _ = std::fs::remove_dir_all(&root);
+}
