@@ -91,12 +91,13 @@ pub enum Command {
 }
 
 #[derive(Args, Debug)]
+#[command(group = clap::ArgGroup::new("source").required(true).args(["genome", "run"]))]
 pub struct ReplayArgs {
     /// A saved genome (RON).
-    #[arg(long, group = "source", required_unless_present = "run")]
+    #[arg(long)]
     pub genome: Option<PathBuf>,
     /// A finished run's folder: its best genome of --objective is played, with its task settings.
-    #[arg(long, group = "source")]
+    #[arg(long)]
     pub run: Option<PathBuf>,
     /// With --run: whose best genome (default: the run's first objective).
     #[arg(long, requires = "run")]
@@ -134,8 +135,8 @@ pub struct ExperimentArgs {
     /// Runs played at once, each on one thread (0: one per core; at most 1024).
     #[arg(long, default_value_t = 0, value_parser = at_most::<1024>)]
     pub jobs: usize,
-    /// Override every configuration's generation cap.
-    #[arg(long)]
+    /// Override every configuration's generation cap (0 to 10,000,000).
+    #[arg(long, value_parser = generation_cap)]
     pub generations: Option<u32>,
     /// No progress bar.
     #[arg(long)]
@@ -162,8 +163,8 @@ pub struct RunArgs {
     /// Override the configuration's seed.
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Override the generation cap.
-    #[arg(long)]
+    /// Override the generation cap (0 to 10,000,000).
+    #[arg(long, value_parser = generation_cap)]
     pub generations: Option<u32>,
     /// Worker threads (0: one per core; at most 1024).
     #[arg(long, default_value_t = 0, value_parser = at_most::<1024>)]
@@ -210,15 +211,16 @@ pub struct TrialArgs {
 }
 
 #[derive(Args, Debug)]
+#[command(group = clap::ArgGroup::new("brain").required(true).args(["network", "genome", "random_network"]))]
 pub struct EpisodeArgs {
     /// A network description (RON).
-    #[arg(long, group = "brain", required_unless_present_any = ["random_network", "genome"])]
+    #[arg(long)]
     pub network: Option<PathBuf>,
     /// A saved genome (RON), for example a run's best_damage_dealt.ron.
-    #[arg(long, group = "brain")]
+    #[arg(long)]
     pub genome: Option<PathBuf>,
     /// Use a random evolved-size network made from this seed.
-    #[arg(long, value_name = "SEED", group = "brain")]
+    #[arg(long, value_name = "SEED")]
     pub random_network: Option<u64>,
     #[command(flatten)]
     pub trial: TrialArgs,
@@ -321,6 +323,12 @@ fn at_most<const MAX: usize>(s: &str) -> Result<usize, String> {
     Ok(n)
 }
 
+/// A generation cap, as a configuration's `generations` allows it.
+fn generation_cap(s: &str) -> Result<u32, String> {
+    let n = at_most::<{ crate::config::MAX_GENERATIONS as usize }>(s)?;
+    Ok(n as u32)
+}
+
 /// Runs the CLI; returns the process exit code.
 pub fn main() -> i32 {
     let cli = match Cli::try_parse() {
@@ -366,14 +374,46 @@ fn load_config(path: Option<&Path>) -> Result<BattleConfig, UserError> {
 
 /// Loads and compiles a network description for the Battle tasks.
 pub fn load_network(path: &Path) -> Result<CompiledNetwork, UserError> {
-    let desc: NetworkDesc = load_ron(path)?;
+    let desc: NetworkDesc = match load_ron(path) {
+        Ok(d) => d,
+        Err(e) => {
+            let is_genome = crate::load::read_text(path)
+                .ok()
+                .is_some_and(|t| crate::load::parse_ron::<Genome>(path, &t).is_ok());
+            return Err(if is_genome {
+                UserError::in_file(
+                    path,
+                    "is a genome, not a network description: play it with `episode --genome`",
+                )
+            } else {
+                e
+            });
+        }
+    };
     desc.compile(N_INPUTS)
         .map_err(|e| UserError::field(path, &e))
 }
 
 /// Loads and checks a saved genome.
 pub fn load_genome(path: &Path) -> Result<Genome, UserError> {
-    let g: Genome = load_ron(path)?;
+    let g: Genome = match load_ron(path) {
+        Ok(g) => g,
+        Err(e) => {
+            // The other kind of network file, given where a genome belongs: say which it is.
+            let is_desc = crate::load::read_text(path)
+                .ok()
+                .is_some_and(|t| crate::load::parse_ron::<NetworkDesc>(path, &t).is_ok());
+            return Err(if is_desc {
+                UserError::in_file(
+                    path,
+                    "is a network description (for `episode --network`), not a genome: genomes \
+                     are what runs save (best_<objective>.ron, parents/)",
+                )
+            } else {
+                e
+            });
+        }
+    };
     g.validate(N_INPUTS)
         .map_err(|e| UserError::field(path, &e))?;
     Ok(g)
@@ -485,6 +525,11 @@ fn print_outcome(o: &crate::run::RunOutcome) -> Result<(), UserError> {
 }
 
 fn pareto(a: ParetoArgs) -> Result<(), UserError> {
+    if a.file.as_os_str() == "-" {
+        return Err(UserError(
+            "-: reading the points from standard input is not supported; give a CSV file".into(),
+        ));
+    }
     let text = crate::load::read_text(&a.file)?;
     // With 4 or more objectives the sort's worst case is quadratic in the points (ENS-BS,
     // `nsga2::non_dominated_sort`): say so before a long wait.
@@ -574,6 +619,12 @@ fn episode(a: EpisodeArgs) -> Result<(), UserError> {
     if let (Some(path), Some(trace)) = (&a.trace, &out.trace) {
         let json = serde_json::to_vec(trace)
             .map_err(|e| UserError(format!("cannot encode the trace: {e}")))?;
+        // Its folder is made if need be, as `replay --out` does.
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|e| {
+                UserError::in_file(dir, format!("cannot make the trace's folder: {e}"))
+            })?;
+        }
         write_atomic(path, &json)
             .map_err(|e| UserError::in_file(path, format!("cannot write: {e}")))?;
         outln!("trace: {} ({} frames)", path.display(), trace.frames.len());

@@ -32,6 +32,9 @@ pub enum Credit {
     Own,
 }
 
+/// Largest generation cap a configuration (or `--generations`) may give.
+pub const MAX_GENERATIONS: u32 = 10_000_000;
+
 /// Largest z-score weight in magnitude: a z-score is at most the square root of the pool's
 /// size, so weighted sums of up to a few hundred objectives stay finite.
 pub const MAX_Z_WEIGHT: f64 = 1e300;
@@ -250,7 +253,12 @@ impl RunConfig {
             .validate()
             .map_err(|e| FieldError::new(format!("mutation.{}", e.field), e.message))?;
         self.network.validate(&self.mutation)?;
-        check_int("generations", self.generations as i64, 0, 10_000_000)?;
+        check_int(
+            "generations",
+            self.generations as i64,
+            0,
+            MAX_GENERATIONS as i64,
+        )?;
         check_int("population", self.population as i64, 1, 1_000_000)?;
         check_int("evaluations", self.evaluations as i64, 1, 10_000)?;
         if self.teams != Teams::Homogeneous && !self.population.is_multiple_of(4) {

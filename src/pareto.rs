@@ -53,9 +53,11 @@ pub fn annotate(
         let cells: Vec<&str> = line.split(',').map(str::trim).collect();
         if cells.len() != m {
             return Err(UserError(format!(
-                "{name}:{}: {} values, the header names {m} objectives",
+                "{name}:{}: {} value{}, but the header names {m} objective{}",
                 i + 1,
-                cells.len()
+                cells.len(),
+                if cells.len() == 1 { "" } else { "s" },
+                if m == 1 { "" } else { "s" }
             )));
         }
         for (c, cell) in cells.iter().enumerate() {

@@ -667,7 +667,14 @@ fn scan(dir: &Path) -> Result<Experiment, UserError> {
 /// `<condition>/seed-<k>` folder found.
 pub fn analyse(dir: &Path) -> Result<Analysis, UserError> {
     if !dir.is_dir() {
-        return Err(UserError::in_file(dir, "is not a folder"));
+        return Err(UserError::in_file(
+            dir,
+            if dir.exists() {
+                "is a file, not a folder: give the experiment's folder (mmevo experiment --out)"
+            } else {
+                "does not exist: give the experiment's folder (mmevo experiment --out)"
+            },
+        ));
     }
     let index = if dir.join(EXPERIMENT_FILE).exists() {
         Experiment::load(dir)?

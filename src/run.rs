@@ -398,6 +398,14 @@ fn lock_run(dir: &Path) -> Result<Option<std::fs::File>, UserError> {
 
 /// [`lock_run`] for a folder holding `what` (`run` or `experiment`), named in the messages.
 pub fn lock_folder(dir: &Path, what: &str) -> Result<Option<std::fs::File>, UserError> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(UserError::in_file(
+            dir,
+            format!(
+                "is a file, not a folder: --out names the folder that holds the {what}'s files"
+            ),
+        ));
+    }
     std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
     let path = dir.join(LOCK_FILE);
     let file = std::fs::OpenOptions::new()

@@ -285,3 +285,53 @@ fn likely_mistakes_in_a_valid_configuration_are_warned_about_and_shipped_ones_ha
     );
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn a_network_description_and_a_genome_given_for_each_other_say_which_they_are() {
+    let desc = write("desc.ron", &net("", 38));
+    let (code, _, err) = mmevo(&["inspect", desc.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("is a network description"), "{err}");
+    let (code, _, err) = mmevo(&["episode", "--genome", desc.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("is a network description"), "{err}");
+    // A genome, as a run saves it, given as a network description.
+    let dir = std::env::temp_dir().join(format!("mmevo-cli-genome-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let cfg = write(
+        "tiny-run.ron",
+        "(name: \"t\", seed: 1, generations: 0, population: 4, teams: homogeneous, \
+         evaluations: 1, selection: nsga2, levels: [0.0], battle: (steps: 5))",
+    );
+    let (code, _, err) = mmevo(&[
+        "run",
+        cfg.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let genome = dir.join("best_damage_dealt.ron");
+    let (code, _, err) = mmevo(&["episode", "--network", genome.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("is a genome, not a network description"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_command_without_its_network_or_source_names_every_choice() {
+    let (code, _, err) = mmevo(&["episode"]);
+    assert_eq!(code, 2, "{err}");
+    for flag in ["--network", "--genome", "--random-network"] {
+        assert!(err.contains(flag), "{flag}: {err}");
+    }
+    let (code, _, err) = mmevo(&["replay", "--out", "x.html"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--genome") && err.contains("--run"), "{err}");
+    let (code, _, err) = mmevo(&["pareto", "-"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("standard input is not supported"), "{err}");
+}

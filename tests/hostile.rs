@@ -893,3 +893,39 @@ fn an_experiment_refuses_conditions_a_report_could_not_tell_apart() {
     assert!(err.contains("`mmevo report DIR` writes"), "{err}");
     let _ = std::fs::remove_dir_all(&root);
 }
+
+#[test]
+fn paths_of_the_wrong_kind_say_what_they_are() {
+    let dir = fresh_dir("path-kinds");
+    let file = dir.join("afile");
+    std::fs::write(&file, "x").unwrap();
+    let cfg = dir.join("tiny.ron");
+    tiny_config(&cfg, "", 1, 10);
+    let (f, c) = (file.to_str().unwrap(), cfg.to_str().unwrap());
+    let missing = dir.join("missing");
+    for (args, needle) in [
+        (vec!["run", c, "--out", f], "is a file, not a folder"),
+        (vec!["report", f], "is a file, not a folder"),
+        (vec!["report", missing.to_str().unwrap()], "does not exist"),
+        (
+            vec!["run", c, "--generations", "40000000", "--out", "x"],
+            "at most 10000000",
+        ),
+    ] {
+        let (code, err) = mmevo(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+    // A trace into a folder not made yet: the folder is made, as replay --out does.
+    let trace = dir.join("new/deeper/t.json");
+    let (code, err) = mmevo(&[
+        "episode",
+        "--random-network",
+        "1",
+        "--trace",
+        trace.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(trace.is_file());
+    let _ = std::fs::remove_dir_all(&dir);
+}
