@@ -430,6 +430,13 @@ impl RunConfig {
         {
             w.push("selection.weights are all 0: selection has no objective to prefer".into());
         }
+        if self.credit == Credit::Own && self.teams == Teams::Homogeneous {
+            w.push(
+                "credit is own, but teams are homogeneous: one genome fills the team, so it is \
+                 credited with the team's scores whatever credit says"
+                    .into(),
+            );
+        }
         w
     }
 

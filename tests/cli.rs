@@ -254,7 +254,7 @@ fn likely_mistakes_in_a_valid_configuration_are_warned_about_and_shipped_ones_ha
     }
     let p = write(
         "warn.ron",
-        "(teams: homogeneous, selection: z_scores(weights: [0.0, 0.0, 0.0]), \
+        "(teams: homogeneous, selection: z_scores(weights: [0.0, 0.0, 0.0]), credit: own, \
          levels: [0.5, 0.5], battle: (steps: 30, goals: (damage_received: 5.0)))",
     );
     let w = RunConfig::load(&p).unwrap().warnings().join("\n");
@@ -263,6 +263,7 @@ fn likely_mistakes_in_a_valid_configuration_are_warned_about_and_shipped_ones_ha
         "battle.goals.damage_received",
         "levels[1]",
         "selection.weights",
+        "credit is own",
     ] {
         assert!(w.contains(needle), "`{needle}` in: {w}");
     }
