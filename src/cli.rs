@@ -374,46 +374,40 @@ fn load_config(path: Option<&Path>) -> Result<BattleConfig, UserError> {
 
 /// Loads and compiles a network description for the Battle tasks.
 pub fn load_network(path: &Path) -> Result<CompiledNetwork, UserError> {
-    let desc: NetworkDesc = match load_ron(path) {
-        Ok(d) => d,
-        Err(e) => {
-            let is_genome = crate::load::read_text(path)
-                .ok()
-                .is_some_and(|t| crate::load::parse_ron::<Genome>(path, &t).is_ok());
-            return Err(if is_genome {
-                UserError::in_file(
-                    path,
-                    "is a genome, not a network description: play it with `episode --genome`",
-                )
-            } else {
-                e
-            });
-        }
-    };
+    let desc: NetworkDesc = load_ron(path).map_err(|e| {
+        other_kind::<Genome>(
+            path,
+            e,
+            "is a genome, not a network description: play it with `episode --genome`",
+        )
+    })?;
     desc.compile(N_INPUTS)
         .map_err(|e| UserError::field(path, &e))
 }
 
+/// `e`, the error of reading `path` as one kind of network file, or `what` if the file reads
+/// as the other kind `T` (the two are easily given for each other).
+fn other_kind<T: serde::de::DeserializeOwned>(path: &Path, e: UserError, what: &str) -> UserError {
+    let is_other = crate::load::read_text(path)
+        .ok()
+        .is_some_and(|t| crate::load::parse_ron::<T>(path, &t).is_ok());
+    if is_other {
+        UserError::in_file(path, what)
+    } else {
+        e
+    }
+}
+
 /// Loads and checks a saved genome.
 pub fn load_genome(path: &Path) -> Result<Genome, UserError> {
-    let g: Genome = match load_ron(path) {
-        Ok(g) => g,
-        Err(e) => {
-            // The other kind of network file, given where a genome belongs: say which it is.
-            let is_desc = crate::load::read_text(path)
-                .ok()
-                .is_some_and(|t| crate::load::parse_ron::<NetworkDesc>(path, &t).is_ok());
-            return Err(if is_desc {
-                UserError::in_file(
-                    path,
-                    "is a network description (for `episode --network`), not a genome: genomes \
-                     are what runs save (best_<objective>.ron, parents/)",
-                )
-            } else {
-                e
-            });
-        }
-    };
+    let g: Genome = load_ron(path).map_err(|e| {
+        other_kind::<NetworkDesc>(
+            path,
+            e,
+            "is a network description (for `episode --network`), not a genome: genomes are \
+             what runs save (best_<objective>.ron, parents/)",
+        )
+    })?;
     g.validate(N_INPUTS)
         .map_err(|e| UserError::field(path, &e))?;
     Ok(g)

@@ -184,9 +184,16 @@ pub fn evaluate(
                 }
                 continue;
             }
+            // A homogeneous genome is the whole team: it gets the team's scores whatever
+            // `credit` says (credit is for the members of heterogeneous teams).
+            let credit = if cfg.teams == Teams::Homogeneous {
+                Credit::Team
+            } else {
+                cfg.credit
+            };
             let mut k = 0;
             for (out, &task) in trials.iter().zip(&cfg.tasks) {
-                for v in trial_scores(task, cfg.credit, out, slot) {
+                for v in trial_scores(task, credit, out, slot) {
                     sums[m][k] += v;
                     k += 1;
                 }

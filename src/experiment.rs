@@ -339,10 +339,16 @@ pub fn run_experiment(
 ) -> Result<ExperimentOutcome, UserError> {
     let t0 = Instant::now();
     // One experiment process per folder: a second one would plan the same runs and fail on
-    // each run the first is playing, or race it on `experiment.ron`. A folder that exists is
+    // each run the first is playing, or race it on `experiment.ron`. An experiment's folder is
     // locked before its runs are planned; a new one only once the configurations are valid, so
-    // a mistake in them leaves no folder behind.
-    let existed = dir.is_dir();
+    // a mistake in them leaves nothing behind.
+    if dir.exists() && !dir.is_dir() {
+        return Err(UserError::in_file(
+            dir,
+            "is a file, not a folder: --out names the folder that holds the experiment's runs",
+        ));
+    }
+    let existed = dir.join(EXPERIMENT_FILE).exists();
     let mut lock = None;
     if existed {
         lock = Some(run::lock_folder(dir, "experiment")?);

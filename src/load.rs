@@ -121,10 +121,26 @@ pub fn parse_ron<T: DeserializeOwned>(path: &Path, text: &str) -> Result<T, User
                     let whole = format!("{read}{rest}");
                     if rest.starts_with(['.', 'e', 'E']) && number_like(&whole) {
                         format!(
-                            "field `{name}`: `{whole}` is not a whole number, and this field takes only whole numbers"
+                            "field `{name}`: `{whole}` is written with a decimal point or an exponent; this field takes whole numbers, written without either (like `{read}`)"
                         )
                     } else {
                         format!("field `{name}`: expected a comma after `{read}`, found `{rest}`")
+                    }
+                }
+                None if spanned.code == ron::Error::IntegerOutOfBounds => {
+                    let place = if parent {
+                        format!("field `{field}`: ")
+                    } else {
+                        String::new()
+                    };
+                    match number_before(text, line, col) {
+                        Some(n) if n.starts_with('-') => format!(
+                            "{place}`{n}` is out of range: this field takes no negative numbers"
+                        ),
+                        Some(n) => format!(
+                            "{place}`{n}` is out of range: too large a whole number for this field"
+                        ),
+                        None => format!("{place}{}", spanned.code),
                     }
                 }
                 None if parent => format!("field `{field}`: {}", spanned.code),
@@ -153,13 +169,16 @@ fn value_cut_short(text: &str, line: usize, col: usize) -> Option<(String, Strin
     let (before, after) = row.split_at(at);
     let colon = before.rfind(':')?;
     let read = before[colon + 1..].trim();
-    if read.is_empty() || read.contains([',', '(', '[', '"', '\'']) {
+    // Only a plain value: not the end of a list or structure, a string, or a comment.
+    if read.is_empty() || read.contains([',', '(', ')', '[', ']', '"', '\'', '/', '*']) {
         return None;
     }
     let key = before[..colon].trim_end();
     let start = key
-        .rfind(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
-        .map_or(0, |i| i + 1);
+        .char_indices()
+        .rev()
+        .find(|&(_, c)| !(c.is_ascii_alphanumeric() || c == '_'))
+        .map_or(0, |(i, c)| i + c.len_utf8());
     let key = &key[start..];
     if key.is_empty() || key.starts_with(|c: char| c.is_ascii_digit()) {
         return None;
@@ -172,6 +191,25 @@ fn value_cut_short(text: &str, line: usize, col: usize) -> Option<(String, Strin
         read.to_string(),
         after[..rest_end].to_string(),
     ))
+}
+
+/// The number written just before `line:col` (1-based, in characters), where the parser
+/// stopped after reading it.
+fn number_before(text: &str, line: usize, col: usize) -> Option<String> {
+    let row = text.lines().nth(line.checked_sub(1)?)?;
+    let at = row
+        .char_indices()
+        .nth(col.checked_sub(1)?)
+        .map_or(row.len(), |(i, _)| i);
+    let before = row[..at].trim_end();
+    let start = before
+        .char_indices()
+        .rev()
+        .find(|&(_, c)| !(c.is_ascii_alphanumeric() || c == '-' || c == '+' || c == '_'))
+        .map_or(0, |(i, c)| i + c.len_utf8());
+    let n = &before[start..];
+    n.starts_with(|c: char| c.is_ascii_digit() || c == '-' || c == '+')
+        .then(|| n.to_string())
 }
 
 /// Whether `s` reads as a number (`8.0`, `-1e3`, `.5`).
@@ -188,16 +226,29 @@ pub fn load_ron<T: DeserializeOwned>(path: &Path) -> Result<T, UserError> {
 /// kept: a symbolic link is followed (the file it points at is replaced, not the link), a device
 /// (`/dev/null`, a terminal) or a named pipe is written through, and a folder is refused.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    use std::io::{Error, ErrorKind};
+    use std::io::{Error, ErrorKind, Write};
     let link = std::fs::symlink_metadata(path)
         .map(|m| m.file_type().is_symlink())
         .unwrap_or(false);
+    // The process's own standard output or error, by name: written to the stream itself (a
+    // file the shell redirected it to keeps what was written before and after, in order).
+    let name = path.to_string_lossy();
+    if matches!(&*name, "/dev/stdout" | "/dev/fd/1" | "/proc/self/fd/1") {
+        let mut out = std::io::stdout().lock();
+        return out.write_all(bytes).and_then(|_| out.flush());
+    }
+    if matches!(&*name, "/dev/stderr" | "/dev/fd/2" | "/proc/self/fd/2") {
+        return std::io::stderr().lock().write_all(bytes);
+    }
+    // Other names under /dev and /proc name devices and open files: written through, never
+    // replaced.
+    let system = path.starts_with("/dev") || path.starts_with("/proc");
     match std::fs::metadata(path) {
         Ok(m) if m.is_dir() => Err(Error::new(
             ErrorKind::IsADirectory,
             "is a folder, not a file",
         )),
-        Ok(m) if !m.is_file() => write_through(path, bytes),
+        Ok(m) if !m.is_file() || system => write_through(path, bytes),
         Ok(_) if link => replace_file(&std::fs::canonicalize(path)?, bytes),
         // A link to nothing: the file it names is made (by opening through the link).
         Err(e) if link && e.kind() == ErrorKind::NotFound => write_through(path, bytes),
@@ -220,9 +271,13 @@ fn write_through(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let mut f = match opts.open(path) {
         #[cfg(unix)]
         Err(e) if e.raw_os_error() == Some(libc::ENXIO) => {
-            return Err(std::io::Error::other(
-                "is a named pipe that no process reads; start the reader first",
-            ));
+            use std::os::unix::fs::FileTypeExt;
+            let fifo = std::fs::metadata(path).is_ok_and(|m| m.file_type().is_fifo());
+            return Err(std::io::Error::other(if fifo {
+                "is a named pipe that no process reads; start the reader first"
+            } else {
+                "cannot be opened for writing (a socket, or a device with nothing behind it)"
+            }));
         }
         r => r?,
     };
@@ -294,11 +349,13 @@ mod tests {
     fn a_fraction_where_a_whole_number_belongs_names_the_field_and_the_value() {
         assert_eq!(
             err("(size: 8.0, inner: (count: 1))"),
-            "c.ron:1:9: field `size`: `8.0` is not a whole number, and this field takes only whole numbers"
+            "c.ron:1:9: field `size`: `8.0` is written with a decimal point or an exponent; this \
+             field takes whole numbers, written without either (like `8`)"
         );
         assert_eq!(
             err("(size: 8,\n inner: (count: 2.5))"),
-            "c.ron:2:18: field `inner.count`: `2.5` is not a whole number, and this field takes only whole numbers"
+            "c.ron:2:18: field `inner.count`: `2.5` is written with a decimal point or an \
+             exponent; this field takes whole numbers, written without either (like `2`)"
         );
     }
 
@@ -312,10 +369,41 @@ mod tests {
 
     #[test]
     fn a_missing_comma_between_fields_keeps_the_parser_s_message() {
-        // Not a value cut short: the text before the stop is a whole list.
-        let e = err("(size: 5, inner: (count: 1) (x))");
-        assert!(e.starts_with("c.ron:1:"), "{e}");
-        assert!(!e.contains("whole number"), "{e}");
+        // Not a value cut short: the text before the stop ends a structure, or is a comment.
+        for text in [
+            "(size: 5, inner: (count: 1) (x))",
+            "(size: 5 /* c: */ 9, inner: (count: 1))",
+        ] {
+            let e = err(text);
+            assert!(e.starts_with("c.ron:1:"), "{e}");
+            assert!(e.ends_with("Expected comma"), "{text}: {e}");
+        }
+    }
+
+    #[test]
+    fn text_with_wide_characters_before_the_stop_is_no_panic() {
+        for text in [
+            "(size: 5 /*\u{e9}x: */ 9, inner: (count: 1))",
+            "(\u{85}size: 5 9, inner: (count: 1))",
+            "(size:\u{85}-5, inner: (count: 1))",
+            "(size: 1, inner: (count:\u{85}4294967296))",
+        ] {
+            let e = err(text);
+            assert!(e.starts_with("c.ron:1:"), "{text}: {e}");
+        }
+    }
+
+    #[test]
+    fn a_whole_number_out_of_range_says_which_way() {
+        assert_eq!(
+            err("(size: -3, inner: (count: 1))"),
+            "c.ron:1:10: field `size`: `-3` is out of range: this field takes no negative numbers"
+        );
+        assert_eq!(
+            err("(size: 1, inner: (count: 4294967296))"),
+            "c.ron:1:36: field `inner.count`: `4294967296` is out of range: too large a whole \
+             number for this field"
+        );
     }
 
     #[test]

@@ -670,11 +670,31 @@ fn an_experiment_with_a_bad_configuration_leaves_no_folder() {
     let (code, err) = mmevo(&[
         "experiment",
         cfg.to_str().unwrap(),
+        "--runs",
+        "1",
         "--out",
         exp.to_str().unwrap(),
     ]);
     assert_eq!(code, 2, "{err}");
+    assert!(err.contains("bad.ron"), "{err}");
     assert!(!exp.exists(), "{err}");
+    // A folder that is not an experiment's yet is left as it was.
+    std::fs::create_dir_all(&exp).unwrap();
+    std::fs::write(exp.join("notes.txt"), "mine").unwrap();
+    let (code, err) = mmevo(&[
+        "experiment",
+        cfg.to_str().unwrap(),
+        "--runs",
+        "1",
+        "--out",
+        exp.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    let names: Vec<_> = std::fs::read_dir(&exp)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names, ["notes.txt"], "{err}");
     let _ = std::fs::remove_dir_all(&root);
 }
 
@@ -836,6 +856,25 @@ fn outputs_write_through_links_devices_and_pipes_instead_of_replacing_them() {
             .file_type()
             .is_char_device()
     );
+    // Standard output by name, redirected to a file by the caller: the file keeps what was
+    // there and gets the objectives and the trace in order, not a new file in its place.
+    let log = dir.join("log.txt");
+    std::fs::write(&log, "precious line\n").unwrap();
+    let append = std::fs::OpenOptions::new().append(true).open(&log).unwrap();
+    let status = Command::new(env!("CARGO_BIN_EXE_mmevo"))
+        .args(["episode", "--random-network", "1", "--trace", "/dev/stdout"])
+        .stdout(append)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert!(text.starts_with("precious line\n"), "{text}");
+    let (objectives, json) = (
+        text.find("damage_dealt").unwrap(),
+        text.find("{\"").unwrap(),
+    );
+    assert!(objectives < json, "{text}");
+    assert!(text.trim_end().ends_with("frames)"), "{text}");
     // A named pipe nobody reads: refused at once, not waited on, and left a pipe.
     let fifo = dir.join("pipe.json");
     let made = Command::new("mkfifo").arg(&fifo).status();
@@ -905,6 +944,10 @@ fn paths_of_the_wrong_kind_say_what_they_are() {
     let missing = dir.join("missing");
     for (args, needle) in [
         (vec!["run", c, "--out", f], "is a file, not a folder"),
+        (
+            vec!["experiment", c, "--runs", "1", "--out", f],
+            "is a file, not a folder",
+        ),
         (vec!["report", f], "is a file, not a folder"),
         (vec!["report", missing.to_str().unwrap()], "does not exist"),
         (

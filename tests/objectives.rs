@@ -768,3 +768,18 @@ fn a_run_whose_node_ids_run_out_stops_before_playing_a_repeated_id() {
     // Well within room, nothing is reported.
     assert!(Innovations::new(N_INPUTS).exhausted().is_none());
 }
+
+#[test]
+fn a_homogeneous_genome_gets_the_team_s_scores_whatever_credit_says() {
+    let team = small("teams: homogeneous, selection: nsga2, credit: team");
+    let own = small("teams: homogeneous, selection: nsga2, credit: own");
+    let scores = |c: &RunConfig| -> Vec<Vec<f64>> {
+        let (st, _) = RunState::initial(c, false).unwrap();
+        st.parents.iter().map(|p| p.scores.clone()).collect()
+    };
+    assert_eq!(scores(&team), scores(&own));
+    // Heterogeneous members are credited with their own scores: there it matters.
+    let team = small("teams: heterogeneous, selection: nsga2, credit: team");
+    let own = small("teams: heterogeneous, selection: nsga2, credit: own");
+    assert_ne!(scores(&team), scores(&own));
+}

@@ -234,7 +234,7 @@ fn experiment_and_report_refuse_bad_input_with_exit_2() {
     assert!(err.contains("missing.ron"), "{err}");
     let (code, _, err) = mmevo(&["report", dir.join("nothing-here").to_str().unwrap()]);
     assert_eq!(code, 2);
-    assert!(err.contains("is not a folder"), "{err}");
+    assert!(err.contains("does not exist"), "{err}");
     let (code, _, err) = mmevo(&["report", dir.to_str().unwrap()]);
     assert_eq!(code, 2);
     assert!(err.contains("no runs found"), "{err}");

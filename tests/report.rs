@@ -271,7 +271,7 @@ fn report_refuses_a_folder_without_runs() {
     let err = analyse(&root).unwrap_err();
     assert!(err.0.contains("no runs found"), "{err}");
     let err = analyse(&root.join("missing")).unwrap_err();
-    assert!(err.0.contains("is not a folder"), "{err}");
+    assert!(err.0.contains("does not exist"), "{err}");
 }
 
 // ---------------------------------------------------------------------------------------------
