@@ -1,7 +1,7 @@
 //! The binary as users meet it: bad input gives a clear message and exit code 2, never a panic.
 
 mod common;
-use common::mmevo;
+use common::{mmevo, play_run};
 
 use std::path::PathBuf;
 
@@ -270,16 +270,7 @@ fn likely_mistakes_in_a_valid_configuration_are_warned_about_and_shipped_ones_ha
     // The run prints them and goes on as configured.
     let out = std::env::temp_dir().join(format!("mmevo-cli-warn-run-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
-    let (code, _, err) = mmevo(&[
-        "run",
-        p.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-        "--generations",
-        "0",
-    ]);
-    assert_eq!(code, 0, "{err}");
+    let err = play_run(&p, &out, &["--generations", "0"]);
     assert!(
         err.contains("warning:") && err.contains("levels[1]"),
         "{err}"
@@ -304,14 +295,7 @@ fn a_network_description_and_a_genome_given_for_each_other_say_which_they_are() 
         "(name: \"t\", seed: 1, generations: 0, population: 4, teams: homogeneous, \
          evaluations: 1, selection: nsga2, levels: [0.0], battle: (steps: 5))",
     );
-    let (code, _, err) = mmevo(&[
-        "run",
-        cfg.to_str().unwrap(),
-        "--out",
-        dir.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert_eq!(code, 0, "{err}");
+    play_run(&cfg, &dir, &[]);
     let genome = dir.join("best_damage_dealt.ron");
     let (code, _, err) = mmevo(&["episode", "--network", genome.to_str().unwrap()]);
     assert_eq!(code, 2, "{err}");

@@ -3,7 +3,7 @@
 //! (a clear message and exit code 2).
 
 mod common;
-use common::{mmevo, png_colours};
+use common::{mmevo, play_run, png_colours};
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -26,16 +26,7 @@ fn finished_run(name: &str, text: &str) -> PathBuf {
     let dir = scratch().join(name);
     let cfg = scratch().join(format!("{name}.ron"));
     std::fs::write(&cfg, text).unwrap();
-    let (code, _, err) = mmevo(&[
-        "run",
-        cfg.to_str().unwrap(),
-        "--out",
-        dir.to_str().unwrap(),
-        "--quiet",
-        "--threads",
-        "1",
-    ]);
-    assert_eq!(code, 0, "{err}");
+    play_run(&cfg, &dir, &["--threads", "1"]);
     dir
 }
 

@@ -45,6 +45,22 @@ pub fn mmevo(args: &[&str]) -> (i32, String, String) {
     )
 }
 
+/// Plays the run configuration `cfg` into `out` (`mmevo run CFG --out OUT --quiet`, then
+/// `extra`), which must succeed; returns its standard error (warnings).
+pub fn play_run(cfg: &Path, out: &Path, extra: &[&str]) -> String {
+    let mut args = vec![
+        "run",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    let (code, _, err) = mmevo(&args);
+    assert_eq!(code, 0, "{err}");
+    err
+}
+
 /// Decodes a PNG into (width, height, RGB pixels).
 pub fn png_pixels(path: &Path) -> (u32, u32, Vec<[u8; 3]>) {
     let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
