@@ -326,9 +326,9 @@ pub fn seed_of(rel: &str) -> Option<u64> {
 
 /// The last generation recorded in a run folder (for the progress display).
 fn last_generation(dir: &Path) -> Option<u64> {
-    let text = crate::load::read_bytes(&dir.join(run::GENERATIONS_FILE)).ok()?;
-    let rows = text.iter().filter(|&&b| b == b'\n').count() as u64;
-    rows.checked_sub(2)
+    run::recorded_rows(&dir.join(run::GENERATIONS_FILE))
+        .ok()?
+        .checked_sub(1)
 }
 
 /// Runs (or continues) an experiment in `dir`.

@@ -161,25 +161,14 @@ pub fn parse_ron<T: DeserializeOwned>(path: &Path, text: &str) -> Result<T, User
 /// follows up to the next `,`, `)`, `]` or space. `None` when the text before the stop is not
 /// `key: value`.
 fn value_cut_short(text: &str, line: usize, col: usize) -> Option<(String, String, String)> {
-    let row = text.lines().nth(line.checked_sub(1)?)?;
-    let at = row
-        .char_indices()
-        .nth(col.checked_sub(1)?)
-        .map_or(row.len(), |(i, _)| i);
-    let (before, after) = row.split_at(at);
+    let (before, after) = split_line_at(text, line, col)?;
     let colon = before.rfind(':')?;
     let read = before[colon + 1..].trim();
     // Only a plain value: not the end of a list or structure, a string, or a comment.
     if read.is_empty() || read.contains([',', '(', ')', '[', ']', '"', '\'', '/', '*']) {
         return None;
     }
-    let key = before[..colon].trim_end();
-    let start = key
-        .char_indices()
-        .rev()
-        .find(|&(_, c)| !(c.is_ascii_alphanumeric() || c == '_'))
-        .map_or(0, |(i, c)| i + c.len_utf8());
-    let key = &key[start..];
+    let key = trailing_word(before[..colon].trim_end(), |c| c == '_');
     if key.is_empty() || key.starts_with(|c: char| c.is_ascii_digit()) {
         return None;
     }
@@ -196,20 +185,31 @@ fn value_cut_short(text: &str, line: usize, col: usize) -> Option<(String, Strin
 /// The number written just before `line:col` (1-based, in characters), where the parser
 /// stopped after reading it.
 fn number_before(text: &str, line: usize, col: usize) -> Option<String> {
+    let (before, _) = split_line_at(text, line, col)?;
+    let n = trailing_word(before.trim_end(), |c| matches!(c, '-' | '+' | '_'));
+    n.starts_with(|c: char| c.is_ascii_digit() || c == '-' || c == '+')
+        .then(|| n.to_string())
+}
+
+/// Line `line` of `text` cut at column `col` (both 1-based, columns in characters, as the
+/// parser counts them): the text before and from there.
+fn split_line_at(text: &str, line: usize, col: usize) -> Option<(&str, &str)> {
     let row = text.lines().nth(line.checked_sub(1)?)?;
     let at = row
         .char_indices()
         .nth(col.checked_sub(1)?)
         .map_or(row.len(), |(i, _)| i);
-    let before = row[..at].trim_end();
-    let start = before
+    Some(row.split_at(at))
+}
+
+/// The run of ASCII letters and digits (and characters `also` takes) that ends `s`.
+fn trailing_word(s: &str, also: impl Fn(char) -> bool) -> &str {
+    let start = s
         .char_indices()
         .rev()
-        .find(|&(_, c)| !(c.is_ascii_alphanumeric() || c == '-' || c == '+' || c == '_'))
+        .find(|&(_, c)| !(c.is_ascii_alphanumeric() || also(c)))
         .map_or(0, |(i, c)| i + c.len_utf8());
-    let n = &before[start..];
-    n.starts_with(|c: char| c.is_ascii_digit() || c == '-' || c == '+')
-        .then(|| n.to_string())
+    &s[start..]
 }
 
 /// Whether `s` reads as a number (`8.0`, `-1e3`, `.5`).

@@ -306,6 +306,12 @@ fn truncate_timing(path: &Path, generation: u32) -> Result<(), UserError> {
     Ok(())
 }
 
+/// The complete rows of a record file (lines ended by a line break), its header aside.
+pub fn recorded_rows(path: &Path) -> Result<u64, UserError> {
+    let bytes = crate::load::read_bytes(path)?;
+    Ok((bytes.iter().filter(|&&b| b == b'\n').count() as u64).saturating_sub(1))
+}
+
 fn file_len(path: &Path) -> u64 {
     std::fs::metadata(path).map_or(0, |m| m.len())
 }
@@ -517,12 +523,7 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
         // and starting again would silently throw them away.
         let gen_path = dir.join(GENERATIONS_FILE);
         let rows = if gen_path.is_file() {
-            let bytes = crate::load::read_bytes(&gen_path)?;
-            bytes
-                .iter()
-                .filter(|&&b| b == b'\n')
-                .count()
-                .saturating_sub(1)
+            recorded_rows(&gen_path)?
         } else {
             0
         };
