@@ -14,6 +14,8 @@ pub struct Networks {
     pub nets: Arc<Vec<CompiledNetwork>>,
     arena: Vec<u32>,
     offsets: Vec<usize>,
+    /// Each network's [`CompiledNetwork::input_reads`].
+    reads: Vec<u64>,
 }
 
 impl Networks {
@@ -24,11 +26,19 @@ impl Networks {
             offsets.push(arena.len());
             arena.extend_from_slice(n.code_words());
         }
+        let reads = nets.iter().map(|n| n.input_reads()).collect();
         Networks {
             nets,
             arena,
             offsets,
+            reads,
         }
+    }
+
+    /// The inputs network `i` reads, as bits ([`CompiledNetwork::input_reads`]).
+    #[inline]
+    pub fn reads(&self, i: u32) -> u64 {
+        self.reads[i as usize]
     }
 
     /// The code of network `i`.
@@ -287,6 +297,7 @@ type Member<'a> = (&'a EpisodeRow, bool, Mut<'a, TeamSenses>, &'a mut TeamBrain)
 /// from the second-level cache. Teams of mixed networks are sensed in blocks into their
 /// [`TeamSenses`] and think slot by slot; traced teams also get their [`TeamSenses`] (the
 /// trace reports them).
+#[allow(clippy::too_many_arguments)] // a system's parameters
 pub fn sense_think(
     mut q: Query<(&EpisodeId, &mut TeamSenses, &mut TeamBrain), With<Team>>,
     table: Res<EpisodeTable>,
@@ -294,6 +305,7 @@ pub fn sense_think(
     vectors: Res<crate::Vectors>,
     nets: Res<Networks>,
     order: Res<GroupOrder>,
+    input_reads: Res<crate::sensors::InputReads>,
     mut scratch: Local<GroupScratch>,
 ) {
     use crate::sensors::{BLOCK, Block, battle_block_on, put_lanes, ray_rotations};
@@ -306,13 +318,13 @@ pub fn sense_think(
     let mut out = [[0.0f32; BLOCK]; crate::N_INPUTS];
     // Each running team at its place in the group order; teams of mixed networks aside.
     let mut members: Vec<Option<Member<'_>>> = (0..order.order.len()).map(|_| None).collect();
-    let mut mixed: Vec<(&EpisodeRow, Mut<'_, TeamSenses>, &mut TeamBrain)> = Vec::new();
+    let mut mixed: Vec<(u64, &EpisodeRow, Mut<'_, TeamSenses>, &mut TeamBrain)> = Vec::new();
     for (ep, senses, brain) in q.iter_mut() {
         let row = &rows[ep.0 as usize];
         let brain = brain.into_inner();
         reset_on_respawn(row, brain);
         match order.place[ep.0 as usize] {
-            u32::MAX => mixed.push((row, senses, brain)),
+            u32::MAX => mixed.push((input_reads.row(ep.0), row, senses, brain)),
             at => {
                 let traced = order.order[at as usize].2;
                 members[at as usize] = Some((row, traced, senses, brain));
@@ -336,11 +348,19 @@ pub fn sense_think(
             let code = nets.code(net);
             let (n_inputs, n_nodes, _, _) = code.layout();
             scratch.prepare(group.len(), n_nodes);
+            // Only the inputs the network reads, unless a trace reports them all.
+            let (net_reads, all) = (nets.reads(net), crate::sensors::ALL_INPUTS);
             for (k, block) in group.chunks_mut(TEAMS).enumerate() {
                 let n = block.len();
                 let team_rows: [&EpisodeRow; TEAMS] =
                     std::array::from_fn(|g| block[g.min(n - 1)].0);
-                battle_block_on(path, &Block::new(cfg, rays, &team_rows[..n]), &mut out);
+                let reads = if block.iter().any(|m| m.1) {
+                    all
+                } else {
+                    net_reads
+                };
+                let b = Block::new(cfg, rays, &team_rows[..n]).reading(reads);
+                battle_block_on(path, &b, &mut out);
                 scratch.put_block(TEAMS * k, &out);
                 for (g, m) in block.iter_mut().enumerate() {
                     if m.1 {
@@ -365,9 +385,11 @@ pub fn sense_think(
     // Teams of mixed networks: sensed in blocks into their senses, then slot by slot.
     for block in mixed.chunks_mut(TEAMS) {
         let n = block.len();
-        let team_rows: [&EpisodeRow; TEAMS] = std::array::from_fn(|g| block[g.min(n - 1)].0);
-        battle_block_on(path, &Block::new(cfg, rays, &team_rows[..n]), &mut out);
-        for (g, (row, senses, brain)) in block.iter_mut().enumerate() {
+        let team_rows: [&EpisodeRow; TEAMS] = std::array::from_fn(|g| block[g.min(n - 1)].1);
+        let reads = block.iter().fold(0, |r, m| r | m.0);
+        let b = Block::new(cfg, rays, &team_rows[..n]).reading(reads);
+        battle_block_on(path, &b, &mut out);
+        for (g, (_, row, senses, brain)) in block.iter_mut().enumerate() {
             put_lanes(&out, g, senses);
             choose_actions(nets, row, senses, brain);
         }

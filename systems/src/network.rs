@@ -321,6 +321,21 @@ impl CompiledNetwork {
         NetCode(&self.code)
     }
 
+    /// The inputs some link reads, as bits (bit `i` for input `i`; every bit from 64 on when
+    /// there are more than 64 inputs). Only links read inputs (a mode's outputs are output
+    /// nodes), so an input without a bit here changes nothing the network computes.
+    pub fn input_reads(&self) -> u64 {
+        if self.n_inputs > 64 {
+            return u64::MAX;
+        }
+        let (n_inputs, _, _, links) = self.code().layout();
+        links
+            .chunks_exact(2)
+            .map(|pair| pair[0] as usize)
+            .filter(|&s| s < n_inputs)
+            .fold(0, |reads, s| reads | 1 << s)
+    }
+
     /// The code's words, for packing many networks into one arena.
     pub fn code_words(&self) -> &[u32] {
         &self.code
@@ -876,6 +891,26 @@ pub fn random_network(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn input_reads_are_the_inputs_some_link_leaves() {
+        // tiny: both inputs have a link out; without input 1's, only input 0 is read.
+        use rand::SeedableRng;
+        assert_eq!(tiny().compile(2).unwrap().input_reads(), 0b11);
+        let mut one = tiny();
+        one.links.retain(|l| l.source != 1);
+        assert_eq!(one.compile(2).unwrap().input_reads(), 0b01);
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
+        for _ in 0..50 {
+            let desc = random_network(&mut rng, 38, 4, 30, 5);
+            let want = desc
+                .links
+                .iter()
+                .filter(|l| l.source < 38)
+                .fold(0u64, |r, l| r | 1 << l.source);
+            assert_eq!(desc.compile(38).unwrap().input_reads(), want);
+        }
+    }
 
     fn tiny() -> NetworkDesc {
         // inputs 0,1; hidden 2; outputs 3,4

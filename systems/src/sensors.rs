@@ -164,7 +164,19 @@ pub struct Block<'a, const W: usize> {
     /// Each lane's flags, one bit each (the `BIT_*` constants): the conditions the sensors read
     /// from the rows, gathered once for the block so each is a vector test, not a gather.
     bits: [u32; W],
+    /// Bit `i`: input `i` is read ([`Block::reading`]); the inputs of the other bits may be left
+    /// with any value.
+    reads: u64,
 }
+
+/// Every input of the Battle sensors read: what [`Block::new`] computes.
+pub const ALL_INPUTS: u64 = (1 << crate::N_INPUTS) - 1;
+/// Inputs 23-27: the rays' opponent flags.
+const OPP_RAYS: u64 = 0x1f << 23;
+/// Inputs 28-32: the rays' teammate flags.
+const MATE_RAYS: u64 = 0x1f << 28;
+/// Inputs 33-37: the rays' bat flags.
+const BAT_RAYS: u64 = 0x1f << 33;
 
 /// The opponent is knocked back.
 const BIT_KNOCKBACK: u32 = 1 << 0;
@@ -202,6 +214,7 @@ impl<'a, const W: usize> Block<'a, W> {
             oy: Wv([0.0; W]),
             oh: Wv([0.0; W]),
             bits: [0; W],
+            reads: ALL_INPUTS,
         };
         for (g, row) in rows.iter().enumerate() {
             let opp = &row.opponent;
@@ -250,6 +263,23 @@ impl<'a, const W: usize> Block<'a, W> {
         b
     }
 
+    /// The block computing only the inputs whose bits are set in `reads` (bit `i` for input
+    /// `i`; [`ALL_INPUTS`] is every input, as [`Block::new`] makes it): the inputs with clear
+    /// bits are left as `out` held them, with whatever values it had. The sense-and-think stage
+    /// passes the inputs a group's network reads ([`crate::network::CompiledNetwork::input_reads`]),
+    /// so the inputs no link leaves cost nothing; the inputs that are computed keep their bits.
+    #[inline(always)]
+    pub fn reading(mut self, reads: u64) -> Self {
+        self.reads = reads & ALL_INPUTS;
+        self
+    }
+
+    /// Whether input `i` is computed.
+    #[inline(always)]
+    fn reads(&self, i: usize) -> bool {
+        self.reads >> i & 1 != 0
+    }
+
     /// The lanes whose flags include `bit` (none past the last team).
     #[inline(always)]
     fn has(&self, bit: u32) -> Wm<W> {
@@ -276,11 +306,17 @@ impl<'a, const W: usize> Block<'a, W> {
 pub fn opponent_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INPUTS]) {
     let pi = Wv::splat(PI);
     out[0] = [1.0; W];
-    out[1] = (lanes::wrap(b.oh - b.heading) / pi).0;
-    out[2] = (lanes::bearing(b.x, b.y, b.heading, b.ox, b.oy) / pi).0;
+    if b.reads(1) {
+        out[1] = (lanes::wrap(b.oh - b.heading) / pi).0;
+    }
+    if b.reads(2) {
+        out[2] = (lanes::bearing(b.x, b.y, b.heading, b.ox, b.oy) / pi).0;
+    }
     out[7] = b.has(BIT_KNOCKBACK).flag();
-    let facing = lanes::bearing(b.ox, b.oy, b.oh, b.x, b.y).abs();
-    out[8] = facing.lt(Wv::splat(FRAC_PI_2)).flag();
+    if b.reads(8) {
+        let facing = lanes::bearing(b.ox, b.oy, b.oh, b.x, b.y).abs();
+        out[8] = facing.lt(Wv::splat(FRAC_PI_2)).flag();
+    }
     let reach = b.cfg.bat_length + b.cfg.radius;
     let d2 = lanes::dist2(b.x, b.y, b.ox, b.oy);
     let bat = b.has(BIT_HAS_BAT);
@@ -303,10 +339,14 @@ pub fn teammate_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::
             continue;
         }
         let (mx, my, mh) = b.mate(j);
-        out[11 + j] = seen.select(lanes::wrap(mh - b.heading) / pi, zero).0;
-        out[15 + j] = seen
-            .select(lanes::bearing(b.x, b.y, b.heading, mx, my) / pi, zero)
-            .0;
+        if b.reads(11 + j) {
+            out[11 + j] = seen.select(lanes::wrap(mh - b.heading) / pi, zero).0;
+        }
+        if b.reads(15 + j) {
+            out[15 + j] = seen
+                .select(lanes::bearing(b.x, b.y, b.heading, mx, my) / pi, zero)
+                .0;
+        }
     }
 }
 
@@ -323,7 +363,8 @@ pub fn flag_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_IN
 }
 
 /// [`ray_inputs`] for every lane of a block. Lanes whose monster is dead are skipped like lanes
-/// with nothing in reach.
+/// with nothing in reach, and so are the kinds of ray input (opponent, teammate, bat) the block
+/// does not read ([`Block::reading`]).
 #[inline(always)]
 pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INPUTS]) {
     use crate::lanes::{P, segment_meets_disc, segments_meet};
@@ -332,25 +373,34 @@ pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INP
     let opp = P { x: b.ox, y: b.oy };
     let reach = cfg.ray_length + cfg.radius + 1.0;
     let reach2 = Wv::splat(reach * reach);
-    let opp_near = b.alive.and(lanes::dist2(b.x, b.y, b.ox, b.oy).le(reach2));
+    let opp_near = if b.reads & OPP_RAYS != 0 {
+        b.alive.and(lanes::dist2(b.x, b.y, b.ox, b.oy).le(reach2))
+    } else {
+        Wm::none()
+    };
     let bat_reach = cfg.ray_length + cfg.bat_length + 1.0;
-    let bat_near = b
-        .alive
-        .and(b.has(BIT_HAS_BAT))
-        .and(lanes::dist2(b.x, b.y, b.ox, b.oy).le(Wv::splat(bat_reach * bat_reach)));
+    let bat_near = if b.reads & BAT_RAYS != 0 {
+        b.alive
+            .and(b.has(BIT_HAS_BAT))
+            .and(lanes::dist2(b.x, b.y, b.ox, b.oy).le(Wv::splat(bat_reach * bat_reach)))
+    } else {
+        Wm::none()
+    };
     let mut mates = [Wm::none(); 4];
     let mut mate_at = [P {
         x: Wv([0.0; W]),
         y: Wv([0.0; W]),
     }; 4];
     let mut any = opp_near.or(bat_near);
-    for j in 0..4 {
-        let seen = b.alive.and(b.has(BIT_MATE_SEEN << j));
-        if seen.any() {
-            let (mx, my, _) = b.mate(j);
-            mates[j] = seen.and(lanes::dist2(b.x, b.y, mx, my).le(reach2));
-            mate_at[j] = P { x: mx, y: my };
-            any = any.or(mates[j]);
+    if b.reads & MATE_RAYS != 0 {
+        for j in 0..4 {
+            let seen = b.alive.and(b.has(BIT_MATE_SEEN << j));
+            if seen.any() {
+                let (mx, my, _) = b.mate(j);
+                mates[j] = seen.and(lanes::dist2(b.x, b.y, mx, my).le(reach2));
+                mate_at[j] = P { x: mx, y: my };
+                any = any.or(mates[j]);
+            }
         }
     }
     for v in &mut out[23..38] {
@@ -375,26 +425,38 @@ pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INP
     let (fx, fy) = (Wv(fx), Wv(fy));
     let len = Wv::splat(cfg.ray_length);
     let (look_opp, look_bat) = (opp_near.any(), bat_near.any());
+    let look_mate = mates.iter().any(|m| m.any());
     for (k, r) in b.rays.iter().enumerate() {
+        let (opp_k, mate_k, bat_k) = (
+            look_opp && b.reads(23 + k),
+            look_mate && b.reads(28 + k),
+            look_bat && b.reads(33 + k),
+        );
+        if !(opp_k || mate_k || bat_k) {
+            continue;
+        }
         // `rotate(facing, r) * ray_length`, added to the position, lane by lane.
         let (rx, ry) = (Wv::splat(r.x), Wv::splat(r.y));
         let end = P {
             x: b.x + (fx * rx - fy * ry) * len,
             y: b.y + (fy * rx + fx * ry) * len,
         };
-        if look_opp {
+        if opp_k {
             out[23 + k] = opp_near
                 .and(segment_meets_disc(me, end, opp, cfg.radius))
                 .flag();
         }
-        let mut mate = Wm::none();
-        for j in 0..4 {
-            if mates[j].any() {
-                mate = mate.or(mates[j].and(segment_meets_disc(me, end, mate_at[j], cfg.radius)));
+        if mate_k {
+            let mut mate = Wm::none();
+            for j in 0..4 {
+                if mates[j].any() {
+                    mate =
+                        mate.or(mates[j].and(segment_meets_disc(me, end, mate_at[j], cfg.radius)));
+                }
             }
+            out[28 + k] = mate.flag();
         }
-        out[28 + k] = mate.flag();
-        if look_bat {
+        if bat_k {
             out[33 + k] = bat_near.and(segments_meet(me, end, opp, tip)).flag();
         }
     }
@@ -558,6 +620,40 @@ pub fn sense_team_with(
     }
 }
 
+/// The inputs each episode row's team reads, as bits ([`Block::reading`]): the union of the
+/// inputs its networks read ([`crate::brain::Networks::reads`]), or every input when the
+/// episode is traced (its trace reports them all). Made once, with the world; the blocks of the
+/// sense stages compute the union over their teams.
+#[derive(Resource)]
+pub struct InputReads(Vec<u64>);
+
+impl InputReads {
+    /// The reads of a world whose episode rows run teams of these networks, traced or not.
+    pub fn new(
+        episodes: impl IntoIterator<Item = ([u32; 4], bool)>,
+        nets: &crate::brain::Networks,
+    ) -> Self {
+        InputReads(
+            episodes
+                .into_iter()
+                .map(|(team, traced)| {
+                    if traced {
+                        ALL_INPUTS
+                    } else {
+                        team.iter().fold(0, |r, &n| r | nets.reads(n))
+                    }
+                })
+                .collect(),
+        )
+    }
+
+    /// The inputs row `row`'s team reads.
+    #[inline]
+    pub fn row(&self, row: u32) -> u64 {
+        self.0[row as usize]
+    }
+}
+
 /// Whether `sensors` are exactly the four that [`battle_block_on`] computes, by name and in
 /// order, each with its team version. Adding a sensor to [`BATTLE_SENSORS`] makes the sense
 /// stage run team by team through the declarations until the blocks compute it too.
@@ -570,7 +666,9 @@ pub fn blocks_cover(sensors: &[SensorDecl]) -> bool {
 }
 
 /// The sense stage: every declared sensor, for every living monster. (The untimed step of a
-/// world on one thread runs it fused with the think stage, `brain::sense_think`.)
+/// world on one thread runs it fused with the think stage, `brain::sense_think`.) The blocks
+/// compute only the inputs some team of the block reads ([`InputReads`]); the others are left
+/// with any value, and no network reads them.
 /// Stepped on one thread, the
 /// Battle sensors run for four teams at a time ([`battle_block_on`], on the widest vectors the
 /// processor has), as long as [`BATTLE_SENSORS`] holds just them ([`blocks_cover`]); otherwise,
@@ -581,6 +679,7 @@ pub fn sense(
     cfg: Res<crate::Config>,
     par: Res<Parallel>,
     vectors: Res<crate::Vectors>,
+    reads: Res<InputReads>,
 ) {
     let rows = &table.rows;
     let cfg = &cfg.0;
@@ -605,9 +704,11 @@ pub fn sense(
     loop {
         let mut block: [Option<(&EpisodeRow, Mut<TeamSenses>)>; TEAMS] = Default::default();
         let mut n = 0;
+        let mut block_reads = 0;
         for slot in &mut block {
             let Some((ep, senses)) = it.next() else { break };
             *slot = Some((&rows[ep.0 as usize], senses));
+            block_reads |= reads.row(ep.0);
             n += 1;
         }
         if n == 0 {
@@ -615,7 +716,8 @@ pub fn sense(
         }
         let team_rows: [&EpisodeRow; TEAMS] =
             std::array::from_fn(|g| block[g.min(n - 1)].as_ref().expect("filled").0);
-        battle_block_on(path, &Block::new(cfg, rays, &team_rows[..n]), &mut out);
+        let b = Block::new(cfg, rays, &team_rows[..n]).reading(block_reads);
+        battle_block_on(path, &b, &mut out);
         for (g, entry) in block.iter_mut().take(n).enumerate() {
             put_lanes(&out, g, &mut entry.as_mut().expect("filled").1);
         }
@@ -769,6 +871,71 @@ mod tests {
             }
         }
         assert!(checked > 30_000, "{checked}");
+    }
+
+    #[test]
+    fn a_block_reading_some_inputs_gives_those_inputs_the_bits_of_the_scalar_sensors_on_every_path()
+    {
+        // Masks of every shape: none, one input, one kind of ray, random subsets, all. The
+        // inputs read get exactly the scalar bits whatever else is skipped.
+        let cfg = BattleConfig::default();
+        let rays = ray_rotations(&cfg);
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(29);
+        let mut checked = 0u64;
+        let mut fired = 0u64;
+        for case in 0..6_000u64 {
+            let teams = 1 + case as usize % (BLOCK / 4);
+            let rows: Vec<EpisodeRow> = (0..teams).map(|_| random_row(&mut rng)).collect();
+            let refs: Vec<&EpisodeRow> = rows.iter().collect();
+            let reads: u64 = match case % 6 {
+                0 => 0,
+                1 => 1 << rng.random_range(0..crate::N_INPUTS),
+                2 => [OPP_RAYS, MATE_RAYS, BAT_RAYS][rng.random_range(0..3)],
+                3 => ALL_INPUTS,
+                _ => rng.random::<u64>() & rng.random::<u64>(),
+            };
+            for &path in crate::wide::available_paths() {
+                let mut out = [[f32::NAN; BLOCK]; crate::N_INPUTS];
+                let b = Block::new(&cfg, &rays, &refs).reading(reads);
+                battle_block_on(path, &b, &mut out);
+                for (g, row) in rows.iter().enumerate() {
+                    for slot in (0..4).filter(|&s| row.monsters[s].alive) {
+                        let me = Body {
+                            pos: row.monsters[slot].pos,
+                            heading: row.monsters[slot].heading,
+                        };
+                        let want = all_inputs(&cfg, row, slot, &me);
+                        for i in (0..crate::N_INPUTS).filter(|i| reads >> i & 1 != 0) {
+                            assert_eq!(
+                                out[i][4 * g + slot].to_bits(),
+                                want[i].to_bits(),
+                                "{path:?}: input {i} of team {g} slot {slot}, reads {reads:#x}"
+                            );
+                            checked += 1;
+                            fired += (i >= 23 && want[i] > 0.0) as u64;
+                        }
+                    }
+                }
+            }
+        }
+        assert!(checked > 200_000, "{checked}");
+        assert!(fired > 1_000, "{fired}");
+    }
+
+    #[test]
+    fn reading_keeps_only_battle_inputs() {
+        let cfg = BattleConfig::default();
+        let rays = ray_rotations(&cfg);
+        let row = EpisodeRow::new(Task::Fight, Default::default(), Default::default());
+        let rows = [&row];
+        assert_eq!(Block::<BLOCK>::new(&cfg, &rays, &rows).reads, ALL_INPUTS);
+        let all = Block::<BLOCK>::new(&cfg, &rays, &rows).reading(u64::MAX);
+        assert_eq!(all.reads, ALL_INPUTS);
+        assert_eq!(ALL_INPUTS.count_ones() as usize, crate::N_INPUTS);
+        assert_eq!(
+            OPP_RAYS | MATE_RAYS | BAT_RAYS,
+            ALL_INPUTS & !((1 << 23) - 1)
+        );
     }
 
     #[test]

@@ -698,7 +698,12 @@ impl Batch {
             monster_steps: 0,
         });
         world.insert_resource(Config(cfg.clone()));
-        world.insert_resource(Networks::new(networks));
+        let networks = Networks::new(networks);
+        world.insert_resource(crate::sensors::InputReads::new(
+            episodes.iter().map(|e| (e.networks, e.trace)),
+            &networks,
+        ));
+        world.insert_resource(networks);
         world.insert_resource(crate::Vectors(crate::wide::path()));
         // Below a few hundred episodes the work per stage is smaller than the cost of handing
         // it to other threads (a generation of 52 homogeneous genomes ran 1.8 times slower on

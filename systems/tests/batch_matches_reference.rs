@@ -266,6 +266,88 @@ fn teams_of_one_network_activated_in_groups_match_the_reference() {
     assert_eq!(small, outs);
 }
 
+/// Networks that read one to four inputs, as a Feature Selective start does: the sense stages
+/// compute only those, so every kind of input is here alone (the opponent's angles, a
+/// teammate's, each kind of ray).
+fn sparse_setup(n_nets: usize, seed: u64) -> (Vec<NetworkDesc>, Arc<Vec<CompiledNetwork>>) {
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+    let descs: Vec<NetworkDesc> = (0..n_nets)
+        .map(|k| {
+            let mut d = random_desc(&mut rng);
+            let outputs: Vec<u32> = d
+                .nodes
+                .iter()
+                .filter(|n| n.kind != NodeKind::Input)
+                .map(|n| n.id)
+                .collect();
+            d.links.retain(|l| l.source >= N_INPUTS as u32);
+            for j in 0..1 + k % 4 {
+                // Network k reads input k first, so every input is read alone by some network.
+                let source = if j == 0 {
+                    (k % N_INPUTS) as u32
+                } else {
+                    rng.random_range(0..N_INPUTS as u32)
+                };
+                d.links.push(LinkDesc {
+                    source,
+                    target: outputs[rng.random_range(0..outputs.len())],
+                    weight: rng.random_range(-6.0..6.0),
+                });
+            }
+            // Something to move them, so rays and contacts change.
+            let thrust = d.modes[0].thrust;
+            d.links.push(LinkDesc {
+                source: (k % N_INPUTS) as u32,
+                target: thrust,
+                weight: 2.0,
+            });
+            d
+        })
+        .collect();
+    let nets = descs.iter().map(|d| d.compile(N_INPUTS).unwrap()).collect();
+    (descs, Arc::new(nets))
+}
+
+#[test]
+fn networks_reading_few_inputs_match_the_reference_on_every_path() {
+    // The blocks skip every input no link of the block's networks leaves; what they compute
+    // must still be the reference's bits, shared and mixed teams, traced (all inputs) or not.
+    init_threads(2);
+    let cfg = BattleConfig {
+        steps: 200,
+        ..BattleConfig::default()
+    };
+    let (descs, nets) = sparse_setup(2 * N_INPUTS, 61);
+    let reads: Vec<u32> = nets.iter().map(|n| n.input_reads().count_ones()).collect();
+    assert!(reads.iter().all(|&r| (1..=4).contains(&r)), "{reads:?}");
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(62);
+    let mut specs = shared_network_specs(&mut rng, descs.len(), 400, 25, 5);
+    // Every network leads a shared team at least once.
+    for (i, s) in specs.iter_mut().enumerate().take(descs.len()) {
+        s.networks = [i as u32; 4];
+        s.trace = false;
+    }
+    let (want, _) = run_batch(&cfg, nets.clone(), &specs, false).unwrap();
+    for (spec, out) in specs.iter().zip(&want) {
+        check(&cfg, &descs, spec, out);
+    }
+    for &path in wide::available_paths() {
+        let (got, _) = run_batch_on(
+            &cfg,
+            nets.clone(),
+            &specs,
+            false,
+            MAX_WORLD_EPISODES,
+            true,
+            path,
+        )
+        .unwrap();
+        assert_eq!(got, want, "{path:?}, timed stages");
+        let (pooled, _) = run_batch_on(&cfg, nets.clone(), &specs, true, 40, false, path).unwrap();
+        assert_eq!(pooled, want, "{path:?} on the pool");
+    }
+}
+
 #[test]
 fn a_batch_gives_the_same_bits_on_every_vector_path() {
     // The kernels run compiled for SSE2, AVX2 or AVX-512 (`wide`); whichever a machine has, a
