@@ -359,7 +359,7 @@ pub fn sense_think(
                 } else {
                     net_reads
                 };
-                let b = Block::new(cfg, rays, &team_rows[..n]).reading(reads);
+                let b = Block::reading(cfg, rays, &team_rows[..n], reads);
                 battle_block_on(path, &b, &mut out);
                 scratch.put_block(TEAMS * k, &out);
                 for (g, m) in block.iter_mut().enumerate() {
@@ -387,7 +387,7 @@ pub fn sense_think(
         let n = block.len();
         let team_rows: [&EpisodeRow; TEAMS] = std::array::from_fn(|g| block[g.min(n - 1)].1);
         let reads = block.iter().fold(0, |r, m| r | m.0);
-        let b = Block::new(cfg, rays, &team_rows[..n]).reading(reads);
+        let b = Block::reading(cfg, rays, &team_rows[..n], reads);
         battle_block_on(path, &b, &mut out);
         for (g, (_, row, senses, brain)) in block.iter_mut().enumerate() {
             put_lanes(&out, g, senses);

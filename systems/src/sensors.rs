@@ -198,6 +198,22 @@ const BIT_MATE_SEEN: u32 = 1 << 12;
 impl<'a, const W: usize> Block<'a, W> {
     #[inline(always)]
     pub fn new(cfg: &'a BattleConfig, rays: &'a [Vec2; 5], rows: &'a [&'a EpisodeRow]) -> Self {
+        Self::reading(cfg, rays, rows, ALL_INPUTS)
+    }
+
+    /// The block computing only the inputs whose bits are set in `reads` (bit `i` for input
+    /// `i`; [`ALL_INPUTS`] is every input, as [`Block::new`] makes it): the inputs with clear
+    /// bits are left as `out` held them, with whatever values it had. The sense stages pass the
+    /// inputs the block's networks read ([`InputReads`],
+    /// [`crate::network::CompiledNetwork::input_reads`]), so inputs no link leaves cost
+    /// nothing; the inputs that are computed keep their bits.
+    #[inline(always)]
+    pub fn reading(
+        cfg: &'a BattleConfig,
+        rays: &'a [Vec2; 5],
+        rows: &'a [&'a EpisodeRow],
+        reads: u64,
+    ) -> Self {
         assert!(
             W.is_multiple_of(4) && !rows.is_empty() && rows.len() * 4 <= W,
             "1 to W/4 teams"
@@ -214,7 +230,7 @@ impl<'a, const W: usize> Block<'a, W> {
             oy: Wv([0.0; W]),
             oh: Wv([0.0; W]),
             bits: [0; W],
-            reads: ALL_INPUTS,
+            reads: reads & ALL_INPUTS,
         };
         for (g, row) in rows.iter().enumerate() {
             let opp = &row.opponent;
@@ -261,17 +277,6 @@ impl<'a, const W: usize> Block<'a, W> {
             }
         }
         b
-    }
-
-    /// The block computing only the inputs whose bits are set in `reads` (bit `i` for input
-    /// `i`; [`ALL_INPUTS`] is every input, as [`Block::new`] makes it): the inputs with clear
-    /// bits are left as `out` held them, with whatever values it had. The sense-and-think stage
-    /// passes the inputs a group's network reads ([`crate::network::CompiledNetwork::input_reads`]),
-    /// so the inputs no link leaves cost nothing; the inputs that are computed keep their bits.
-    #[inline(always)]
-    pub fn reading(mut self, reads: u64) -> Self {
-        self.reads = reads & ALL_INPUTS;
-        self
     }
 
     /// Whether input `i` is computed.
@@ -685,8 +690,16 @@ pub fn sense(
     let cfg = &cfg.0;
     let rays = &ray_rotations(cfg);
     if par.0 {
+        let blocks = blocks_cover(&BATTLE_SENSORS);
         each_mut!(q, par, |(ep, mut senses)| {
-            sense_team(cfg, rays, &rows[ep.0 as usize], &mut senses);
+            let row = &rows[ep.0 as usize];
+            if blocks {
+                // One team's block, reading what its networks read.
+                let b = Block::reading(cfg, rays, std::slice::from_ref(&row), reads.row(ep.0));
+                battle_block(&b, &mut senses.0);
+            } else {
+                sense_team(cfg, rays, row, &mut senses);
+            }
         });
         return;
     }
@@ -716,7 +729,7 @@ pub fn sense(
         }
         let team_rows: [&EpisodeRow; TEAMS] =
             std::array::from_fn(|g| block[g.min(n - 1)].as_ref().expect("filled").0);
-        let b = Block::new(cfg, rays, &team_rows[..n]).reading(block_reads);
+        let b = Block::reading(cfg, rays, &team_rows[..n], block_reads);
         battle_block_on(path, &b, &mut out);
         for (g, entry) in block.iter_mut().take(n).enumerate() {
             put_lanes(&out, g, &mut entry.as_mut().expect("filled").1);
@@ -896,7 +909,7 @@ mod tests {
             };
             for &path in crate::wide::available_paths() {
                 let mut out = [[f32::NAN; BLOCK]; crate::N_INPUTS];
-                let b = Block::new(&cfg, &rays, &refs).reading(reads);
+                let b = Block::reading(&cfg, &rays, &refs, reads);
                 battle_block_on(path, &b, &mut out);
                 for (g, row) in rows.iter().enumerate() {
                     for slot in (0..4).filter(|&s| row.monsters[s].alive) {
@@ -929,7 +942,7 @@ mod tests {
         let row = EpisodeRow::new(Task::Fight, Default::default(), Default::default());
         let rows = [&row];
         assert_eq!(Block::<BLOCK>::new(&cfg, &rays, &rows).reads, ALL_INPUTS);
-        let all = Block::<BLOCK>::new(&cfg, &rays, &rows).reading(u64::MAX);
+        let all = Block::<BLOCK>::reading(&cfg, &rays, &rows, u64::MAX);
         assert_eq!(all.reads, ALL_INPUTS);
         assert_eq!(ALL_INPUTS.count_ones() as usize, crate::N_INPUTS);
         assert_eq!(
