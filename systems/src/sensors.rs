@@ -671,10 +671,12 @@ pub fn blocks_cover(sensors: &[SensorDecl]) -> bool {
 }
 
 /// The sense stage: every declared sensor, for every living monster. (The untimed step of a
-/// world on one thread runs it fused with the think stage, `brain::sense_think`.) The blocks
-/// compute only the inputs some team of the block reads ([`InputReads`]); the others are left
-/// with any value, and no network reads them.
-/// Stepped on one thread, the
+/// world on one thread runs it fused with the think stage, `brain::sense_think`.) Stepped on
+/// one thread, the blocks compute only the inputs some team of the block reads
+/// ([`InputReads`]); the others are left with any value, and no network reads them. (On the
+/// pool every input is computed, team by team: making that path read less changed the code the
+/// compiler made for the one-thread blocks and cost them about 5%, for a path that only a world
+/// stepped on the pool takes.) Stepped on one thread, the
 /// Battle sensors run for four teams at a time ([`battle_block_on`], on the widest vectors the
 /// processor has), as long as [`BATTLE_SENSORS`] holds just them ([`blocks_cover`]); otherwise,
 /// and on the pool, team by team ([`sense_team`]). Both give the same bits (tested).
@@ -690,16 +692,8 @@ pub fn sense(
     let cfg = &cfg.0;
     let rays = &ray_rotations(cfg);
     if par.0 {
-        let blocks = blocks_cover(&BATTLE_SENSORS);
         each_mut!(q, par, |(ep, mut senses)| {
-            let row = &rows[ep.0 as usize];
-            if blocks {
-                // One team's block, reading what its networks read.
-                let b = Block::reading(cfg, rays, std::slice::from_ref(&row), reads.row(ep.0));
-                battle_block(&b, &mut senses.0);
-            } else {
-                sense_team(cfg, rays, row, &mut senses);
-            }
+            sense_team(cfg, rays, &rows[ep.0 as usize], &mut senses);
         });
         return;
     }
