@@ -909,7 +909,7 @@ impl Genome {
                     format!("links[{i}].weight"),
                     format!(
                         "{} is not a finite weight within [-{MAX_WEIGHT}, {MAX_WEIGHT}]",
-                        l.weight
+                        mmevo_systems::shown_f32(l.weight)
                     ),
                 ));
             }

@@ -181,12 +181,22 @@ impl FieldError {
     }
 }
 
+/// A 32-bit float as an error message shows it. A number written beyond ±3.4e38 (say `1e39`)
+/// arrives as an infinity, so an infinity is shown with what it may have been written as.
+pub fn shown_f32(v: f32) -> String {
+    if v.is_infinite() {
+        format!("{v} (or a number beyond ±3.4e38, too large for a 32-bit float)")
+    } else {
+        format!("{v}")
+    }
+}
+
 /// Checks that a float is finite and within `[lo, hi]`.
 pub fn check_range(field: &str, v: f32, lo: f32, hi: f32) -> Result<(), FieldError> {
     if !v.is_finite() || v < lo || v > hi {
         return Err(FieldError::new(
             field,
-            format!("{v} is out of range: allowed [{lo}, {hi}]"),
+            format!("{} is out of range: allowed [{lo}, {hi}]", shown_f32(v)),
         ));
     }
     Ok(())

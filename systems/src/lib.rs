@@ -25,7 +25,8 @@ pub use brain::{Networks, sanitize, think_one, think_team};
 pub use combat::{bat_sweeps, draw_heading, start_heading, start_pos, strike_one, take_hit_one};
 pub use components::*;
 pub use config::{
-    BattleConfig, FieldError, Goals, ObjectiveSpec, Task, check_int, check_level_speed, check_range,
+    BattleConfig, FieldError, Goals, ObjectiveSpec, Task, check_int, check_level_speed,
+    check_range, shown_f32,
 };
 pub use motion::move_body;
 pub use network::{

@@ -210,7 +210,7 @@ impl NetworkDesc {
                     format!("links[{i}].weight"),
                     format!(
                         "{} is not a finite weight within [-{MAX_WEIGHT}, {MAX_WEIGHT}]",
-                        l.weight
+                        crate::config::shown_f32(l.weight)
                     ),
                 ));
             }
