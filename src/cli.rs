@@ -161,7 +161,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Override the configuration's seed.
-    #[arg(long)]
+    #[arg(long, value_parser = seed_arg)]
     pub seed: Option<u64>,
     /// Override the generation cap (0 to 10,000,000).
     #[arg(long, value_parser = generation_cap)]
@@ -174,7 +174,7 @@ pub struct RunArgs {
     pub resume: Option<PathBuf>,
     /// Episodes per world (0: the engine's default, 256); changes no result, only speed and
     /// memory.
-    #[arg(long, default_value_t = 0, value_name = "N")]
+    #[arg(long, default_value_t = 0, value_name = "N", value_parser = at_most::<{ mmevo_systems::MAX_WORLD_EPISODES }>)]
     pub world_episodes: usize,
     /// Stop after this many generations of this session, leaving a resumable run.
     #[arg(long, value_name = "N")]
@@ -206,7 +206,7 @@ pub struct TrialArgs {
     #[arg(long, default_value_t = 1.0)]
     pub level: f32,
     /// The episode's seed.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = seed_arg)]
     pub seed: u64,
 }
 
@@ -253,7 +253,7 @@ pub struct BenchArgs {
     /// Episodes in the batch (at most 1,000,000: about 2.5 KB each, networks aside).
     #[arg(long, default_value_t = 10_000, value_parser = between::<1, 1_000_000>)]
     pub episodes: usize,
-    #[arg(long, default_value_t = 600)]
+    #[arg(long, default_value_t = 600, value_parser = bench_steps)]
     pub steps: u32,
     #[arg(long, default_value = "fight")]
     pub task: Task,
@@ -282,7 +282,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = mmevo_systems::MAX_WORLD_EPISODES, value_parser = between::<1, { mmevo_systems::MAX_WORLD_EPISODES }>)]
     pub world_episodes: usize,
     /// Seed of the random networks and episodes.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = seed_arg)]
     pub seed: u64,
     /// Vector path of the kernels: baseline (SSE2), avx2 or avx512; the default is the widest
     /// this processor runs. Results are the same bits on every path.
@@ -321,6 +321,17 @@ fn at_most<const MAX: usize>(s: &str) -> Result<usize, String> {
         return Err(format!("{n} is too large: at most {MAX}"));
     }
     Ok(n)
+}
+
+/// A seed: any 64-bit whole number.
+fn seed_arg(s: &str) -> Result<u64, String> {
+    s.parse()
+        .map_err(|_| format!("`{s}` is not a whole number from 0 to {}", u64::MAX))
+}
+
+/// The bench's episode length, as a configuration's `battle.steps` allows it.
+fn bench_steps(s: &str) -> Result<u32, String> {
+    between::<1, 1_000_000>(s).map(|n| n as u32)
 }
 
 /// A generation cap, as a configuration's `generations` allows it.

@@ -255,12 +255,12 @@ impl RunConfig {
         self.network.validate(&self.mutation)?;
         check_int(
             "generations",
-            self.generations as i64,
+            self.generations as i128,
             0,
             MAX_GENERATIONS as i64,
         )?;
-        check_int("population", self.population as i64, 1, 1_000_000)?;
-        check_int("evaluations", self.evaluations as i64, 1, 10_000)?;
+        check_int("population", self.population as i128, 1, 1_000_000)?;
+        check_int("evaluations", self.evaluations as i128, 1, 10_000)?;
         if self.teams != Teams::Homogeneous && !self.population.is_multiple_of(4) {
             return Err(FieldError::new(
                 "population",
@@ -364,7 +364,7 @@ impl RunConfig {
             _ => {}
         }
         if let Diversity::Behaviour { syllabus, .. } = &self.diversity {
-            check_int("diversity.syllabus", *syllabus as i64, 1, 10_000)?;
+            check_int("diversity.syllabus", *syllabus as i128, 1, 10_000)?;
             // Each generation compares every pair of the pool (parents and children: twice
             // the population), keeping the (2 p)^2 distances: bounded so that a generation
             // fits in memory (2 GiB) and in minutes, not hours.

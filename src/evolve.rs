@@ -602,6 +602,28 @@ impl RunState {
                 ),
             );
         }
+        let all_beaten = g.beaten_at.iter().all(Option::is_some);
+        if g.success != all_beaten {
+            return misfit(
+                "state.goals.success",
+                format!(
+                    "{}, but {} of the {levels} levels have a `beaten_at`: success is every level \
+                     beaten",
+                    g.success,
+                    g.beaten_at.iter().filter(|b| b.is_some()).count()
+                ),
+            );
+        }
+        if g.raises > 0 && cfg.tug.raise().is_none() {
+            return misfit(
+                "state.goals.raises",
+                format!(
+                    "{}, but the configuration's TUG never raises goals (only open-ended TUG \
+                     does)",
+                    g.raises
+                ),
+            );
+        }
         Ok(())
     }
 
@@ -709,7 +731,7 @@ impl RunState {
         self.active = next_active(cfg, &self.goals);
         self.generation = g;
         self.episodes_total += report.0 as u64;
-        self.monster_steps_total += report.1;
+        self.monster_steps_total = self.monster_steps_total.saturating_add(report.1);
         Ok(GenerationReport {
             episodes: report.0,
             monster_steps: report.1,

@@ -176,6 +176,23 @@ fn plan(
                 ),
             ));
         }
+        // The experiment's own files sit beside the condition folders.
+        if folder == EXPERIMENT_FILE || folder == run::LOCK_FILE || folder.starts_with('.') {
+            return Err(UserError::in_file(
+                path,
+                format!(
+                    "its file name `{}` would name its run folder DIR/{}{}; rename the file \
+                     (a condition's folder name cannot start with `.`)",
+                    folder.escape_debug(),
+                    folder.escape_debug(),
+                    if folder == EXPERIMENT_FILE || folder == run::LOCK_FILE {
+                        ", where the experiment keeps its own file of that name"
+                    } else {
+                        ", a hidden folder"
+                    }
+                ),
+            ));
+        }
         let name = if base.name.is_empty() {
             folder.clone()
         } else {

@@ -29,6 +29,36 @@ impl UserError {
     }
 }
 
+/// Whether `path` names something, like [`Path::exists`]; but a symbolic link that cannot be
+/// followed (a loop, or a link to nothing) is an error naming the path, not "missing", so a
+/// damaged record is never taken for one not written yet.
+pub fn present(path: &Path) -> Result<bool, UserError> {
+    match std::fs::metadata(path) {
+        Ok(_) => Ok(true),
+        // (A path through a file, `afile/x`, names nothing either.)
+        Err(e)
+            if matches!(
+                e.kind(),
+                std::io::ErrorKind::NotFound | std::io::ErrorKind::NotADirectory
+            ) =>
+        {
+            match std::fs::symlink_metadata(path) {
+                // A link whose target does not exist.
+                Ok(m) if m.file_type().is_symlink() => Err(UserError::in_file(
+                    path,
+                    format!(
+                        "cannot read: it is a symbolic link to {}, which does not exist",
+                        std::fs::read_link(path)
+                            .map_or_else(|_| "?".into(), |t| t.display().to_string())
+                    ),
+                )),
+                _ => Ok(false),
+            }
+        }
+        Err(e) => Err(UserError::in_file(path, format!("cannot read: {e}"))),
+    }
+}
+
 /// Reads a file's bytes, refusing ones larger than [`MAX_FILE_BYTES`].
 pub fn read_bytes(path: &Path) -> Result<Vec<u8>, UserError> {
     let meta = std::fs::metadata(path)

@@ -8,6 +8,7 @@
 use crate::config::RunConfig;
 use crate::experiment::{EXPERIMENT_FILE, Experiment, seed_of};
 use crate::figures::{FONT, Figure, colour, panels, pe, write_both};
+use crate::load::present;
 use crate::load::{UserError, read_text, write_atomic};
 use crate::run;
 use crate::stats::{self, ChiTest, MedianTest};
@@ -448,15 +449,18 @@ fn parse_generations(
         for (o, &c) in objectives.iter().zip(&cols) {
             let Ok(v) = cells[c].parse::<f64>() else {
                 return at(format!(
-                    "`{o}_mean` is `{}`, not a number (a decimal number, or NaN when there was \
-                     nothing to average)",
+                    "`{o}_mean` is `{}`, not a number (a decimal number)",
                     cells[c]
                 ));
             };
-            if !plausible(v, true) {
+            // A run's means are over its parents, of finite scores: never NaN.
+            if !plausible(v) {
                 return Err(UserError::in_file(
                     path,
-                    format!("line {line_no}: generation {g}: `{o}_mean` is {v}; {PLAUSIBLE}"),
+                    format!(
+                        "line {line_no}: generation {g}: `{o}_mean` is {v}; a mean is a finite \
+                         number, {PLAUSIBLE}"
+                    ),
                 ));
             }
             means.push(v);
@@ -471,42 +475,117 @@ fn parse_generations(
 const MAX_SCORE: f64 = 1e15;
 const PLAUSIBLE: &str = "at most 1e15 in magnitude";
 
-/// Whether `v` can be a value a run wrote: finite and within [`MAX_SCORE`] (or NaN where
-/// `nan_ok`: a mean with nothing to average).
-fn plausible(v: f64, nan_ok: bool) -> bool {
-    (nan_ok && v.is_nan()) || v.abs() <= MAX_SCORE
+/// Whether `v` can be a value a run wrote: finite and within [`MAX_SCORE`] (never NaN).
+fn plausible(v: f64) -> bool {
+    v.abs() <= MAX_SCORE
 }
 
-/// Reads `parents/scores.csv`: a header `parent,<objectives...>`, one row per parent.
-fn parse_scores(path: &Path, n_obj: usize) -> Result<Vec<Vec<f64>>, UserError> {
+/// Reads `parents/scores.csv`: the header `parent,<objectives...>` as the run writes it, then
+/// one row per parent, numbered 0, 1, ... in order, `population` rows.
+fn parse_scores(
+    path: &Path,
+    objectives: &[String],
+    population: usize,
+) -> Result<Vec<Vec<f64>>, UserError> {
     let text = read_text(path)?;
-    let mut out = Vec::new();
-    for (i, line) in text.lines().enumerate().skip(1) {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let v: Vec<f64> = line
-            .split(',')
-            .skip(1)
-            .map(|c| c.parse::<f64>())
-            .collect::<Result<_, _>>()
-            .map_err(|e| UserError::in_file(path, format!("line {}: {e}", i + 1)))?;
-        if v.len() != n_obj {
-            return Err(UserError::in_file(
-                path,
-                format!("line {}: {} scores, expected {n_obj}", i + 1, v.len()),
-            ));
-        }
-        if let Some(x) = v.iter().find(|x| !plausible(**x, false)) {
+    let mut lines = text.lines().enumerate();
+    let want = std::iter::once("parent")
+        .chain(objectives.iter().map(String::as_str))
+        .collect::<Vec<_>>()
+        .join(",");
+    match lines.next() {
+        Some((_, h)) if h == want => {}
+        Some((_, h)) => {
             return Err(UserError::in_file(
                 path,
                 format!(
-                    "line {}: a score is {x}; scores are finite and {PLAUSIBLE}",
+                    "line 1: the header is `{}`, but this run's objectives make it `{want}`",
+                    h.escape_debug()
+                ),
+            ));
+        }
+        None => {
+            return Err(UserError::in_file(
+                path,
+                format!("is empty: it should start with the header `{want}`"),
+            ));
+        }
+    }
+    let mut out = Vec::new();
+    for (i, line) in lines {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let mut cells = line.split(',');
+        let parent = cells.next().unwrap_or("");
+        if parent != out.len().to_string() {
+            return Err(UserError::in_file(
+                path,
+                format!(
+                    "line {}: the parent is `{}`, but the rows number the parents 0, 1, ... \
+                     in order, so this one is {}",
+                    i + 1,
+                    parent.escape_debug(),
+                    out.len()
+                ),
+            ));
+        }
+        let mut v = Vec::with_capacity(objectives.len());
+        for (k, c) in cells.enumerate() {
+            let name = objectives.get(k).map_or("(no objective)", String::as_str);
+            let Ok(x) = c.parse::<f64>() else {
+                return Err(UserError::in_file(
+                    path,
+                    format!(
+                        "line {}: `{name}` is `{}`, not a number",
+                        i + 1,
+                        c.escape_debug()
+                    ),
+                ));
+            };
+            if !plausible(x) {
+                return Err(UserError::in_file(
+                    path,
+                    format!(
+                        "line {}: `{name}` is {x}; scores are finite and {PLAUSIBLE}",
+                        i + 1
+                    ),
+                ));
+            }
+            v.push(x);
+        }
+        if v.len() != objectives.len() {
+            return Err(UserError::in_file(
+                path,
+                format!(
+                    "line {}: {} scores, expected {} (one per objective)",
+                    i + 1,
+                    v.len(),
+                    objectives.len()
+                ),
+            ));
+        }
+        if out.len() == population {
+            return Err(UserError::in_file(
+                path,
+                format!(
+                    "line {}: more than {population} parents, but the run's population is \
+                     {population}",
                     i + 1
                 ),
             ));
         }
         out.push(v);
+    }
+    if out.len() != population {
+        return Err(UserError::in_file(
+            path,
+            format!(
+                "has {} parents, but the run's population is {population}: a run writes one \
+                 row per parent",
+                out.len()
+            ),
+        ));
     }
     Ok(out)
 }
@@ -515,7 +594,7 @@ fn parse_scores(path: &Path, n_obj: usize) -> Result<Vec<Vec<f64>>, UserError> {
 pub fn read_run(root: &Path, rel: &str) -> Result<Option<(RunConfig, RunRecord)>, UserError> {
     let dir = root.join(rel);
     let cfg_path = dir.join(run::CONFIG_FILE);
-    if !cfg_path.exists() {
+    if !present(&cfg_path)? {
         // A run not started yet has no files; one with records but no config was damaged.
         if let Some(f) = [
             run::SUMMARY_FILE,
@@ -523,7 +602,9 @@ pub fn read_run(root: &Path, rel: &str) -> Result<Option<(RunConfig, RunRecord)>
             run::CHECKPOINT_FILE,
         ]
         .into_iter()
-        .find(|f| dir.join(f).exists())
+        .map(|f| present(&dir.join(f)).map(|p| p.then_some(f)))
+        .find_map(Result::transpose)
+        .transpose()?
         {
             return Err(UserError::in_file(
                 &cfg_path,
@@ -539,7 +620,7 @@ pub fn read_run(root: &Path, rel: &str) -> Result<Option<(RunConfig, RunRecord)>
     let cfg = RunConfig::load(&cfg_path)?;
     let objectives = cfg.objective_names();
     let summary_path = dir.join(run::SUMMARY_FILE);
-    let summary = if summary_path.exists() {
+    let summary = if present(&summary_path)? {
         let s = parse_summary(&summary_path, &cfg)?;
         check_summary(&summary_path, &s, &cfg)?;
         Some(s)
@@ -547,7 +628,7 @@ pub fn read_run(root: &Path, rel: &str) -> Result<Option<(RunConfig, RunRecord)>
         None
     };
     let gen_path = dir.join(run::GENERATIONS_FILE);
-    let means = if gen_path.exists() {
+    let means = if present(&gen_path)? {
         parse_generations(&gen_path, &cfg, summary.as_ref())?
     } else if summary.is_some() {
         return Err(UserError::in_file(
@@ -585,8 +666,8 @@ pub fn read_run(root: &Path, rel: &str) -> Result<Option<(RunConfig, RunRecord)>
     let scores_path = dir.join("parents").join("scores.csv");
     let final_scores = if summary.is_none() {
         Vec::new()
-    } else if scores_path.exists() {
-        parse_scores(&scores_path, objectives.len())?
+    } else if present(&scores_path)? {
+        parse_scores(&scores_path, &objectives, cfg.population)?
     } else {
         return Err(UserError::in_file(
             &scores_path,
@@ -683,6 +764,20 @@ pub fn analyse(dir: &Path) -> Result<Analysis, UserError> {
     };
     let mut conditions = Vec::new();
     let mut listed: std::collections::BTreeMap<String, String> = Default::default();
+    for (i, c) in index.conditions.iter().enumerate() {
+        if let Some(o) = index.conditions[..i].iter().find(|o| o.name == c.name) {
+            return Err(UserError::in_file(
+                dir,
+                format!(
+                    "the conditions of folders `{}` and `{}` are both named `{}`: a report tells \
+                     conditions apart by name",
+                    o.folder.escape_debug(),
+                    c.folder.escape_debug(),
+                    c.name.escape_debug()
+                ),
+            ));
+        }
+    }
     for c in &index.conditions {
         for rel in &c.runs {
             check_run_place(dir, rel, &c.name, &mut listed)?;
@@ -705,6 +800,26 @@ pub fn analyse(dir: &Path) -> Result<Analysis, UserError> {
                 None => data.missing.push(rel.clone()),
                 Some((cfg, rec)) => {
                     check_same_condition(dir, rel, &c.name, &cfg, &mut first)?;
+                    // experiment.ron names each condition as its configuration does.
+                    let named = if cfg.name.is_empty() {
+                        &c.folder
+                    } else {
+                        &cfg.name
+                    };
+                    if !c.config.is_empty() && *named != c.name {
+                        return Err(UserError::in_file(
+                            &dir.join(EXPERIMENT_FILE),
+                            format!(
+                                "the condition of folder `{}` is named `{}`, but its runs' {} \
+                                 name it `{}`; restore the file (mmevo experiment writes the \
+                                 configuration's name there)",
+                                c.folder.escape_debug(),
+                                c.name.escape_debug(),
+                                run::CONFIG_FILE,
+                                named.escape_debug()
+                            ),
+                        ));
+                    }
                     if data.runs.is_empty() {
                         data.objectives = cfg.objective_names();
                         data.levels = cfg.levels.clone();

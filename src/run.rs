@@ -127,6 +127,60 @@ fn check_prefix(path: &Path, len: u64, recorded: Option<u64>) -> Result<u64, Use
     Ok(h)
 }
 
+/// The rows of the first `len` bytes of `generations.csv` are generations 0 to `generation`,
+/// in order, as the run wrote them before the checkpoint of `generation`. Streamed, like
+/// [`check_prefix`]: the file may be hundreds of megabytes.
+fn check_rows_match(path: &Path, len: u64, generation: u32) -> Result<(), UserError> {
+    use std::io::{BufRead, Read};
+    let misfit = |what: String| {
+        UserError::in_file(
+            path,
+            format!(
+                "{what}, but the checkpoint is of generation {generation}, written after rows \
+                 0 to {generation}: the checkpoint does not fit the records (was one of them \
+                 edited?), so the run cannot be resumed"
+            ),
+        )
+    };
+    let file = std::fs::File::open(path).map_err(|e| io_err(path, e))?;
+    let mut reader = std::io::BufReader::new(file.take(len));
+    let mut line = Vec::new();
+    let mut row = 0u64;
+    let mut header = true;
+    loop {
+        line.clear();
+        if reader
+            .read_until(b'\n', &mut line)
+            .map_err(|e| io_err(path, e))?
+            == 0
+        {
+            break;
+        }
+        if std::mem::take(&mut header) {
+            continue;
+        }
+        let cell = line.split(|&b| b == b',').next().unwrap_or(&[]);
+        if cell != row.to_string().as_bytes() {
+            return Err(misfit(format!(
+                "row {} of its rows up to the checkpoint is generation `{}`, not {row}",
+                row + 1,
+                String::from_utf8_lossy(cell).escape_debug()
+            )));
+        }
+        row += 1;
+    }
+    if row != generation as u64 + 1 {
+        return Err(misfit(match row {
+            0 => "it has no rows up to the checkpoint".to_string(),
+            r => format!(
+                "its rows up to the checkpoint are generations 0 to {}",
+                r - 1
+            ),
+        }));
+    }
+    Ok(())
+}
+
 /// Writes a checkpoint: a first line with a magic word and the body's checksum, then the body.
 pub fn write_checkpoint(dir: &Path, cp: &Checkpoint) -> std::io::Result<()> {
     let body = serde_json::to_vec(cp).map_err(std::io::Error::other)?;
@@ -446,7 +500,7 @@ pub fn lock_folder(dir: &Path, what: &str) -> Result<Option<std::fs::File>, User
 
 /// Starts a new run in `dir` (which must not hold one already).
 pub fn start(cfg: &RunConfig, dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
-    if dir.join(CHECKPOINT_FILE).exists() {
+    if crate::load::present(&dir.join(CHECKPOINT_FILE))? {
         return Err(already_holds_a_run(dir));
     }
     let _lock = lock_run(dir)?;
@@ -464,10 +518,10 @@ fn already_holds_a_run(dir: &Path) -> UserError {
 /// [`start`], the run folder's lock held.
 fn start_locked(cfg: &RunConfig, dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
     remove_stale_temporaries(dir);
-    if dir.join(CHECKPOINT_FILE).exists() {
+    if crate::load::present(&dir.join(CHECKPOINT_FILE))? {
         return Err(already_holds_a_run(dir));
     }
-    if dir.join(SUMMARY_FILE).exists() {
+    if crate::load::present(&dir.join(SUMMARY_FILE))? {
         return Err(UserError(format!(
             "{}: holds a finished run ({SUMMARY_FILE}) but no {CHECKPOINT_FILE}, so it cannot be \
              resumed, and starting again would mix two runs' files; choose another --out or \
@@ -517,7 +571,7 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
     let cfg = RunConfig::load(&dir.join(CONFIG_FILE))?;
     let _lock = lock_run(dir)?;
     remove_stale_temporaries(dir);
-    if !dir.join(CHECKPOINT_FILE).exists() {
+    if !crate::load::present(&dir.join(CHECKPOINT_FILE))? {
         // A run writes each generation's row, then its checkpoint: a run killed before its
         // first checkpoint holds one row at most. More rows mean the checkpoint was removed,
         // and starting again would silently throw them away.
@@ -528,7 +582,7 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
             0
         };
         // (A finished run has its own message, from `start_locked`.)
-        if rows > 1 && !dir.join(SUMMARY_FILE).exists() {
+        if rows > 1 && !crate::load::present(&dir.join(SUMMARY_FILE))? {
             return Err(UserError::in_file(
                 &dir.join(CHECKPOINT_FILE),
                 format!(
@@ -566,9 +620,20 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
     let gen_path = dir.join(GENERATIONS_FILE);
     let timing_path = dir.join(TIMING_FILE);
     // Every file is checked before any is cut back.
+    if !crate::load::present(&gen_path)? && cp.generations_len > 0 {
+        return Err(UserError::in_file(
+            &gen_path,
+            format!(
+                "is missing, but the checkpoint records {} bytes of it (generations 0 to {}): \
+                 the run folder was damaged, so the run cannot be resumed",
+                cp.generations_len, cp.state.generation
+            ),
+        ));
+    }
     let generations = check_prefix(&gen_path, cp.generations_len, cp.generations_fnv)?;
+    check_rows_match(&gen_path, cp.generations_len, cp.state.generation)?;
     let goals_path = dir.join(GOALS_FILE);
-    let goals = if !goals_path.exists() {
+    let goals = if !crate::load::present(&goals_path)? {
         if cp.goals_len > 0 {
             return Err(UserError::in_file(
                 &goals_path,

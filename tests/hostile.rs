@@ -319,7 +319,7 @@ fn a_checkpoint_edited_by_hand_with_a_valid_checksum_is_refused_naming_the_field
         .to_string();
     let original: serde_json::Value = serde_json::from_slice(&bytes[nl + 1..]).unwrap();
     type Edit = fn(&mut serde_json::Value);
-    let edits: [(&str, Edit); 7] = [
+    let edits: [(&str, Edit); 10] = [
         ("state.goals.level", |v| {
             v["state"]["goals"]["level"] = 7.into()
         }),
@@ -340,6 +340,17 @@ fn a_checkpoint_edited_by_hand_with_a_valid_checksum_is_refused_naming_the_field
         }),
         ("state.innovations.next_node", |v| {
             v["state"]["innovations"]["next_node"] = u32::MAX.into()
+        }),
+        // The checkpoint of generation 1 made to say 0: its rows say 0 and 1.
+        (
+            "generations.csv: its rows up to the checkpoint are generations 0 to 1",
+            |v| v["state"]["generation"] = 0.into(),
+        ),
+        ("state.goals.success", |v| {
+            v["state"]["goals"]["success"] = true.into()
+        }),
+        ("state.goals.raises", |v| {
+            v["state"]["goals"]["raises"] = 5.into()
         }),
     ];
     for (field, edit) in edits {
@@ -971,4 +982,156 @@ fn paths_of_the_wrong_kind_say_what_they_are() {
     assert_eq!(code, 0, "{err}");
     assert!(trace.is_file());
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_report_refuses_nan_means_and_parent_scores_that_do_not_fit_the_run() {
+    let dir = fresh_dir("report-fit");
+    let cfg = dir.join("tiny.ron");
+    tiny_config(&cfg, "", 2, 20);
+    let out = dir.join("exp");
+    let (code, err) = mmevo(&[
+        "experiment",
+        cfg.to_str().unwrap(),
+        "--runs",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let run = out.join("tiny/seed-1");
+    let (code, err) = mmevo(&["report", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "the untouched experiment reports: {err}");
+    let gens = run.join("generations.csv");
+    let scores = run.join("parents/scores.csv");
+    let index = out.join("experiment.ron");
+    type Edit = fn(&str) -> String;
+    let nan_mean: Edit = |t| {
+        let mut lines: Vec<String> = t.lines().map(String::from).collect();
+        let mut cells: Vec<&str> = lines[2].split(',').collect();
+        cells[3] = "NaN";
+        lines[2] = cells.join(",");
+        lines.join("\n") + "\n"
+    };
+    let permuted: Edit = |t| {
+        t.replacen(
+            "damage_dealt,damage_received",
+            "damage_received,damage_dealt",
+            1,
+        )
+    };
+    let row_gone: Edit = |t| {
+        let mut lines: Vec<&str> = t.lines().collect();
+        lines.pop();
+        lines.join("\n") + "\n"
+    };
+    let renumbered: Edit = |t| t.replacen("\n1,", "\n0,", 1);
+    let header_only: Edit = |t| t.lines().next().unwrap().to_string() + "\n";
+    let renamed: Edit = |t| t.replacen("name: \"tiny\"", "name: \"other\"", 1);
+    for (path, edit, needle) in [
+        (&gens, nan_mean, "`damage_dealt_mean` is NaN"),
+        (&scores, permuted, "the header is"),
+        (&scores, row_gone, "the run's population is 8"),
+        (&scores, header_only, "has 0 parents"),
+        (&scores, renumbered, "the rows number the parents"),
+        (
+            &index,
+            renamed,
+            "is named `other`, but its runs' config.ron name it `tiny`",
+        ),
+    ] {
+        let text = std::fs::read_to_string(path).unwrap();
+        let edited = edit(&text);
+        assert_ne!(edited, text, "{needle}: the edit changed nothing");
+        std::fs::write(path, &edited).unwrap();
+        let (code, err) = mmevo(&["report", out.to_str().unwrap()]);
+        assert_eq!(code, 2, "{needle}: {err}");
+        assert!(
+            err.contains(needle) && !err.contains("panicked"),
+            "{needle}: {err}"
+        );
+        std::fs::write(path, text).unwrap();
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn condition_files_named_like_the_experiments_own_files_are_refused_before_anything_is_written() {
+    let dir = fresh_dir("clash");
+    for name in [".mmevo.lock.ron", "experiment.ron.ron", ".hidden.ron"] {
+        let cfg = dir.join(name);
+        tiny_config(&cfg, "", 1, 10);
+        let out = dir.join("exp");
+        let (code, err) = mmevo(&[
+            "experiment",
+            cfg.to_str().unwrap(),
+            "--runs",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ]);
+        assert_eq!(code, 2, "{name}: {err}");
+        assert!(err.contains("rename the file"), "{name}: {err}");
+        assert!(!out.exists(), "{name}: nothing is written");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn numbers_out_of_range_name_what_was_written_and_what_is_allowed() {
+    let dir = fresh_dir("ranges");
+    let cfg = dir.join("tiny.ron");
+    tiny_config(&cfg, "", 1, 10);
+    let c = cfg.to_str().unwrap();
+    let huge_evals = dir.join("evals.ron");
+    std::fs::write(
+        &huge_evals,
+        std::fs::read_to_string(&cfg)
+            .unwrap()
+            .replace("evaluations: 1", "evaluations: 18446744073709551615"),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    for (args, needle) in [
+        (
+            vec!["run", c, "--out", o, "--world-episodes", "257"],
+            "257 is too large: at most 256",
+        ),
+        (
+            vec!["run", c, "--out", o, "--seed", "18446744073709551616"],
+            "is not a whole number from 0 to 18446744073709551615",
+        ),
+        (
+            vec!["episode", "--random-network", "1", "--seed=-1"],
+            "`-1` is not a whole number",
+        ),
+        (vec!["bench", "--steps", "0"], "0 is too small: at least 1"),
+        (vec!["bench", "--steps", "99999999999"], "at most 1000000"),
+        (
+            vec!["run", huge_evals.to_str().unwrap(), "--out", o],
+            "18446744073709551615 is out of range",
+        ),
+    ] {
+        let (code, err) = mmevo(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[cfg(unix)]
+#[test]
+fn a_record_that_is_a_symbolic_link_loop_is_an_error_not_a_missing_file() {
+    let dir = stopped_run("link-loop");
+    let cp = dir.join("checkpoint.json");
+    std::fs::remove_file(&cp).unwrap();
+    std::os::unix::fs::symlink("checkpoint.json", &cp).unwrap();
+    let (code, err) = resume(&dir);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("checkpoint.json: cannot read"), "{err}");
+    assert!(!err.contains("missing"), "{err}");
+    let _ = std::fs::remove_dir_all(dir.parent().unwrap());
 }

@@ -129,13 +129,14 @@ fn fake_run(root: &Path, folder: &str, name: &str, seed: u64, beaten: &[Option<u
         ));
     }
     std::fs::write(dir.join("generations.csv"), csv).unwrap();
-    std::fs::write(
-        dir.join("parents/scores.csv"),
-        format!(
-            "parent,damage_dealt,damage_received,time_alive\n0,{seed},-10,300\n1,5,-{seed},400\n"
-        ),
-    )
-    .unwrap();
+    // One row per parent: the population of 8.
+    let mut scores = format!(
+        "parent,damage_dealt,damage_received,time_alive\n0,{seed},-10,300\n1,5,-{seed},400\n"
+    );
+    for p in 2..8 {
+        scores.push_str(&format!("{p},{},-{},{}\n", p % 3, p + 10, 100 + p));
+    }
+    std::fs::write(dir.join("parents/scores.csv"), scores).unwrap();
 }
 
 /// Condition A beats level 0 early, condition B late or never (see the expected tables below).

@@ -203,8 +203,9 @@ pub fn check_range(field: &str, v: f32, lo: f32, hi: f32) -> Result<(), FieldErr
 }
 
 /// Checks that an integer is within `[lo, hi]`.
-pub fn check_int(field: &str, v: i64, lo: i64, hi: i64) -> Result<(), FieldError> {
-    if v < lo || v > hi {
+pub fn check_int(field: &str, v: impl Into<i128>, lo: i64, hi: i64) -> Result<(), FieldError> {
+    let v: i128 = v.into();
+    if v < lo.into() || v > hi.into() {
         return Err(FieldError::new(
             field,
             format!("{v} is out of range: allowed [{lo}, {hi}]"),
@@ -216,18 +217,18 @@ pub fn check_int(field: &str, v: i64, lo: i64, hi: i64) -> Result<(), FieldError
 impl BattleConfig {
     /// Rejects values the physics cannot use, naming the field.
     pub fn validate(&self) -> Result<(), FieldError> {
-        check_int("steps", self.steps as i64, 1, 1_000_000)?;
+        check_int("steps", self.steps as i128, 1, 1_000_000)?;
         check_range("radius", self.radius, 1e-3, 1e4)?;
         check_range("monster_speed", self.monster_speed, 0.0, 1e4)?;
         check_range("turn_rate", self.turn_rate, 0.0, PI)?;
-        check_int("health", self.health as i64, 1, 1_000_000)?;
-        check_int("damage", self.damage as i64, 1, 1_000_000)?;
-        check_int("knockback_steps", self.knockback_steps as i64, 0, 255)?;
+        check_int("health", self.health as i128, 1, 1_000_000)?;
+        check_int("damage", self.damage as i128, 1, 1_000_000)?;
+        check_int("knockback_steps", self.knockback_steps as i128, 0, 255)?;
         check_range("knockback_speed", self.knockback_speed, 0.0, 1e4)?;
         check_range("spawn_distance", self.spawn_distance, 0.0, 1e5)?;
         check_range("bat_length", self.bat_length, 0.0, 1e4)?;
         // A swing's phase is kept in a byte (`Swing::phase`, traces): at most 256 phases.
-        check_int("swing_phases", self.swing_phases as i64, 2, 256)?;
+        check_int("swing_phases", self.swing_phases as i128, 2, 256)?;
         check_range("ray_length", self.ray_length, 0.0, 1e4)?;
         check_range("ray_spacing", self.ray_spacing, 0.0, PI / 2.0)?;
         check_range("escape_margin", self.escape_margin, 0.0, 1e5)?;
