@@ -323,6 +323,19 @@ fn at_most<const MAX: usize>(s: &str) -> Result<usize, String> {
     Ok(n)
 }
 
+/// A configuration's name as the terminal shows it: control characters (a line break, an
+/// escape sequence) escaped, so a name cannot break a table or recolour the terminal; an empty
+/// name shown as `(no name)`.
+pub fn shown_name(name: &str) -> String {
+    if name.is_empty() {
+        "(no name)".to_string()
+    } else if name.chars().any(char::is_control) {
+        name.escape_default().collect()
+    } else {
+        name.to_string()
+    }
+}
+
 /// A seed: any 64-bit whole number.
 fn seed_arg(s: &str) -> Result<u64, String> {
     s.parse()
@@ -487,11 +500,7 @@ fn print_outcome(o: &crate::run::RunOutcome) -> Result<(), UserError> {
     }
     outln!(
         "{}: {} after {} generations ({} episodes) in {}",
-        if cfg.name.is_empty() {
-            "run"
-        } else {
-            &cfg.name
-        },
+        shown_name(&cfg.name),
         if st.goals.success {
             "success"
         } else {
@@ -921,12 +930,7 @@ fn experiment(a: ExperimentArgs) -> Result<(), UserError> {
     for (i, c) in o.conditions.iter().enumerate() {
         let runs: Vec<_> = o.runs.iter().filter(|r| r.condition == i).collect();
         let count = |f: &dyn Fn(&RunStatus) -> bool| runs.iter().filter(|r| f(&r.status)).count();
-        // A name's control characters (a line break) would break the table: shown escaped.
-        let name: String = if c.name.chars().any(char::is_control) {
-            c.name.escape_default().collect()
-        } else {
-            c.name.clone()
-        };
+        let name = shown_name(&c.name);
         outln!(
             "  {:<24} {:>5} {:>9} {:>8} {:>8} {:>7}",
             name,

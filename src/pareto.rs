@@ -13,6 +13,8 @@ pub fn annotate(
     minimize: bool,
     select: Option<usize>,
 ) -> Result<String, UserError> {
+    // A byte-order mark (as some spreadsheets write) is not part of the first name.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut lines = text
         .lines()
         .enumerate()
@@ -27,6 +29,19 @@ pub fn annotate(
         return Err(UserError(format!(
             "{name}:{}: an objective name in the header is empty",
             h + 1
+        )));
+    }
+    if let Some((j, n)) = names
+        .iter()
+        .enumerate()
+        .find(|(_, n)| n.chars().any(char::is_control))
+    {
+        return Err(UserError(format!(
+            "{name}:{}: column {}: the objective name `{}` holds a control character; names \
+             are printable text",
+            h + 1,
+            j + 1,
+            n.escape_default()
         )));
     }
     if names.iter().all(|n| n.parse::<f64>().is_ok()) {

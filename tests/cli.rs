@@ -320,3 +320,25 @@ fn a_command_without_its_network_or_source_names_every_choice() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("standard input is not supported"), "{err}");
 }
+
+#[test]
+fn a_run_name_with_control_characters_is_printed_escaped() {
+    let cfg = write(
+        "escape-name.ron",
+        "(name: \"a\\u{1b}[31mred\\nline2\", seed: 1, generations: 1, population: 8, \
+         teams: homogeneous, evaluations: 1, selection: nsga2, tasks: [fight], \
+         levels: [0.0], battle: (steps: 20))",
+    );
+    let out = common::tmp("escape-name");
+    let (code, stdout, err) = mmevo(&[
+        "run",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!stdout.contains('\u{1b}'), "{stdout:?}");
+    assert!(stdout.contains("a\\u{1b}[31mred\\nline2:"), "{stdout:?}");
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -163,3 +163,16 @@ fn pareto_warns_before_a_long_sort_of_many_points_in_many_objectives() {
     assert_eq!(code, 0, "{err}");
     assert!(err.is_empty(), "3 objectives sort in O(N log^2 N): {err}");
 }
+
+#[test]
+fn pareto_drops_a_byte_order_mark_and_refuses_control_characters_in_names() {
+    let (code, out, err) = pareto(&format!("\u{feff}{POINTS}"), &[]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(out.lines().next(), Some("a,b,rank,crowding"));
+    let (code, _, err) = pareto("a\u{1b}[31m,b\n1,2\n", &[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("control character") && err.contains("\\u{1b}") && !err.contains('\u{1b}'),
+        "{err}"
+    );
+}
