@@ -235,6 +235,25 @@ fn tiny_config(path: &Path, prefix: &str, generations: u32, steps: u32) {
     .unwrap();
 }
 
+/// An experiment of `runs` runs of the tiny configuration (`generations`, 20-step episodes),
+/// played to the end in `dir/exp`; returns that folder.
+fn tiny_experiment(dir: &Path, generations: u32, runs: u32) -> PathBuf {
+    let cfg = dir.join("tiny.ron");
+    tiny_config(&cfg, "", generations, 20);
+    let out = dir.join("exp");
+    let (code, err) = mmevo(&[
+        "experiment",
+        cfg.to_str().unwrap(),
+        "--runs",
+        &runs.to_string(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    out
+}
+
 /// A stopped run of a tiny configuration, ready to resume.
 fn stopped_run(name: &str) -> PathBuf {
     stopped_run_of_seed(name, 1)
@@ -421,19 +440,7 @@ fn an_experiment_index_that_cannot_be_read_is_refused_not_overwritten() {
 #[test]
 fn a_report_on_run_files_with_impossible_numbers_is_refused_not_hung() {
     let dir = fresh_dir("report");
-    let cfg = dir.join("tiny.ron");
-    tiny_config(&cfg, "", 1, 20);
-    let out = dir.join("exp");
-    let (code, err) = mmevo(&[
-        "experiment",
-        cfg.to_str().unwrap(),
-        "--runs",
-        "2",
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert_eq!(code, 0, "{err}");
+    let out = tiny_experiment(&dir, 1, 2);
     let runs: Vec<PathBuf> = walk(&out)
         .into_iter()
         .filter(|p| p.ends_with("parents/scores.csv"))
@@ -987,19 +994,7 @@ fn paths_of_the_wrong_kind_say_what_they_are() {
 #[test]
 fn a_report_refuses_nan_means_and_parent_scores_that_do_not_fit_the_run() {
     let dir = fresh_dir("report-fit");
-    let cfg = dir.join("tiny.ron");
-    tiny_config(&cfg, "", 2, 20);
-    let out = dir.join("exp");
-    let (code, err) = mmevo(&[
-        "experiment",
-        cfg.to_str().unwrap(),
-        "--runs",
-        "1",
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert_eq!(code, 0, "{err}");
+    let out = tiny_experiment(&dir, 2, 1);
     let run = out.join("tiny/seed-1");
     let (code, err) = mmevo(&["report", out.to_str().unwrap()]);
     assert_eq!(code, 0, "the untouched experiment reports: {err}");

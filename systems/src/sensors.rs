@@ -845,65 +845,29 @@ mod tests {
         assert!(fired.iter().all(|&n| n > 1000), "{fired:?}");
     }
 
-    #[test]
-    fn block_sensors_give_every_living_monster_the_bits_of_its_scalar_sensors_on_every_path() {
+    /// Random blocks of 1 to 4 teams, sensed on every path with the inputs `mask` picks for
+    /// each case: every input read by a living monster gets the bits of its scalar sensors.
+    /// Returns how many inputs were checked and how many of them were rays that fired.
+    fn blocks_match_the_scalar_sensors(
+        seed: u64,
+        mask: impl Fn(u64, &mut rand_pcg::Pcg64Mcg) -> u64,
+    ) -> (u64, u64) {
         let cfg = BattleConfig::default();
         let rays = ray_rotations(&cfg);
-        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(19);
-        let mut checked = 0;
-        for case in 0..6_000 {
-            let teams = 1 + case % (BLOCK / 4);
-            let rows: Vec<EpisodeRow> = (0..teams).map(|_| random_row(&mut rng)).collect();
-            let refs: Vec<&EpisodeRow> = rows.iter().collect();
-            for &path in crate::wide::available_paths() {
-                let mut out = [[f32::NAN; BLOCK]; crate::N_INPUTS];
-                battle_block_on(path, &Block::new(&cfg, &rays, &refs), &mut out);
-                for (g, row) in rows.iter().enumerate() {
-                    for slot in (0..4).filter(|&s| row.monsters[s].alive) {
-                        let me = Body {
-                            pos: row.monsters[slot].pos,
-                            heading: row.monsters[slot].heading,
-                        };
-                        let want = all_inputs(&cfg, row, slot, &me);
-                        for i in 0..crate::N_INPUTS {
-                            assert_eq!(
-                                out[i][4 * g + slot].to_bits(),
-                                want[i].to_bits(),
-                                "{path:?}: input {i} of team {g} slot {slot}"
-                            );
-                        }
-                        checked += 1;
-                    }
-                }
-            }
-        }
-        assert!(checked > 30_000, "{checked}");
-    }
-
-    #[test]
-    fn a_block_reading_some_inputs_gives_those_inputs_the_bits_of_the_scalar_sensors_on_every_path()
-    {
-        // Masks of every shape: none, one input, one kind of ray, random subsets, all. The
-        // inputs read get exactly the scalar bits whatever else is skipped.
-        let cfg = BattleConfig::default();
-        let rays = ray_rotations(&cfg);
-        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(29);
-        let mut checked = 0u64;
-        let mut fired = 0u64;
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+        let (mut checked, mut fired) = (0u64, 0u64);
         for case in 0..6_000u64 {
             let teams = 1 + case as usize % (BLOCK / 4);
             let rows: Vec<EpisodeRow> = (0..teams).map(|_| random_row(&mut rng)).collect();
             let refs: Vec<&EpisodeRow> = rows.iter().collect();
-            let reads: u64 = match case % 6 {
-                0 => 0,
-                1 => 1 << rng.random_range(0..crate::N_INPUTS),
-                2 => [OPP_RAYS, MATE_RAYS, BAT_RAYS][rng.random_range(0..3)],
-                3 => ALL_INPUTS,
-                _ => rng.random::<u64>() & rng.random::<u64>(),
-            };
+            let reads = mask(case, &mut rng);
             for &path in crate::wide::available_paths() {
                 let mut out = [[f32::NAN; BLOCK]; crate::N_INPUTS];
-                let b = Block::reading(&cfg, &rays, &refs, reads);
+                let b = if reads == ALL_INPUTS {
+                    Block::new(&cfg, &rays, &refs)
+                } else {
+                    Block::reading(&cfg, &rays, &refs, reads)
+                };
                 battle_block_on(path, &b, &mut out);
                 for (g, row) in rows.iter().enumerate() {
                     for slot in (0..4).filter(|&s| row.monsters[s].alive) {
@@ -925,6 +889,27 @@ mod tests {
                 }
             }
         }
+        (checked, fired)
+    }
+
+    #[test]
+    fn block_sensors_give_every_living_monster_the_bits_of_its_scalar_sensors_on_every_path() {
+        let (checked, _) = blocks_match_the_scalar_sensors(19, |_, _| ALL_INPUTS);
+        assert!(checked > 30_000 * crate::N_INPUTS as u64, "{checked}");
+    }
+
+    #[test]
+    fn a_block_reading_some_inputs_gives_those_inputs_the_bits_of_the_scalar_sensors_on_every_path()
+    {
+        // Masks of every shape: none, one input, one kind of ray, random subsets, all. The
+        // inputs read get exactly the scalar bits whatever else is skipped.
+        let (checked, fired) = blocks_match_the_scalar_sensors(29, |case, rng| match case % 6 {
+            0 => 0,
+            1 => 1 << rng.random_range(0..crate::N_INPUTS),
+            2 => [OPP_RAYS, MATE_RAYS, BAT_RAYS][rng.random_range(0..3)],
+            3 => ALL_INPUTS,
+            _ => rng.random::<u64>() & rng.random::<u64>(),
+        });
         assert!(checked > 200_000, "{checked}");
         assert!(fired > 1_000, "{fired}");
     }

@@ -266,6 +266,29 @@ fn teams_of_one_network_activated_in_groups_match_the_reference() {
     assert_eq!(small, outs);
 }
 
+/// `specs` played on every vector path the processor runs give `want`: in worlds stepped on one
+/// thread (stage by stage with timers when `timed`) and on the pool in small worlds.
+fn same_on_every_path(
+    cfg: &BattleConfig,
+    nets: &Arc<Vec<CompiledNetwork>>,
+    specs: &[EpisodeSpec],
+    want: &[EpisodeOutcome],
+    timed: bool,
+) {
+    for &path in wide::available_paths() {
+        let one = MAX_WORLD_EPISODES;
+        let (got, _) = run_batch_on(cfg, nets.clone(), specs, false, one, timed, path).unwrap();
+        assert_eq!(
+            got,
+            want,
+            "{path:?} gives other outcomes than {:?}",
+            wide::path()
+        );
+        let (pooled, _) = run_batch_on(cfg, nets.clone(), specs, true, 40, false, path).unwrap();
+        assert_eq!(pooled, want, "{path:?} on the pool");
+    }
+}
+
 /// Networks that read one to four inputs, as a Feature Selective start does: the sense stages
 /// compute only those, so every kind of input is here alone (the opponent's angles, a
 /// teammate's, each kind of ray).
@@ -331,21 +354,7 @@ fn networks_reading_few_inputs_match_the_reference_on_every_path() {
     for (spec, out) in specs.iter().zip(&want) {
         check(&cfg, &descs, spec, out);
     }
-    for &path in wide::available_paths() {
-        let (got, _) = run_batch_on(
-            &cfg,
-            nets.clone(),
-            &specs,
-            false,
-            MAX_WORLD_EPISODES,
-            true,
-            path,
-        )
-        .unwrap();
-        assert_eq!(got, want, "{path:?}, timed stages");
-        let (pooled, _) = run_batch_on(&cfg, nets.clone(), &specs, true, 40, false, path).unwrap();
-        assert_eq!(pooled, want, "{path:?} on the pool");
-    }
+    same_on_every_path(&cfg, &nets, &specs, &want, true);
 }
 
 #[test]
@@ -365,22 +374,7 @@ fn a_batch_gives_the_same_bits_on_every_vector_path() {
     let widest = wide::path();
     let (want, _) = run_batch(&cfg, nets.clone(), &specs, false).unwrap();
     assert!(want.iter().any(|o| o.trace.is_some()));
-    for &path in paths {
-        let (got, _) = run_batch_on(
-            &cfg,
-            nets.clone(),
-            &specs,
-            false,
-            MAX_WORLD_EPISODES,
-            false,
-            path,
-        )
-        .unwrap();
-        assert_eq!(got, want, "{path:?} gives other outcomes than {widest:?}");
-        // Also on the pool, in small worlds.
-        let (pooled, _) = run_batch_on(&cfg, nets.clone(), &specs, true, 40, false, path).unwrap();
-        assert_eq!(pooled, want, "{path:?} on the pool");
-    }
+    same_on_every_path(&cfg, &nets, &specs, &want, false);
     for (spec, out) in specs.iter().zip(&want).step_by(7) {
         check(&cfg, &descs, spec, out);
     }
