@@ -235,21 +235,26 @@ fn tiny_config(path: &Path, prefix: &str, generations: u32, steps: u32) {
     .unwrap();
 }
 
+/// `mmevo experiment CFG --runs RUNS --out OUT --quiet`: (exit code, standard error).
+fn experiment(cfg: &Path, runs: &str, out: &Path) -> (i32, String) {
+    mmevo(&[
+        "experiment",
+        cfg.to_str().unwrap(),
+        "--runs",
+        runs,
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ])
+}
+
 /// An experiment of `runs` runs of the tiny configuration (`generations`, 20-step episodes),
 /// played to the end in `dir/exp`; returns that folder.
 fn tiny_experiment(dir: &Path, generations: u32, runs: u32) -> PathBuf {
     let cfg = dir.join("tiny.ron");
     tiny_config(&cfg, "", generations, 20);
     let out = dir.join("exp");
-    let (code, err) = mmevo(&[
-        "experiment",
-        cfg.to_str().unwrap(),
-        "--runs",
-        &runs.to_string(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
+    let (code, err) = experiment(&cfg, &runs.to_string(), &out);
     assert_eq!(code, 0, "{err}");
     out
 }
@@ -422,15 +427,7 @@ fn an_experiment_index_that_cannot_be_read_is_refused_not_overwritten() {
     std::fs::create_dir_all(&out).unwrap();
     let index = out.join("experiment.ron");
     std::fs::write(&index, "garbage").unwrap();
-    let (code, err) = mmevo(&[
-        "experiment",
-        cfg.to_str().unwrap(),
-        "--runs",
-        "1",
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
+    let (code, err) = experiment(&cfg, "1", &out);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("experiment.ron"), "{err}");
     assert_eq!(std::fs::read_to_string(&index).unwrap(), "garbage");
@@ -1058,15 +1055,7 @@ fn condition_files_named_like_the_experiments_own_files_are_refused_before_anyth
         let cfg = dir.join(name);
         tiny_config(&cfg, "", 1, 10);
         let out = dir.join("exp");
-        let (code, err) = mmevo(&[
-            "experiment",
-            cfg.to_str().unwrap(),
-            "--runs",
-            "1",
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-        ]);
+        let (code, err) = experiment(&cfg, "1", &out);
         assert_eq!(code, 2, "{name}: {err}");
         assert!(err.contains("rename the file"), "{name}: {err}");
         assert!(!out.exists(), "{name}: nothing is written");
