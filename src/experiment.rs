@@ -167,29 +167,23 @@ fn plan(
                 path.display()
             )));
         }
-        if folder == REPORT_FOLDER {
+        // Names the experiment's own files and folders take beside the condition folders.
+        let taken = if folder == REPORT_FOLDER {
+            Some("where `mmevo report DIR` writes its report".to_string())
+        } else if folder == EXPERIMENT_FILE || folder == run::LOCK_FILE {
+            Some("where the experiment keeps its own file of that name".to_string())
+        } else if folder.starts_with('.') {
+            Some("a hidden folder (a condition's folder name cannot start with `.`)".to_string())
+        } else {
+            None
+        };
+        if let Some(why) = taken {
+            let shown = folder.escape_debug();
             return Err(UserError::in_file(
                 path,
                 format!(
-                    "its file name `{folder}` would name its run folder DIR/{folder}, where \
-                     `mmevo report DIR` writes its report; rename the file"
-                ),
-            ));
-        }
-        // The experiment's own files sit beside the condition folders.
-        if folder == EXPERIMENT_FILE || folder == run::LOCK_FILE || folder.starts_with('.') {
-            return Err(UserError::in_file(
-                path,
-                format!(
-                    "its file name `{}` would name its run folder DIR/{}{}; rename the file \
-                     (a condition's folder name cannot start with `.`)",
-                    folder.escape_debug(),
-                    folder.escape_debug(),
-                    if folder == EXPERIMENT_FILE || folder == run::LOCK_FILE {
-                        ", where the experiment keeps its own file of that name"
-                    } else {
-                        ", a hidden folder"
-                    }
+                    "its file name `{shown}` would name its run folder DIR/{shown}, {why}; \
+                     rename the file"
                 ),
             ));
         }

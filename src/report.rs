@@ -596,16 +596,19 @@ pub fn read_run(root: &Path, rel: &str) -> Result<Option<(RunConfig, RunRecord)>
     let cfg_path = dir.join(run::CONFIG_FILE);
     if !present(&cfg_path)? {
         // A run not started yet has no files; one with records but no config was damaged.
-        if let Some(f) = [
+        let records = [
             run::SUMMARY_FILE,
             run::GENERATIONS_FILE,
             run::CHECKPOINT_FILE,
-        ]
-        .into_iter()
-        .map(|f| present(&dir.join(f)).map(|p| p.then_some(f)))
-        .find_map(Result::transpose)
-        .transpose()?
-        {
+        ];
+        let mut held = None;
+        for f in records {
+            if present(&dir.join(f))? {
+                held = Some(f);
+                break;
+            }
+        }
+        if let Some(f) = held {
             return Err(UserError::in_file(
                 &cfg_path,
                 format!(

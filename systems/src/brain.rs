@@ -348,7 +348,9 @@ pub fn sense_think(
             let code = nets.code(net);
             let (n_inputs, n_nodes, _, _) = code.layout();
             scratch.prepare(group.len(), n_nodes);
-            // Only the inputs the network reads, unless a trace reports them all.
+            // Only the inputs the network reads, unless a trace reports them all: the rule of
+            // `InputReads`, for a group's one network. (Carrying each member's row mask here
+            // instead measured 2% to 3% slower in the fastest one-thread runs.)
             let (net_reads, all) = (nets.reads(net), crate::sensors::ALL_INPUTS);
             for (k, block) in group.chunks_mut(TEAMS).enumerate() {
                 let n = block.len();

@@ -203,8 +203,8 @@ pub fn check_range(field: &str, v: f32, lo: f32, hi: f32) -> Result<(), FieldErr
 }
 
 /// Checks that an integer is within `[lo, hi]`.
-pub fn check_int(field: &str, v: impl Into<i128>, lo: i64, hi: i64) -> Result<(), FieldError> {
-    let v: i128 = v.into();
+/// (`i128` holds every value of every integer field, so none is shown wrapped.)
+pub fn check_int(field: &str, v: i128, lo: i64, hi: i64) -> Result<(), FieldError> {
     if v < lo.into() || v > hi.into() {
         return Err(FieldError::new(
             field,
