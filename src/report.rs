@@ -1724,7 +1724,8 @@ pub fn markdown(an: &Analysis) -> String {
          chi^2(1, n) is Pearson's statistic without continuity correction, p its upper tail in the chi-squared \
          distribution with one degree of freedom, phi = sqrt(chi^2 / n), and the effect size small below 0.3, \
          medium below 0.5, large from 0.5. \"Could not calculate\" when more than half of the pooled runs never \
-         beat the level. \"End\" is a plain chi-squared test of finished (every level beaten) vs not finished.\n"
+         beat the level; when exactly half never did, the median shows as \"never\" and every run that beat \
+         the level counts as not above it. \"End\" is a plain chi-squared test of finished (every level beaten) vs not finished.\n"
     );
     for a in 0..an.conditions.len() {
         for b in a + 1..an.conditions.len() {

@@ -122,10 +122,11 @@ pub struct MedianTest {
 }
 
 /// Counts of a pair of conditions: how many values are above `m` and how many are not (a value
-/// equal to the median is not above).
+/// equal to the median is not above; a run that never beat the level, an infinite time, is
+/// above any median, even an infinite one).
 fn above_table(a: &[f64], b: &[f64], m: f64) -> Table2x2 {
     let count = |v: &[f64]| {
-        let above = v.iter().filter(|&&x| x > m).count() as u64;
+        let above = v.iter().filter(|&&x| x > m || x.is_infinite()).count() as u64;
         [above, v.len() as u64 - above]
     };
     Table2x2 {
@@ -137,8 +138,10 @@ fn above_table(a: &[f64], b: &[f64], m: f64) -> Table2x2 {
 /// count each condition's runs above it (a run that never beat the level is above any median,
 /// one equal to it is not), and test the 2x2 table with Pearson's chi-squared without
 /// continuity correction. "Could not calculate" when more than half of the pooled runs never
-/// beat the level (the median is then not a time), and also when the median is infinite because
-/// exactly half of an even number never did.
+/// beat the level (the median is then not a time). When exactly half of an even number never
+/// did, the median lies between the slowest time and "never" (it is reported as `never`): every
+/// run that beat the level is below it and every other above, and the test is calculated, as
+/// the spec asks ("could not calculate" is for more than half only).
 pub fn median_test(a: &[f64], b: &[f64]) -> MedianTest {
     let pooled: Vec<f64> = a.iter().chain(b).copied().collect();
     let never = pooled.iter().filter(|x| x.is_infinite()).count();
@@ -149,11 +152,6 @@ pub fn median_test(a: &[f64], b: &[f64]) -> MedianTest {
     } else if 2 * never > pooled.len() {
         Err(format!(
             "could not calculate: {never} of {} runs never beat the level",
-            pooled.len()
-        ))
-    } else if m.is_infinite() {
-        Err(format!(
-            "could not calculate: {never} of {} runs never beat the level, so the median is not a time",
             pooled.len()
         ))
     } else {

@@ -74,9 +74,23 @@ fn median_test_counts_never_above_and_equal_as_not_above() {
     // More than half never: could not calculate.
     let m = median_test(&[inf, inf, 5.0], &[inf, 4.0, inf]);
     assert!(m.test.unwrap_err().starts_with("could not calculate"));
-    // Exactly half never, even count: the median is not a time either.
+}
+
+#[test]
+fn median_test_with_exactly_half_never_beaten_is_calculated() {
+    // experiments.md: "could not calculate" when *more than* half never beat the level. With
+    // exactly half, the runs that beat it are below the median and the others above.
+    let inf = f64::INFINITY;
+    let m = median_test(&[inf, inf, inf, 1.0], &[inf, 2.0, 3.0, 4.0]);
+    assert_eq!(m.table.cells, [[3, 1], [1, 3]]);
+    let c = m.test.unwrap();
+    // [[3, 1], [1, 3]]: chi^2 = 8 * (9 - 1)^2 / (4 * 4 * 4 * 4) = 2.
+    assert!(close(c.chi2, 2.0, 1e-12));
+    assert_eq!(c.n, 8);
+    // The same split between the conditions gives no difference, and is calculated too.
     let m = median_test(&[inf, 1.0], &[inf, 2.0]);
-    assert!(m.test.unwrap_err().starts_with("could not calculate"));
+    assert_eq!(m.table.cells, [[1, 1], [1, 1]]);
+    assert!(close(m.test.unwrap().chi2, 0.0, 1e-12));
 }
 
 // ---------------------------------------------------------------------------------------------
