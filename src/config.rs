@@ -45,8 +45,17 @@ pub const MAX_Z_WEIGHT: f64 = 1e300;
 pub enum Selection {
     /// NSGA-II: non-dominated fronts, then crowding distance.
     Nsga2,
-    /// Weighted sum of per-objective z-scores, one weight per objective (the source: 2.0, 1.0, 0.5).
-    ZScores { weights: Vec<f64> },
+    /// Weighted sum of per-objective z-scores, one weight per objective. Left out, the weights
+    /// are the source's for the Fight objectives (evolution.md): 2.0, 1.0, 0.5.
+    ZScores {
+        #[serde(default = "source_z_weights")]
+        weights: Vec<f64>,
+    },
+}
+
+/// The source's z-score weights: damage dealt 2.0, damage received 1.0, time alive 0.5.
+pub fn source_z_weights() -> Vec<f64> {
+    vec![2.0, 1.0, 0.5]
 }
 
 /// How children are made from the parents.
@@ -302,11 +311,19 @@ impl RunConfig {
         if let Selection::ZScores { weights } = &self.selection {
             let n = self.objective_names().len();
             if weights.len() != n {
+                let default = if *weights == source_z_weights() {
+                    " (the default weights, the source's 2.0, 1.0 and 0.5, are for the three \
+                     Fight objectives)"
+                } else {
+                    ""
+                };
                 return Err(FieldError::new(
                     "selection.weights",
                     format!(
-                        "{} weights for {n} objectives: give one weight per objective",
-                        weights.len()
+                        "{} weights for {n} objectives{default}: give one weight per objective, \
+                         in the order {}",
+                        weights.len(),
+                        self.objective_names().join(", ")
                     ),
                 ));
             }

@@ -66,6 +66,9 @@ pub struct GoalUpdate {
     /// Goals raised by open-ended TUG, in objective order (every task objective, also those
     /// whose raise is 0).
     pub raised: Vec<GoalChange>,
+    /// The recency-weighted averages this update judged the goals by: after the update, before
+    /// a rise resets them.
+    pub averages: Vec<f64>,
 }
 
 impl GoalState {
@@ -110,7 +113,10 @@ impl GoalState {
             self.achieved[j] = xj >= self.goals[j] && self.averages[j] >= self.goals[j];
         }
         self.means = x.to_vec();
-        let mut up = GoalUpdate::default();
+        let mut up = GoalUpdate {
+            averages: self.averages.clone(),
+            ..GoalUpdate::default()
+        };
         if (self.success && raise.is_none()) || !self.achieved.iter().all(|&a| a) {
             return up;
         }
@@ -384,6 +390,10 @@ pub struct GenerationReport {
     pub active: Vec<bool>,
     /// The goals this generation's scores were judged against (before any raise).
     pub goals: Vec<f64>,
+    /// The recency-weighted averages they were judged by (before a rise resets them), so the
+    /// generation's record shows the average that achieved its goal, beside the level played
+    /// and the goals judged.
+    pub averages: Vec<f64>,
     /// Goals raised by open-ended TUG at the end of this generation.
     pub goal_changes: Vec<GoalChange>,
     /// Seconds of simulation (stepping the worlds) in this generation; not part of any record
@@ -452,6 +462,7 @@ impl RunState {
             level_beaten: up.level_beaten,
             active: vec![true; active.len()],
             goals: judged,
+            averages: up.averages.clone(),
             goal_changes: up.raised,
             sim_seconds: ev.sim_seconds,
         };
@@ -739,6 +750,7 @@ impl RunState {
             level_beaten: up.level_beaten,
             active,
             goals: judged,
+            averages: up.averages.clone(),
             goal_changes: up.raised,
             sim_seconds: report.3,
         })

@@ -148,6 +148,20 @@ pub struct MutationRates {
     pub max_modes: usize,
     /// Probability of deleting the least-used mode (only when a genome has more than one).
     pub delete_mode: f64,
+    /// A new link's weight is uniform in `[-add_link_weight, add_link_weight]` (the spec: 1).
+    pub add_link_weight: f32,
+    /// The weight of the link into a spliced node (the spec: 1; the link out keeps the old
+    /// weight).
+    pub splice_weight: f32,
+    /// MM(P) and MM(R) links' weights are uniform in `[-new_mode_weight, new_mode_weight]` (the
+    /// spec: 2).
+    pub new_mode_weight: f32,
+    /// A new preference output's link weight is uniform in
+    /// `[-preference_weight, preference_weight]` (the spec: 1).
+    pub preference_weight: f32,
+    /// The restriction's factor: a new mode only while the least-used mode drove at least
+    /// `1 / (restriction_factor * modes)` of the steps (the spec: 10).
+    pub restriction_factor: u32,
 }
 
 impl Default for MutationRates {
@@ -164,6 +178,11 @@ impl Default for MutationRates {
             restrict_new_mode: false,
             max_modes: MAX_MODES,
             delete_mode: 0.0,
+            add_link_weight: 1.0,
+            splice_weight: 1.0,
+            new_mode_weight: 2.0,
+            preference_weight: 1.0,
+            restriction_factor: 10,
         }
     }
 }
@@ -178,7 +197,8 @@ impl MutationRates {
     }
 
     /// Probabilities must lie in [0, 1], sigma be finite and >= 0, the cap in
-    /// `1..=MAX_MODES`; errors name the field.
+    /// `1..=MAX_MODES`, the weight ranges in `[0, MAX_WEIGHT]`, the restriction's factor in
+    /// 1..=1,000,000; errors name the field.
     pub fn validate(&self) -> Result<(), FieldError> {
         for (field, p) in [
             ("weight", self.weight),
@@ -202,6 +222,31 @@ impl MutationRates {
             return Err(FieldError::new(
                 "weight_sigma",
                 format!("{s} is not a standard deviation: it must be finite and >= 0"),
+            ));
+        }
+        for (field, w) in [
+            ("add_link_weight", self.add_link_weight),
+            ("splice_weight", self.splice_weight),
+            ("new_mode_weight", self.new_mode_weight),
+            ("preference_weight", self.preference_weight),
+        ] {
+            if !(0.0..=MAX_WEIGHT).contains(&w) {
+                return Err(FieldError::new(
+                    field,
+                    format!(
+                        "{} is out of range: allowed 0 to {MAX_WEIGHT} (a weight's largest size)",
+                        mmevo_systems::shown_f32(w)
+                    ),
+                ));
+            }
+        }
+        if !(1..=MAX_RESTRICTION_FACTOR).contains(&self.restriction_factor) {
+            return Err(FieldError::new(
+                "restriction_factor",
+                format!(
+                    "{} is out of range: allowed 1 to {MAX_RESTRICTION_FACTOR}",
+                    self.restriction_factor
+                ),
             ));
         }
         if !(1..=MAX_MODES).contains(&self.max_modes) {
@@ -316,16 +361,19 @@ impl NewMode {
     }
 }
 
-/// The restriction on new-mode mutation: the least-used mode drove at least `1 / (10 * modes)`
-/// of the steps, with `modes = usage.len()`; exactly, in integers:
-/// `10 * modes * min(usage) >= sum(usage)`. A genome that drove no step at all (or has no
-/// usage) does not pass.
-pub fn least_used_share_allows_new_mode(usage: &[u64]) -> bool {
+/// Largest restriction factor a configuration may give.
+pub const MAX_RESTRICTION_FACTOR: u32 = 1_000_000;
+
+/// The restriction on new-mode mutation: the least-used mode drove at least
+/// `1 / (factor * modes)` of the steps (the spec's factor is 10), with `modes = usage.len()`;
+/// exactly, in integers: `factor * modes * min(usage) >= sum(usage)`. A genome that drove no
+/// step at all (or has no usage) does not pass.
+pub fn least_used_share_allows_new_mode(usage: &[u64], factor: u32) -> bool {
     let total: u128 = usage.iter().map(|&u| u as u128).sum();
     let Some(&min) = usage.iter().min() else {
         return false;
     };
-    total > 0 && 10 * usage.len() as u128 * min as u128 >= total
+    total > 0 && factor as u128 * usage.len() as u128 * min as u128 >= total
 }
 
 /// The least-used mode by a genome's usage (ties: the last, the newest of them); `None` for no
@@ -499,12 +547,13 @@ impl Genome {
             fired.weights = self.perturb_weights(rates, rng);
         }
         if rng.random_bool(rates.add_link) {
-            fired.add_link = self.add_link(rng, innov);
+            fired.add_link = self.add_link(rates.add_link_weight, rng, innov);
         }
         if rng.random_bool(rates.splice) {
-            fired.splice = self.splice(rng, innov);
+            fired.splice = self.splice(rates.splice_weight, rng, innov);
         }
-        let share_ok = !rates.restrict_new_mode || least_used_share_allows_new_mode(usage);
+        let share_ok = !rates.restrict_new_mode
+            || least_used_share_allows_new_mode(usage, rates.restriction_factor);
         for kind in NewMode::ALL {
             let rate = kind.rate(rates);
             if !(rate > 0.0 && rng.random_bool(rate)) {
@@ -517,7 +566,7 @@ impl Genome {
                 fired.new_mode_blocked = true;
                 continue;
             }
-            self.add_mode(kind, rng, innov);
+            self.add_mode(kind, rates, rng, innov);
             match kind {
                 NewMode::Previous => fired.new_mode_previous = true,
                 NewMode::Random => fired.new_mode_random = true,
@@ -605,12 +654,19 @@ impl Genome {
     /// MM(R): turn's source and weight, thrust's source and weight; MM(D): the mode index; then
     /// the preference's source and weight. The arbitration is left as it is (the caller checks
     /// that it reads preferences).
-    pub fn add_mode(&mut self, kind: NewMode, rng: &mut impl Rng, innov: &mut Innovations) {
+    pub fn add_mode(
+        &mut self,
+        kind: NewMode,
+        rates: &MutationRates,
+        rng: &mut impl Rng,
+        innov: &mut Innovations,
+    ) {
+        let (policy, preference_range) = (rates.new_mode_weight, rates.preference_weight);
         for m in 0..self.modes.len() {
             if self.modes[m].preference.is_none() {
                 let p = self.push_output(innov);
                 self.modes[m].preference = Some(p);
-                self.link_from_random_non_output(p, 1.0, rng, innov);
+                self.link_from_random_non_output(p, preference_range, rng, innov);
             }
         }
         let last = self.modes.last().expect("a genome has a mode").clone();
@@ -620,13 +676,13 @@ impl Genome {
         match kind {
             NewMode::Previous => {
                 for (from, to) in [(last.turn, turn), (last.thrust, thrust)] {
-                    let weight = rng.random_range(-2.0f32..=2.0);
+                    let weight = rng.random_range(-policy..=policy);
                     self.push_link(innov, from, to, weight);
                 }
             }
             NewMode::Random => {
-                self.link_from_random_non_output(turn, 2.0, rng, innov);
-                self.link_from_random_non_output(thrust, 2.0, rng, innov);
+                self.link_from_random_non_output(turn, policy, rng, innov);
+                self.link_from_random_non_output(thrust, policy, rng, innov);
             }
             NewMode::Duplicate => {
                 let copied = self.modes[rng.random_range(0..self.modes.len())].clone();
@@ -652,7 +708,7 @@ impl Genome {
                 }
             }
         }
-        self.link_from_random_non_output(preference, 1.0, rng, innov);
+        self.link_from_random_non_output(preference, preference_range, rng, innov);
         self.modes.push(ModeDesc {
             turn,
             thrust,
@@ -696,7 +752,7 @@ impl Genome {
         changed
     }
 
-    fn add_link(&mut self, rng: &mut impl Rng, innov: &mut Innovations) -> bool {
+    fn add_link(&mut self, range: f32, rng: &mut impl Rng, innov: &mut Innovations) -> bool {
         // Non-input node positions, for the targets.
         let targets: Vec<u32> = self
             .nodes
@@ -741,7 +797,7 @@ impl Genome {
             .filter(|&t| !existing.contains(&(source, t)))
             .nth(k)
             .expect("k < free(source)");
-        let weight = rng.random_range(-1.0f32..=1.0);
+        let weight = rng.random_range(-range..=range);
         self.links.push(LinkGene {
             innovation: innov.link(),
             source,
@@ -752,7 +808,7 @@ impl Genome {
         true
     }
 
-    fn splice(&mut self, rng: &mut impl Rng, innov: &mut Innovations) -> bool {
+    fn splice(&mut self, weight_in: f32, rng: &mut impl Rng, innov: &mut Innovations) -> bool {
         let enabled = self.n_enabled_links();
         if enabled == 0 {
             return false;
@@ -783,7 +839,7 @@ impl Genome {
             innovation: innov.link(),
             source,
             target: id,
-            weight: 1.0,
+            weight: weight_in,
             enabled: true,
         });
         self.links.push(LinkGene {
@@ -1469,6 +1525,74 @@ mod tests {
         assert_eq!(bad(|m| m.splice = 2.0), "splice");
         assert_eq!(bad(|m| m.weight_sigma = -1.0), "weight_sigma");
         assert_eq!(bad(|m| m.weight_sigma = f64::INFINITY), "weight_sigma");
+        assert_eq!(bad(|m| m.add_link_weight = -1.0), "add_link_weight");
+        assert_eq!(bad(|m| m.splice_weight = f32::NAN), "splice_weight");
+        assert_eq!(
+            bad(|m| m.new_mode_weight = f32::INFINITY),
+            "new_mode_weight"
+        );
+        assert_eq!(
+            bad(|m| m.preference_weight = MAX_WEIGHT * 2.0),
+            "preference_weight"
+        );
+        assert_eq!(bad(|m| m.restriction_factor = 0), "restriction_factor");
+        assert_eq!(
+            bad(|m| m.restriction_factor = MAX_RESTRICTION_FACTOR + 1),
+            "restriction_factor"
+        );
+    }
+
+    #[test]
+    fn the_spec_numbers_of_the_mutations_are_the_defaults_and_configurable() {
+        // evolution.md: add-link weights in [-1, 1]; a spliced node's link in has weight 1;
+        // MM(P) and MM(R) weights in [-2, 2]; preference links in [-1, 1]; the restriction's
+        // 1 / (10 * modes).
+        let d = MutationRates::default();
+        assert_eq!(
+            (d.add_link_weight, d.splice_weight, d.new_mode_weight),
+            (1.0, 1.0, 2.0)
+        );
+        assert_eq!((d.preference_weight, d.restriction_factor), (1.0, 10));
+        let rates = MutationRates {
+            add_link_weight: 0.25,
+            splice_weight: 3.0,
+            new_mode_weight: 0.5,
+            preference_weight: 0.0,
+            ..only(0.0, 1.0, 1.0)
+        };
+        let mut innov = Innovations::new(6);
+        let mut r = rng(11);
+        let mut g =
+            Genome::feature_selective(6, 1, true, Arbitration::Preference, &mut r, &mut innov);
+        for _ in 0..20 {
+            let before = g.links.len();
+            let fired = g.mutate(&rates, &used(&g), &mut r, &mut innov);
+            let new = &g.links[before..];
+            if fired.add_link {
+                assert!(new[0].weight.abs() <= 0.25, "{:?}", new[0]);
+            }
+            if fired.splice {
+                let into = &new[new.len() - 2];
+                assert_eq!(into.weight, 3.0);
+            }
+        }
+        for kind in NewMode::ALL {
+            let before = g.clone();
+            g.add_mode(kind, &rates, &mut r, &mut innov);
+            let (_, links) = added(&before, &g);
+            let pref = g.modes.last().unwrap().preference.unwrap();
+            for l in &links {
+                if l.target == pref {
+                    assert_eq!(l.weight, 0.0);
+                } else if kind != NewMode::Duplicate {
+                    assert!(l.weight.abs() <= 0.5, "{kind:?} {l:?}");
+                }
+            }
+        }
+        // The restriction's factor: 5 of 105 steps is 1/21, below 1/20 (10 x 2 modes) but above
+        // 1/40 (20 x 2).
+        assert!(!least_used_share_allows_new_mode(&[100, 5], 10));
+        assert!(least_used_share_allows_new_mode(&[100, 5], 20));
     }
 
     #[test]
@@ -1700,7 +1824,12 @@ mod tests {
         let (mut lo, mut hi) = (0.0f32, 0.0f32);
         for _ in 0..300 {
             let mut c = g.clone();
-            c.add_mode(NewMode::Previous, &mut r, &mut innov);
+            c.add_mode(
+                NewMode::Previous,
+                &MutationRates::default(),
+                &mut r,
+                &mut innov,
+            );
             let (turn, thrust) = check_new_mode_shape(&g, &c);
             let (_, links) = added(&g, &c);
             assert_eq!(links.len(), 3);
@@ -1723,7 +1852,12 @@ mod tests {
         let (mut lo, mut hi) = (0.0f32, 0.0f32);
         for _ in 0..400 {
             let mut c = g.clone();
-            c.add_mode(NewMode::Random, &mut r, &mut innov);
+            c.add_mode(
+                NewMode::Random,
+                &MutationRates::default(),
+                &mut r,
+                &mut innov,
+            );
             let (turn, thrust) = check_new_mode_shape(&g, &c);
             let (_, links) = added(&g, &c);
             assert_eq!(links.len(), 3);
@@ -1763,7 +1897,12 @@ mod tests {
         let mut copied_modes = HashSet::new();
         for _ in 0..60 {
             let mut c = g.clone();
-            c.add_mode(NewMode::Duplicate, &mut r, &mut innov);
+            c.add_mode(
+                NewMode::Duplicate,
+                &MutationRates::default(),
+                &mut r,
+                &mut innov,
+            );
             let (turn, thrust) = check_new_mode_shape(&g, &c);
             let (_, links) = added(&g, &c);
             // Which mode was copied: the one whose enabled incoming links match.
@@ -1819,7 +1958,12 @@ mod tests {
         g.push_link(&mut innov, m.turn, m.thrust, 1.3);
         g.validate(6).unwrap();
         let mut c = g.clone();
-        c.add_mode(NewMode::Duplicate, &mut r, &mut innov);
+        c.add_mode(
+            NewMode::Duplicate,
+            &MutationRates::default(),
+            &mut r,
+            &mut innov,
+        );
         let net = c.to_desc().compile(6).unwrap();
         let pos = |id: u32| c.nodes.iter().position(|n| n.id == id).unwrap();
         let (a, b) = (c.modes[0].clone(), c.modes[1].clone());
@@ -1843,7 +1987,7 @@ mod tests {
                 Genome::feature_selective(6, 1, false, Arbitration::Preference, &mut r, &mut innov);
             assert_eq!(g.modes[0].preference, None);
             let mut c = g.clone();
-            c.add_mode(kind, &mut r, &mut innov);
+            c.add_mode(kind, &MutationRates::default(), &mut r, &mut innov);
             // The retrofitted preference comes first, then the new mode's three outputs.
             let (nodes, links) = added(&g, &c);
             assert_eq!(nodes.len(), 4);
@@ -1861,7 +2005,7 @@ mod tests {
             // Under softmax arbitration too.
             let mut s = g.clone();
             s.arbitration = Arbitration::softmax();
-            s.add_mode(kind, &mut r, &mut innov);
+            s.add_mode(kind, &MutationRates::default(), &mut r, &mut innov);
             s.validate(6).unwrap();
         }
     }
@@ -1869,17 +2013,17 @@ mod tests {
     #[test]
     fn the_restriction_blocks_a_new_mode_while_the_least_used_mode_is_under_its_share() {
         // 2 modes: the share is 1 / 20 of the steps.
-        assert!(!least_used_share_allows_new_mode(&[100, 5])); // 5/105 < 1/20
-        assert!(least_used_share_allows_new_mode(&[95, 5])); // exactly 1/20
-        assert!(least_used_share_allows_new_mode(&[100, 6]));
-        assert!(!least_used_share_allows_new_mode(&[0, 100]));
+        assert!(!least_used_share_allows_new_mode(&[100, 5], 10)); // 5/105 < 1/20
+        assert!(least_used_share_allows_new_mode(&[95, 5], 10)); // exactly 1/20
+        assert!(least_used_share_allows_new_mode(&[100, 6], 10));
+        assert!(!least_used_share_allows_new_mode(&[0, 100], 10));
         // 3 modes: 1 / 30.
-        assert!(!least_used_share_allows_new_mode(&[500, 467, 33])); // 990 < 1000
-        assert!(least_used_share_allows_new_mode(&[500, 434, 34])); // 1020 >= 968
+        assert!(!least_used_share_allows_new_mode(&[500, 467, 33], 10)); // 990 < 1000
+        assert!(least_used_share_allows_new_mode(&[500, 434, 34], 10)); // 1020 >= 968
         // One mode always has all its steps; no steps at all, or no usage, blocks.
-        assert!(least_used_share_allows_new_mode(&[1]));
-        assert!(!least_used_share_allows_new_mode(&[0]));
-        assert!(!least_used_share_allows_new_mode(&[]));
+        assert!(least_used_share_allows_new_mode(&[1], 10));
+        assert!(!least_used_share_allows_new_mode(&[0], 10));
+        assert!(!least_used_share_allows_new_mode(&[], 10));
 
         let (g, mut innov, mut r) = grown(2, 6);
         let rates = MutationRates {
@@ -1931,7 +2075,7 @@ mod tests {
     fn mode_deletion_removes_exactly_the_modes_outputs_and_the_links_into_them() {
         let (mut g, mut innov, mut r) = grown(2, 8);
         for kind in [NewMode::Previous, NewMode::Duplicate, NewMode::Random] {
-            g.add_mode(kind, &mut r, &mut innov);
+            g.add_mode(kind, &MutationRates::default(), &mut r, &mut innov);
         }
         // Links out of mode 1's outputs into hidden nodes and other modes, too.
         let m1 = g.modes[1].clone();

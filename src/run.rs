@@ -270,7 +270,7 @@ pub fn csv_row(
                 r,
                 ",{},{min},{max},{},{},{active},{}",
                 st.goals.means[j],
-                st.goals.averages[j],
+                rep.averages.get(j).copied().unwrap_or(st.goals.averages[j]),
                 st.goals.achieved[j] as u8,
                 rep.goals.get(j).copied().unwrap_or(st.goals.goals[j])
             );

@@ -64,11 +64,21 @@ fn goals_are_achieved_when_mean_and_recency_weighted_average_both_reach_them() {
             "generation {generation}"
         );
     }
-    assert!(g.update(&x, 0.15, 15));
+    let before = g.averages.clone();
+    let up = g.advance(&x, &[], None, 0.15, 15);
+    assert!(up.level_beaten);
     assert_eq!(g.beaten_at, vec![Some(15), None]);
     assert_eq!(g.level, 1);
-    // The averages reset to the minimums.
+    // The averages reset to the minimums; the update reports the ones that achieved the goals
+    // (what the generation's record shows).
     assert_eq!(g.averages, vec![0.0, -50.0, 0.0]);
+    let judged: Vec<f64> = before
+        .iter()
+        .zip(&x)
+        .map(|(r, x)| r + 0.15 * (x - r))
+        .collect();
+    assert_eq!(up.averages, judged);
+    assert!(up.averages.iter().zip(&g.goals).all(|(r, goal)| r >= goal));
     // A mean below its goal is never achieved, whatever the average.
     g.update(&[40.0, -10.0, 600.0], 0.15, 16);
     assert!(!g.achieved[0]);
@@ -277,4 +287,27 @@ fn configuration_errors_name_the_field() {
     let e = ron::from_str::<RunConfig>("(teams: homogeneous, selection: nsga2, colour: 3)")
         .unwrap_err();
     assert!(e.to_string().contains("colour"), "{e}");
+}
+
+#[test]
+fn z_score_weights_default_to_the_source_weights() {
+    // evolution.md: 2.0 * z(damage dealt) + 1.0 * z(damage received) + 0.5 * z(time alive),
+    // "weights configurable": left out, they are the source's.
+    let cfg: RunConfig = ron::from_str("(teams: homogeneous, selection: z_scores())").unwrap();
+    cfg.validate().unwrap();
+    assert_eq!(
+        cfg.selection,
+        Selection::ZScores {
+            weights: vec![2.0, 1.0, 0.5]
+        }
+    );
+    let cfg: RunConfig =
+        ron::from_str("(teams: homogeneous, selection: z_scores(weights: [1.0, 1.0, 1.0]))")
+            .unwrap();
+    assert_eq!(
+        cfg.selection,
+        Selection::ZScores {
+            weights: vec![1.0; 3]
+        }
+    );
 }

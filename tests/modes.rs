@@ -156,6 +156,26 @@ fn fight_or_flight_runs_climb_the_levels_of_opponent_speed_with_both_team_kinds(
         let speed = column(&header, "level_speed");
         let played: Vec<&str> = rows.iter().map(|r| r[speed].as_str()).collect();
         assert_eq!(played, ["0", "0.4", "0.8"]);
+        // Every row beat its level: it shows the averages that achieved the goals (they reset
+        // to the minimums only after the row), so `achieved` and `avg >= goal` agree.
+        // Each level is beaten in one generation, so each row's average is one update from the
+        // minimum (0, -50, 0): r = min + 0.15 (mean - min).
+        for (obj, min) in [
+            ("damage_dealt", 0.0),
+            ("damage_received", -50.0),
+            ("time_alive", 0.0),
+        ] {
+            let col = |what: &str| column(&header, &format!("{obj}_{what}"));
+            let (mean, avg, goal, achieved) =
+                (col("mean"), col("avg"), col("goal"), col("achieved"));
+            for r in &rows {
+                let num = |k: usize| r[k].parse::<f64>().unwrap();
+                let (m, a, g) = (num(mean), num(avg), num(goal));
+                assert_eq!(r[achieved], "1", "{teams} {obj}");
+                assert_eq!(a, min + 0.15 * (m - min), "{teams} {obj}");
+                assert!(a >= g, "{teams} {obj}: average {a} below goal {g}");
+            }
+        }
         for name in [
             "damage_dealt_mean",
             "damage_received_mean",
@@ -345,7 +365,7 @@ fn the_restriction_reads_the_usage_of_the_genomes_evaluation() {
     let never = still_genome(Arbitration::Preference, [0.5, 0.2]);
     let ev = evaluate(&cfg, &[&never], 0.0, 0, false).unwrap();
     assert_eq!(ev.mode_usage[0][1], 0);
-    assert!(!least_used_share_allows_new_mode(&ev.mode_usage[0]));
+    assert!(!least_used_share_allows_new_mode(&ev.mode_usage[0], 10));
     let mut child = never.clone();
     let m = child.mutate(&rates, &ev.mode_usage[0], &mut rng, &mut innov);
     assert!(m.new_mode_blocked);
@@ -354,7 +374,7 @@ fn the_restriction_reads_the_usage_of_the_genomes_evaluation() {
     let even = still_genome(Arbitration::softmax(), [0.3, 0.3]);
     let ev = evaluate(&cfg, &[&even], 0.0, 0, false).unwrap();
     assert_eq!(ev.mode_usage[0].iter().sum::<u64>(), 3 * 2 * 4 * 50);
-    assert!(least_used_share_allows_new_mode(&ev.mode_usage[0]));
+    assert!(least_used_share_allows_new_mode(&ev.mode_usage[0], 10));
     let mut child = even.clone();
     let m = child.mutate(&rates, &ev.mode_usage[0], &mut rng, &mut innov);
     assert!(m.new_mode_previous);
