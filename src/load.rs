@@ -173,6 +173,13 @@ pub fn parse_ron<T: DeserializeOwned>(path: &Path, text: &str) -> Result<T, User
                         None => format!("{place}{}", spanned.code),
                     }
                 }
+                // A variant with fields written bare (`z_scores` for `z_scores()`).
+                None if parent && spanned.code == ron::Error::ExpectedStructLike => {
+                    let name = field.rsplit('.').next().unwrap_or(&field);
+                    format!(
+                        "field `{field}`: expected `(` after `{name}`: this variant takes its fields in parentheses, `{name}(...)`; `{name}()` leaves every field that has a default to it"
+                    )
+                }
                 None if parent => format!("field `{field}`: {}", spanned.code),
                 None => spanned.code.to_string(),
             };
