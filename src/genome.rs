@@ -230,34 +230,17 @@ impl MutationRates {
             ("new_mode_weight", self.new_mode_weight),
             ("preference_weight", self.preference_weight),
         ] {
-            if !(0.0..=MAX_WEIGHT).contains(&w) {
-                return Err(FieldError::new(
-                    field,
-                    format!(
-                        "{} is out of range: allowed 0 to {MAX_WEIGHT} (a weight's largest size)",
-                        mmevo_systems::shown_f32(w)
-                    ),
-                ));
-            }
+            // A weight's largest size.
+            mmevo_systems::check_range(field, w, 0.0, MAX_WEIGHT)?;
         }
-        if !(1..=MAX_RESTRICTION_FACTOR).contains(&self.restriction_factor) {
-            return Err(FieldError::new(
-                "restriction_factor",
-                format!(
-                    "{} is out of range: allowed 1 to {MAX_RESTRICTION_FACTOR}",
-                    self.restriction_factor
-                ),
-            ));
-        }
-        if !(1..=MAX_MODES).contains(&self.max_modes) {
-            return Err(FieldError::new(
-                "max_modes",
-                format!(
-                    "{} is out of range: allowed 1 to {MAX_MODES}",
-                    self.max_modes
-                ),
-            ));
-        }
+        let restriction = self.restriction_factor as i128;
+        mmevo_systems::check_int(
+            "restriction_factor",
+            restriction,
+            1,
+            MAX_RESTRICTION_FACTOR as i64,
+        )?;
+        mmevo_systems::check_int("max_modes", self.max_modes as i128, 1, MAX_MODES as i64)?;
         Ok(())
     }
 }
