@@ -142,7 +142,7 @@ pub struct MutationRates {
     /// Probability of MM(D): a new mode that duplicates the incoming links of a random mode.
     pub new_mode_duplicate: f64,
     /// The restriction: a new mode only while the least-used mode drove at least
-    /// `1 / (10 * modes)` of the steps of the genome's evaluation.
+    /// `1 / (restriction_factor * modes)` of the steps of the genome's evaluation.
     pub restrict_new_mode: bool,
     /// The cap: no new mode once a genome has this many.
     pub max_modes: usize,
@@ -323,9 +323,10 @@ impl NetworkConfig {
 /// The three ways the new-mode mutation wires a new mode (evolution.md, "Output modes").
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum NewMode {
-    /// MM(P): new output k reads output k of the last existing mode, weight uniform in [-2, 2].
+    /// MM(P): new output k reads output k of the last existing mode, weight uniform in [-w, w]
+    /// (`new_mode_weight`).
     Previous,
-    /// MM(R): new output k reads a random non-output node, weight uniform in [-2, 2].
+    /// MM(R): new output k reads a random non-output node, weight uniform in [-w, w].
     Random,
     /// MM(D): the new outputs copy every enabled incoming link of a random existing mode's
     /// outputs, with the same weights.
@@ -484,16 +485,17 @@ impl Genome {
     /// - Add link: a new link drawn uniformly among the (source, target) pairs with any source
     ///   and a non-input target that no existing link (enabled or not) joins; this is the same as
     ///   drawing a uniform node and a uniform non-input node until the pair is new. Recurrent
-    ///   links, self-links included, are allowed. Weight uniform in [-1, 1]. No pair: nothing.
+    ///   links, self-links included, are allowed. Weight uniform in [-w, w]
+    ///   (`add_link_weight`). No pair: nothing.
     /// - Splice: a uniformly random enabled link is disabled and replaced by a new hidden node
-    ///   placed after every hidden node and before the first output, with a link of weight 1 from
-    ///   the old source and a link with the old weight to the old target (appended in that
+    ///   placed after every hidden node and before the first output, with a link of weight
+    ///   `splice_weight` from the old source and a link with the old weight to the old target (appended in that
     ///   order). No enabled link: nothing.
     ///
     /// - New mode, MM(P), MM(R) and MM(D) each at its own rate (see [`Genome::add_mode`]): only
     ///   under preference or softmax arbitration, only while the genome has fewer than
     ///   `max_modes` modes and, with `restrict_new_mode`, only while the least-used mode of the
-    ///   evaluation drove at least `1 / (10 * modes)` of its steps
+    ///   evaluation drove at least `1 / (restriction_factor * modes)` of its steps
     ///   ([`least_used_share_allows_new_mode`], on `usage`, so on the modes as evaluated). A
     ///   blocked mutation sets `new_mode_blocked` and changes nothing.
     /// - Mode deletion: the least-used mode of the evaluation ([`least_used_mode`]; ties: the
@@ -615,9 +617,10 @@ impl Genome {
     /// preference, appended in that order at the end of the node order, wired by `kind`:
     ///
     /// - [`NewMode::Previous`]: the new turn gets one link from the last mode's turn, the new
-    ///   thrust one from the last mode's thrust, each weight uniform in [-2, 2];
+    ///   thrust one from the last mode's thrust, each weight uniform in [-w, w]
+    ///   (`new_mode_weight`);
     /// - [`NewMode::Random`]: each new output (turn, then thrust) gets one link from a uniformly
-    ///   random non-output node, weight uniform in [-2, 2];
+    ///   random non-output node, weight uniform in [-w, w];
     /// - [`NewMode::Duplicate`]: a uniformly random existing mode is copied: every enabled link
     ///   into its turn (thrust), in genome order, is copied into the new turn (thrust) with the
     ///   same weight. A copied link whose source is the copied mode's own turn or thrust reads
@@ -625,7 +628,7 @@ impl Genome {
     ///   are its own, like the original's.
     ///
     /// Then the new preference output gets one link from a uniformly random non-output node,
-    /// weight uniform in [-1, 1].
+    /// weight uniform in [-w, w] (`preference_weight`).
     ///
     /// A mode without a preference output (a single-mode genome started without one) cannot
     /// take part in preference or softmax arbitration among several modes, so first every such
