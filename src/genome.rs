@@ -489,8 +489,8 @@ impl Genome {
     ///   (`add_link_weight`). No pair: nothing.
     /// - Splice: a uniformly random enabled link is disabled and replaced by a new hidden node
     ///   placed after every hidden node and before the first output, with a link of weight
-    ///   `splice_weight` from the old source and a link with the old weight to the old target (appended in that
-    ///   order). No enabled link: nothing.
+    ///   `splice_weight` from the old source and a link with the old weight to the old target
+    ///   (appended in that order). No enabled link: nothing.
     ///
     /// - New mode, MM(P), MM(R) and MM(D) each at its own rate (see [`Genome::add_mode`]): only
     ///   under preference or softmax arbitration, only while the genome has fewer than
