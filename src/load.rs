@@ -150,8 +150,14 @@ pub fn parse_ron<T: DeserializeOwned>(path: &Path, text: &str) -> Result<T, User
                     };
                     let whole = format!("{read}{rest}");
                     if rest.starts_with(['.', 'e', 'E']) && number_like(&whole) {
+                        // `8.0` is like `8`, `1.5e1` like `15`; `2.5` is not whole: like `2`.
+                        let like = whole
+                            .parse::<f64>()
+                            .ok()
+                            .filter(|v| v.fract() == 0.0 && v.abs() < 1e30)
+                            .map_or(read.clone(), |v| format!("{}", v as i128));
                         format!(
-                            "field `{name}`: `{whole}` is written with a decimal point or an exponent; this field takes whole numbers, written without either (like `{read}`)"
+                            "field `{name}`: `{whole}` is written with a decimal point or an exponent; this field takes whole numbers, written without either (like `{like}`)"
                         )
                     } else {
                         format!("field `{name}`: expected a comma after `{read}`, found `{rest}`")
@@ -169,6 +175,28 @@ pub fn parse_ron<T: DeserializeOwned>(path: &Path, text: &str) -> Result<T, User
                         ),
                         Some(n) => format!(
                             "{place}`{n}` is out of range: too large a whole number for this field"
+                        ),
+                        None => format!("{place}{}", spanned.code),
+                    }
+                }
+                // A whole number written with an exponent (`1e3`): the parser stops at the `e`.
+                None if matches!(
+                    spanned.code,
+                    ron::Error::InvalidIntegerDigit {
+                        digit: 'e' | 'E',
+                        base: 10
+                    }
+                ) =>
+                {
+                    let place = if parent {
+                        format!("field `{field}`: ")
+                    } else {
+                        String::new()
+                    };
+                    match exponent_number_at(text, line, col) {
+                        Some((written, whole)) => format!(
+                            "{place}`{written}` is written with an exponent; this field takes whole numbers, written without one{}",
+                            whole.map_or(String::new(), |w| format!(" (like `{w}`)"))
                         ),
                         None => format!("{place}{}", spanned.code),
                     }
@@ -226,6 +254,23 @@ fn number_before(text: &str, line: usize, col: usize) -> Option<String> {
     let n = trailing_word(before.trim_end(), |c| matches!(c, '-' | '+' | '_'));
     n.starts_with(|c: char| c.is_ascii_digit() || c == '-' || c == '+')
         .then(|| n.to_string())
+}
+
+/// The number written around `line:col`, where the parser met the `e` of an exponent in a
+/// whole-number field, and its value as a whole number when it is one (`1e3`: `1000`).
+fn exponent_number_at(text: &str, line: usize, col: usize) -> Option<(String, Option<i128>)> {
+    let (before, after) = split_line_at(text, line, col)?;
+    let head = trailing_word(before, |c| matches!(c, '-' | '+' | '_' | '.'));
+    let tail_len = after
+        .char_indices()
+        .find(|&(i, c)| {
+            !(c.is_ascii_alphanumeric() || c == '.' || ((c == '-' || c == '+') && i == 1))
+        })
+        .map_or(after.len(), |(i, _)| i);
+    let written = format!("{head}{}", &after[..tail_len]);
+    let value: f64 = written.replace('_', "").parse().ok()?;
+    let whole = (value.fract() == 0.0 && value.abs() < 1e30).then_some(value as i128);
+    Some((written, whole))
 }
 
 /// Line `line` of `text` cut at column `col` (both 1-based, columns in characters, as the
