@@ -141,6 +141,11 @@ pub fn parse_ron<T: DeserializeOwned>(path: &Path, text: &str) -> Result<T, User
                 ron::Error::ExpectedComma => value_cut_short(text, line, col),
                 _ => None,
             };
+            let place = if parent {
+                format!("field `{field}`: ")
+            } else {
+                String::new()
+            };
             let message = match stopped {
                 Some((key, read, rest)) => {
                     let name = if parent {
@@ -164,11 +169,6 @@ pub fn parse_ron<T: DeserializeOwned>(path: &Path, text: &str) -> Result<T, User
                     }
                 }
                 None if spanned.code == ron::Error::IntegerOutOfBounds => {
-                    let place = if parent {
-                        format!("field `{field}`: ")
-                    } else {
-                        String::new()
-                    };
                     match number_before(text, line, col) {
                         Some(n) if n.starts_with('-') => format!(
                             "{place}`{n}` is out of range: this field takes no negative numbers"
@@ -188,11 +188,6 @@ pub fn parse_ron<T: DeserializeOwned>(path: &Path, text: &str) -> Result<T, User
                     }
                 ) =>
                 {
-                    let place = if parent {
-                        format!("field `{field}`: ")
-                    } else {
-                        String::new()
-                    };
                     match exponent_number_at(text, line, col) {
                         Some((written, whole)) => format!(
                             "{place}`{written}` is written with an exponent; this field takes whole numbers, written without one{}",
@@ -208,8 +203,7 @@ pub fn parse_ron<T: DeserializeOwned>(path: &Path, text: &str) -> Result<T, User
                         "field `{field}`: expected `(` after `{name}`: this variant takes its fields in parentheses, `{name}(...)`; `{name}()` leaves every field that has a default to it"
                     )
                 }
-                None if parent => format!("field `{field}`: {}", spanned.code),
-                None => spanned.code.to_string(),
+                None => format!("{place}{}", spanned.code),
             };
             return Err(UserError(format!(
                 "{}:{line}:{col}: {message}",
