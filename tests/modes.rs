@@ -156,10 +156,9 @@ fn fight_or_flight_runs_climb_the_levels_of_opponent_speed_with_both_team_kinds(
         let speed = column(&header, "level_speed");
         let played: Vec<&str> = rows.iter().map(|r| r[speed].as_str()).collect();
         assert_eq!(played, ["0", "0.4", "0.8"]);
-        // Every row beat its level: it shows the averages that achieved the goals (they reset
-        // to the minimums only after the row), so `achieved` and `avg >= goal` agree.
-        // Each level is beaten in one generation, so each row's average is one update from the
-        // minimum (0, -50, 0): r = min + 0.15 (mean - min).
+        // Every row beats its level and shows the averages that achieved the goals (they reset
+        // to the minimums only after the row): one update from the minimum (0, -50, 0) each,
+        // r = min + 0.15 (mean - min), so `achieved` and `avg >= goal` agree.
         for (obj, min) in [
             ("damage_dealt", 0.0),
             ("damage_received", -50.0),
