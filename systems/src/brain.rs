@@ -2,7 +2,7 @@
 
 use crate::components::{Action, EpisodeId, Team, TeamBrain, TeamSenses, TeamState};
 use crate::network::{CompiledNetwork, GroupScratch, LANES, Lane, NetCode, NodeValues};
-use crate::table::{EpisodeRow, EpisodeTable};
+use crate::table::EpisodeRow;
 use crate::{Parallel, each_mut};
 use bevy_ecs::prelude::*;
 use std::sync::Arc;
@@ -201,24 +201,21 @@ fn activate_together<'a>(
 /// network ([`NetCode::activate_group`]); each team's values are those of [`think_team`], bit
 /// for bit, whatever its group (tested), so the grouping is only a matter of speed.
 pub fn think(
-    mut q: Query<(&EpisodeId, &TeamSenses, &mut TeamBrain), With<Team>>,
+    mut q: Query<(&TeamSenses, &mut TeamBrain, &EpisodeRow), With<Team>>,
     nets: Res<Networks>,
-    table: Res<EpisodeTable>,
     par: Res<Parallel>,
     vectors: Res<crate::Vectors>,
     mut scratch: Local<GroupScratch>,
 ) {
     let nets = &*nets;
-    let rows = &table.rows;
     if par.0 {
-        each_mut!(q, par, |(ep, senses, mut brain)| {
-            think_team(nets, &rows[ep.0 as usize], senses, &mut brain);
+        each_mut!(q, par, |(senses, mut brain, row)| {
+            think_team(nets, row, senses, &mut brain);
         });
         return;
     }
     let mut waiting: Vec<Waiting<'_>> = Vec::with_capacity(q.iter().len());
-    for (ep, senses, brain) in q.iter_mut() {
-        let row = &rows[ep.0 as usize];
+    for (senses, brain, row) in q.iter_mut() {
         let brain = brain.into_inner();
         reset_on_respawn(row, brain);
         match brain.state {
@@ -299,8 +296,7 @@ type Member<'a> = (&'a EpisodeRow, bool, Mut<'a, TeamSenses>, &'a mut TeamBrain)
 /// trace reports them).
 #[allow(clippy::too_many_arguments)] // a system's parameters
 pub fn sense_think(
-    mut q: Query<(&EpisodeId, &mut TeamSenses, &mut TeamBrain), With<Team>>,
-    table: Res<EpisodeTable>,
+    mut q: Query<(&EpisodeId, &mut TeamSenses, &mut TeamBrain, &EpisodeRow), With<Team>>,
     cfg: Res<crate::Config>,
     vectors: Res<crate::Vectors>,
     nets: Res<Networks>,
@@ -310,7 +306,6 @@ pub fn sense_think(
 ) {
     use crate::sensors::{BLOCK, Block, battle_block_on, put_lanes, ray_rotations};
     const TEAMS: usize = BLOCK / 4;
-    let rows = &table.rows;
     let cfg = &cfg.0;
     let rays = &ray_rotations(cfg);
     let path = vectors.0;
@@ -319,8 +314,7 @@ pub fn sense_think(
     // Each running team at its place in the group order; teams of mixed networks aside.
     let mut members: Vec<Option<Member<'_>>> = (0..order.order.len()).map(|_| None).collect();
     let mut mixed: Vec<(u64, &EpisodeRow, Mut<'_, TeamSenses>, &mut TeamBrain)> = Vec::new();
-    for (ep, senses, brain) in q.iter_mut() {
-        let row = &rows[ep.0 as usize];
+    for (ep, senses, brain, row) in q.iter_mut() {
         let brain = brain.into_inner();
         reset_on_respawn(row, brain);
         match order.place[ep.0 as usize] {

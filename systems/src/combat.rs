@@ -1,13 +1,10 @@
 //! Bat hits, contact hits, opponent respawn (the opponent's side), then hits and respawn
 //! applied to the monsters (their side).
 
-use crate::components::{
-    Body, EpisodeId, EpisodeRng, Health, Knockback, Monster, MonsterRecord, Opponent, StepEvents,
-    Swing, TeamSlot,
-};
+use crate::components::{Body, Health, Knockback, MonsterRecord, StepEvents, Swing};
 use crate::config::BattleConfig;
 use crate::geometry::{angle_of, bearing, dist2};
-use crate::table::{EpisodeRow, EpisodeTable, OpponentView};
+use crate::table::{EpisodeRow, OpponentView};
 use crate::{Parallel, each_mut};
 use bevy_ecs::prelude::*;
 use glam::Vec2;
@@ -107,45 +104,68 @@ pub fn strike_one(
     ev
 }
 
-pub fn strike(
-    mut q: Query<
-        (
-            &EpisodeId,
-            &mut Body,
-            &mut Health,
-            &mut Knockback,
-            Option<&mut Swing>,
-            &mut StepEvents,
-            &mut EpisodeRng,
-        ),
-        With<Opponent>,
-    >,
-    table: Res<EpisodeTable>,
-    cfg: Res<crate::Config>,
-    par: Res<Parallel>,
-) {
-    let rows = &table.rows;
+/// The strike stage, for every running episode: the opponent's side ([`strike_one`]), whose
+/// events become the step's, then the monsters' side ([`take_hit_one`]) for each living monster
+/// that the bat hit or that the respawn sends back to its slot. Both read the row as the move
+/// stage left it, so the hits face the opponent where it moved to.
+pub fn strike(mut q: Query<&mut EpisodeRow>, cfg: Res<crate::Config>, par: Res<Parallel>) {
     let cfg = &cfg.0;
-    each_mut!(q, par, |(
-        ep,
-        mut body,
-        mut hp,
-        mut kb,
-        swing,
-        mut events,
-        mut rng,
-    )| {
-        let swing = swing.map(|s| s.into_inner());
-        *events = strike_one(
-            cfg,
-            &rows[ep.0 as usize],
-            &mut body,
-            &mut hp,
-            &mut kb,
-            swing,
-            &mut rng.0,
-        );
+    each_mut!(q, par, |mut row| strike_row(cfg, &mut row));
+}
+
+/// [`strike`] for one episode.
+#[inline]
+fn strike_row(cfg: &BattleConfig, row: &mut EpisodeRow) {
+    let o = &row.opponent;
+    let (mut body, mut hp, mut kb) = (o.body(), Health(o.hp), o.knockback());
+    let mut swing = o.has_bat.then_some(Swing {
+        phase: o.swing_phase,
+        sweep: o.sweep,
     });
+    let mut rng = row.rng.clone();
+    let events = strike_one(
+        cfg,
+        row,
+        &mut body,
+        &mut hp,
+        &mut kb,
+        swing.as_mut(),
+        &mut rng,
+    );
+    row.rng = rng;
+    row.events = events;
+    if events.respawn || events.bat_hit.iter().any(|&h| h) {
+        for s in 0..4 {
+            let m = &row.monsters[s];
+            if !m.alive || !(events.bat_hit[s] || events.respawn) {
+                continue;
+            }
+            let (mut b, mut mhp, mut mkb) = (m.body(), Health(m.hp), m.knockback());
+            let mut record = MonsterRecord {
+                damage_taken: row.damage_taken[s],
+            };
+            // The team brain resets its own state at its next think (see `think_team`).
+            take_hit_one(
+                cfg,
+                row,
+                s,
+                &mut b,
+                &mut mhp,
+                &mut mkb,
+                &mut [],
+                &mut record,
+            );
+            let m = &mut row.monsters[s];
+            (m.pos, m.heading, m.hp, m.knockback) = (b.pos, b.heading, mhp.0, mkb.counter);
+            row.damage_taken[s] = record.damage_taken;
+        }
+    }
+    let o = &mut row.opponent;
+    (o.pos, o.heading, o.hp, o.knockback) = (body.pos, body.heading, hp.0, kb.counter);
+    // The sweep of this step stays as the move stage made it; the next move makes the next.
+    if let Some(swing) = swing {
+        o.swing_phase = swing.phase;
+    }
 }
 
 /// The monsters' side: bat hits land (damage, knockback, facing the fighter); on the opponent's
@@ -173,47 +193,4 @@ pub fn take_hit_one(
         kb.counter = 0;
         state.fill(0.0);
     }
-}
-
-pub fn take_hits(
-    mut q: Query<
-        (
-            &EpisodeId,
-            &TeamSlot,
-            &mut Body,
-            &mut Health,
-            &mut Knockback,
-            &mut MonsterRecord,
-        ),
-        With<Monster>,
-    >,
-    table: Res<EpisodeTable>,
-    cfg: Res<crate::Config>,
-    par: Res<Parallel>,
-) {
-    let rows = &table.rows;
-    let cfg = &cfg.0;
-    each_mut!(q, par, |(
-        ep,
-        slot,
-        mut body,
-        mut hp,
-        mut kb,
-        mut record,
-    )| {
-        let row = &rows[ep.0 as usize];
-        if row.events.bat_hit[slot.0 as usize] || row.events.respawn {
-            take_hit_one(
-                cfg,
-                row,
-                slot.0 as usize,
-                &mut body,
-                &mut hp,
-                &mut kb,
-                // The team brain resets its own state at its next think (see `think_team`).
-                &mut [],
-                &mut record,
-            );
-        }
-    });
 }

@@ -38,7 +38,7 @@ pub use opponents::{
     advance_swing, fighter_action, fighter_action_lanes, nearest_monster, prey_action,
     prey_action_lanes, turn_towards,
 };
-pub use table::{EndReason, EpisodeRow, EpisodeTable, MonsterView, OpponentView};
+pub use table::{EndReason, EpisodeRow, MonsterView, OpponentView};
 pub use trace::{Frame, MonsterFrame, OpponentFrame, Trace, TraceEvent};
 pub use world::{
     Batch, BatchStats, EpisodeOutcome, EpisodeSpec, MAX_WORLD_EPISODES, MIN_PARALLEL_EPISODES,

@@ -1,9 +1,10 @@
-//! The move stage: agents in control turn then move; knocked-back agents are pushed.
+//! The move stage: agents in control turn then move; knocked-back agents are pushed; the
+//! fighter's swing advances.
 
-use crate::components::{Action, Body, EpisodeId, Knockback, Monster, Opponent, Speed, TeamSlot};
+use crate::components::{Action, Body, Knockback, Swing, TeamBrain};
 use crate::config::BattleConfig;
 use crate::geometry::{unit, wrap};
-use crate::table::EpisodeTable;
+use crate::table::EpisodeRow;
 use crate::{Parallel, each_mut};
 use bevy_ecs::prelude::*;
 
@@ -76,93 +77,147 @@ pub fn steer(
     }
 }
 
-/// [`move_body`] for every agent of a query's items, sixteen at a time: each is steered, then
-/// the sixteen new headings' directions come from one vector [`crate::wide::sin_cos_on`] (the bits
-/// of `unit`, tested), then each moves.
-#[inline]
-fn move_in_blocks<'a>(
-    cfg: &BattleConfig,
-    path: crate::wide::Path,
-    mut items: impl Iterator<Item = (Mut<'a, Body>, Mut<'a, Knockback>, &'a Action, f32)>,
+/// Agent `k` of an episode row: slots 0-3 are its monsters, [`OPPONENT`] its opponent.
+const OPPONENT: usize = 4;
+
+/// The first half of the move of agent `k` of `row` (see [`steer`]), on its view in the row,
+/// for a living monster or the opponent: the monster drives by its team's chosen action, the
+/// opponent by its decided one. The opponent's swing advances once it has steered.
+#[inline(always)]
+fn steer_agent(cfg: &BattleConfig, row: &mut EpisodeRow, brain: &TeamBrain, k: usize) -> Stride {
+    if k == OPPONENT {
+        let o = &mut row.opponent;
+        let (mut body, mut kb) = (o.body(), o.knockback());
+        let stride = steer(
+            cfg,
+            &mut body,
+            &mut kb,
+            &row.opponent_action,
+            row.opponent_speed,
+        );
+        o.heading = body.heading;
+        o.knockback = kb.counter;
+        o.invulnerable = kb.invulnerable;
+        if o.has_bat {
+            let mut swing = Swing {
+                phase: o.swing_phase,
+                sweep: o.sweep,
+            };
+            crate::opponents::advance_swing(cfg, &mut swing, kb.invulnerable);
+            o.swing_phase = swing.phase;
+            o.sweep = swing.sweep;
+        }
+        return stride;
+    }
+    let m = &mut row.monsters[k];
+    let (mut body, mut kb) = (m.body(), m.knockback());
+    let stride = steer(
+        cfg,
+        &mut body,
+        &mut kb,
+        &brain.actions[k],
+        cfg.monster_speed,
+    );
+    m.heading = body.heading;
+    m.knockback = kb.counter;
+    m.invulnerable = kb.invulnerable;
+    stride
+}
+
+/// Moves agent `k` of `row` by `stride` along `dir`, `unit` of its new heading.
+#[inline(always)]
+fn stride_agent(row: &mut EpisodeRow, k: usize, stride: Stride, dir: glam::Vec2) {
+    let (pos, heading) = if k == OPPONENT {
+        (&mut row.opponent.pos, row.opponent.heading)
+    } else {
+        (&mut row.monsters[k].pos, row.monsters[k].heading)
+    };
+    let mut body = Body { pos: *pos, heading };
+    stride.apply(&mut body, dir);
+    *pos = body.pos;
+}
+
+/// The agents of `row` that move this step: its living monsters, then its opponent, as bits.
+#[inline(always)]
+fn movers(row: &EpisodeRow) -> u32 {
+    let mut bits = 1 << OPPONENT;
+    for (s, m) in row.monsters.iter().enumerate() {
+        bits |= (m.alive as u32) << s;
+    }
+    bits
+}
+
+/// The move stage: every living monster moves by the action its team's think stage chose for
+/// its slot, the opponent by the action its decide stage wrote ([`move_body`]), and the
+/// fighter's swing advances ([`crate::opponents::advance_swing`]). Stepped on one thread, the
+/// agents of consecutive episodes are steered, then the sixteen new headings' directions come
+/// from one vector [`crate::wide::sin_cos_on`] (the bits of `unit`, tested), then each moves.
+pub fn move_agents(
+    mut q: Query<(&mut EpisodeRow, &TeamBrain)>,
+    cfg: Res<crate::Config>,
+    par: Res<Parallel>,
+    vectors: Res<crate::Vectors>,
 ) {
     const N: usize = crate::wide::NARROW;
-    loop {
-        let mut bodies: [Option<(Mut<'a, Body>, Stride)>; N] = Default::default();
-        let mut headings = [0.0f32; N];
-        let mut n = 0;
-        for (slot, heading) in bodies.iter_mut().zip(&mut headings) {
-            let Some((mut body, mut kb, action, speed)) = items.next() else {
-                break;
+    let cfg = &cfg.0;
+    if par.0 {
+        each_mut!(q, par, |(mut row, brain)| {
+            let row = &mut *row;
+            let mut bits = movers(row);
+            while bits != 0 {
+                let k = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let stride = steer_agent(cfg, row, brain, k);
+                let heading = if k == OPPONENT {
+                    row.opponent.heading
+                } else {
+                    row.monsters[k].heading
+                };
+                stride_agent(row, k, stride, unit(heading));
+            }
+        });
+        return;
+    }
+    // Up to N agents steered and waiting for their directions: (row in `rows`, agent, stride).
+    let mut rows: [Option<Mut<EpisodeRow>>; N] = Default::default();
+    let mut agents = [(0u8, 0u8, Stride::default()); N];
+    let mut headings = [0.0f32; N];
+    let (mut n_rows, mut n) = (0, 0);
+    let path = vectors.0;
+    let flush = |rows: &mut [Option<Mut<EpisodeRow>>; N],
+                 agents: &[(u8, u8, Stride); N],
+                 headings: &[f32; N],
+                 n: usize| {
+        let (sin, cos) = crate::wide::sin_cos_on(path, *headings);
+        for (i, &(r, k, stride)) in agents.iter().take(n).enumerate() {
+            let row = rows[r as usize].as_mut().expect("filled");
+            stride_agent(row, k as usize, stride, glam::Vec2::new(cos[i], sin[i]));
+        }
+    };
+    for (mut row, brain) in q.iter_mut() {
+        let mut bits = movers(&row);
+        if n + bits.count_ones() as usize > N {
+            flush(&mut rows, &agents, &headings, n);
+            (n_rows, n) = (0, 0);
+        }
+        let r = n_rows;
+        let row_ref = &mut *row;
+        while bits != 0 {
+            let k = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            let stride = steer_agent(cfg, row_ref, brain, k);
+            headings[n] = if k == OPPONENT {
+                row_ref.opponent.heading
+            } else {
+                row_ref.monsters[k].heading
             };
-            let stride = steer(cfg, &mut body, &mut kb, action, speed);
-            *heading = body.heading;
-            *slot = Some((body, stride));
+            agents[n] = (r as u8, k as u8, stride);
             n += 1;
         }
-        if n == 0 {
-            return;
-        }
-        let (sin, cos) = crate::wide::sin_cos_on(path, headings);
-        for (i, entry) in bodies.iter_mut().take(n).enumerate() {
-            let (body, stride) = entry.as_mut().expect("filled");
-            stride.apply(body, glam::Vec2::new(cos[i], sin[i]));
-        }
-        if n < N {
-            return;
-        }
+        rows[r] = Some(row);
+        n_rows += 1;
     }
-}
-
-/// Opponents move by the action their decide stage wrote.
-pub fn move_opponents(
-    mut q: Query<(&mut Body, &mut Knockback, &Action, &Speed), With<Opponent>>,
-    cfg: Res<crate::Config>,
-    par: Res<Parallel>,
-    vectors: Res<crate::Vectors>,
-) {
-    let cfg = &cfg.0;
-    if par.0 {
-        each_mut!(q, par, |(mut body, mut kb, action, speed)| {
-            move_body(cfg, &mut body, &mut kb, action, speed.0);
-        });
-        return;
+    if n > 0 {
+        flush(&mut rows, &agents, &headings, n);
     }
-    move_in_blocks(
-        cfg,
-        vectors.0,
-        q.iter_mut()
-            .map(|(body, kb, action, speed)| (body, kb, action, speed.0)),
-    );
-}
-
-/// Monsters move by the action their team's think stage chose for their slot (copied into the
-/// episode's row).
-pub fn move_monsters(
-    mut q: Query<(&EpisodeId, &TeamSlot, &mut Body, &mut Knockback, &Speed), With<Monster>>,
-    table: Res<EpisodeTable>,
-    cfg: Res<crate::Config>,
-    par: Res<Parallel>,
-    vectors: Res<crate::Vectors>,
-) {
-    let cfg = &cfg.0;
-    let rows = &table.rows;
-    if par.0 {
-        each_mut!(q, par, |(ep, slot, mut body, mut kb, speed)| {
-            let action = &rows[ep.0 as usize].actions[slot.0 as usize];
-            move_body(cfg, &mut body, &mut kb, action, speed.0);
-        });
-        return;
-    }
-    move_in_blocks(
-        cfg,
-        vectors.0,
-        q.iter_mut().map(|(ep, slot, body, kb, speed)| {
-            (
-                body,
-                kb,
-                &rows[ep.0 as usize].actions[slot.0 as usize],
-                speed.0,
-            )
-        }),
-    );
 }

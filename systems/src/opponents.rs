@@ -1,9 +1,9 @@
 //! The scripted opponents' decisions (from the start-of-step state) and the fighter's swing.
 
-use crate::components::{Action, Body, EpisodeId, Fighter, Knockback, Prey, Swing};
+use crate::components::{Action, Body, Fighter, Prey, Swing};
 use crate::config::BattleConfig;
 use crate::geometry::{bearing, dist2};
-use crate::table::{EpisodeTable, MonsterView};
+use crate::table::{EpisodeRow, MonsterView};
 use crate::{Parallel, each_mut};
 use bevy_ecs::prelude::*;
 use std::f32::consts::FRAC_PI_2;
@@ -133,29 +133,29 @@ fn turn_from_bearing(cfg: &BattleConfig, bearing: f32) -> f32 {
     (bearing / cfg.turn_rate).clamp(-1.0, 1.0)
 }
 
+/// The fighters' decisions, from the start-of-step state of their episodes.
 pub fn decide_fighter(
-    mut q: Query<(&EpisodeId, &Body, &mut Action), With<Fighter>>,
-    table: Res<EpisodeTable>,
+    mut q: Query<&mut EpisodeRow, With<Fighter>>,
     cfg: Res<crate::Config>,
     par: Res<Parallel>,
 ) {
-    let rows = &table.rows;
     let cfg = &cfg.0;
-    each_mut!(q, par, |(ep, body, mut action)| {
-        *action = fighter_action_lanes(cfg, body, &rows[ep.0 as usize].monsters);
+    each_mut!(q, par, |mut row| {
+        let row = &mut *row;
+        row.opponent_action = fighter_action_lanes(cfg, &row.opponent.body(), &row.monsters);
     });
 }
 
+/// The prey's decisions, from the start-of-step state of their episodes.
 pub fn decide_prey(
-    mut q: Query<(&EpisodeId, &Body, &mut Action), With<Prey>>,
-    table: Res<EpisodeTable>,
+    mut q: Query<&mut EpisodeRow, With<Prey>>,
     cfg: Res<crate::Config>,
     par: Res<Parallel>,
 ) {
-    let rows = &table.rows;
     let cfg = &cfg.0;
-    each_mut!(q, par, |(ep, body, mut action)| {
-        *action = prey_action_lanes(cfg, body, &rows[ep.0 as usize].monsters);
+    each_mut!(q, par, |mut row| {
+        let row = &mut *row;
+        row.opponent_action = prey_action_lanes(cfg, &row.opponent.body(), &row.monsters);
     });
 }
 
@@ -176,17 +176,6 @@ pub fn advance_swing(cfg: &BattleConfig, swing: &mut Swing, knocked_back: bool) 
         swing.phase = from + 1;
         swing.sweep = Some((from, from + 1));
     }
-}
-
-pub fn swing_bats(
-    mut q: Query<(&Knockback, &mut Swing)>,
-    cfg: Res<crate::Config>,
-    par: Res<Parallel>,
-) {
-    let cfg = &cfg.0;
-    each_mut!(q, par, |(kb, mut swing)| {
-        advance_swing(cfg, &mut swing, kb.invulnerable);
-    });
 }
 
 #[cfg(test)]

@@ -12,7 +12,7 @@ use crate::geometry::{
     bearing, dist2, rotate, rotation, segment_meets_disc, segments_meet, unit, wrap,
 };
 use crate::lanes::{self, F4, Lanes, Mask, Wm, Wv};
-use crate::table::{EpisodeRow, EpisodeTable};
+use crate::table::EpisodeRow;
 use crate::{Parallel, each_mut};
 use bevy_ecs::prelude::*;
 use glam::Vec2;
@@ -681,26 +681,24 @@ pub fn blocks_cover(sensors: &[SensorDecl]) -> bool {
 /// processor has), as long as [`BATTLE_SENSORS`] holds just them ([`blocks_cover`]); otherwise,
 /// and on the pool, team by team ([`sense_team`]). Both give the same bits (tested).
 pub fn sense(
-    mut q: Query<(&EpisodeId, &mut TeamSenses), With<Team>>,
-    table: Res<EpisodeTable>,
+    mut q: Query<(&EpisodeId, &mut TeamSenses, &EpisodeRow), With<Team>>,
     cfg: Res<crate::Config>,
     par: Res<Parallel>,
     vectors: Res<crate::Vectors>,
     reads: Res<InputReads>,
 ) {
-    let rows = &table.rows;
     let cfg = &cfg.0;
     let rays = &ray_rotations(cfg);
     if par.0 {
-        each_mut!(q, par, |(ep, mut senses)| {
-            sense_team(cfg, rays, &rows[ep.0 as usize], &mut senses);
+        each_mut!(q, par, |(_, mut senses, row)| {
+            sense_team(cfg, rays, row, &mut senses);
         });
         return;
     }
     if !blocks_cover(&BATTLE_SENSORS) {
         // A sensor the blocks do not compute: team by team, through the declarations.
-        for (ep, mut senses) in q.iter_mut() {
-            sense_team(cfg, rays, &rows[ep.0 as usize], &mut senses);
+        for (_, mut senses, row) in q.iter_mut() {
+            sense_team(cfg, rays, row, &mut senses);
         }
         return;
     }
@@ -713,8 +711,10 @@ pub fn sense(
         let mut n = 0;
         let mut block_reads = 0;
         for slot in &mut block {
-            let Some((ep, senses)) = it.next() else { break };
-            *slot = Some((&rows[ep.0 as usize], senses));
+            let Some((ep, senses, row)) = it.next() else {
+                break;
+            };
+            *slot = Some((row, senses));
             block_reads |= reads.row(ep.0);
             n += 1;
         }

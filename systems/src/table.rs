@@ -1,8 +1,13 @@
-//! The per-episode table: a compact view of every episode, rebuilt from the components at fixed
-//! points of the step, so systems that need a whole episode (teammates, the opponent, contacts)
-//! read one row instead of querying entity by entity.
+//! The episode row: one episode's whole state (its four monsters, its opponent and the bat, the
+//! events of the step, what it has scored), one component on the episode's entity.
+//!
+//! Why one component and not an entity per agent: every stage of the step needs a whole
+//! episode (teammates, the opponent, contacts), and with an entity per agent each stage loaded
+//! each agent's components from a column of its own and each episode's row by index, out of
+//! order once despawns had moved entities around. With the row as the component, every stage is
+//! one query over one dense column, in order (see `docs/performance.md`, "Session 11").
 
-use crate::components::StepEvents;
+use crate::components::{Action, Body, Knockback, StepEvents};
 use crate::config::Task;
 use bevy_ecs::prelude::*;
 use glam::Vec2;
@@ -29,6 +34,8 @@ impl EndReason {
     }
 }
 
+/// One monster of an episode: its body, health and knockback. The stages update it in place:
+/// at the start of a step it holds the start-of-step state the sensors read.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct MonsterView {
     pub pos: Vec2,
@@ -39,6 +46,27 @@ pub struct MonsterView {
     pub invulnerable: bool,
 }
 
+impl MonsterView {
+    /// Its position and heading.
+    #[inline]
+    pub fn body(&self) -> Body {
+        Body {
+            pos: self.pos,
+            heading: self.heading,
+        }
+    }
+
+    /// Its knockback counter, and whether it was knocked back at the start of this step.
+    #[inline]
+    pub fn knockback(&self) -> Knockback {
+        Knockback {
+            counter: self.knockback,
+            invulnerable: self.invulnerable,
+        }
+    }
+}
+
+/// The opponent of an episode, with the fighter's bat (`swing_phase`, `sweep`).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct OpponentView {
     pub pos: Vec2,
@@ -52,8 +80,28 @@ pub struct OpponentView {
     pub sweep: Option<(u8, u8)>,
 }
 
-/// One episode's row.
-#[derive(Clone, Debug)]
+impl OpponentView {
+    /// Its position and heading.
+    #[inline]
+    pub fn body(&self) -> Body {
+        Body {
+            pos: self.pos,
+            heading: self.heading,
+        }
+    }
+
+    /// Its knockback counter, and whether it was knocked back at the start of this step.
+    #[inline]
+    pub fn knockback(&self) -> Knockback {
+        Knockback {
+            counter: self.knockback,
+            invulnerable: self.invulnerable,
+        }
+    }
+}
+
+/// One episode's row: the component that holds the episode's agents.
+#[derive(Component, Clone, Debug)]
 pub struct EpisodeRow {
     pub task: Task,
     pub level_speed: f32,
@@ -68,17 +116,20 @@ pub struct EpisodeRow {
     pub damage_dealt: i32,
     /// The step in which each monster died, if it did.
     pub death_step: [Option<u32>; 4],
-    pub monster_entities: [Entity; 4],
-    pub opponent_entity: Entity,
-    /// The entity carrying the team's senses and brains.
-    pub team_entity: Entity,
-    /// The actions the team's think stage chose this step, by slot (copied from its brain).
-    pub actions: [crate::components::Action; 4],
+    /// Damage each monster has taken.
+    pub damage_taken: [i32; 4],
+    /// The opponent's top speed (u/step): its level speed times the monsters'.
+    pub opponent_speed: f32,
+    /// The opponent's action for this step (the decide stage's).
+    pub opponent_action: Action,
+    /// The episode's generator (the opponent's respawn headings).
+    pub rng: rand_pcg::Pcg64Mcg,
 }
 
 impl EpisodeRow {
     /// A running episode's row at step 0 with these monsters and this opponent: no events yet,
-    /// nothing dealt, no entities (for sensors and rules used outside a world, and tests).
+    /// nothing dealt or taken, speed 1, seed 0 (for sensors and rules used outside a world,
+    /// and tests).
     pub fn new(task: Task, monsters: [MonsterView; 4], opponent: OpponentView) -> EpisodeRow {
         EpisodeRow {
             task,
@@ -92,16 +143,10 @@ impl EpisodeRow {
             events: StepEvents::default(),
             damage_dealt: 0,
             death_step: [None; 4],
-            monster_entities: [Entity::PLACEHOLDER; 4],
-            opponent_entity: Entity::PLACEHOLDER,
-            team_entity: Entity::PLACEHOLDER,
-            actions: Default::default(),
+            damage_taken: [0; 4],
+            opponent_speed: 1.0,
+            opponent_action: Action::default(),
+            rng: rand::SeedableRng::seed_from_u64(0),
         }
     }
-}
-
-/// Every episode of the batch, indexed by [`EpisodeId`](crate::EpisodeId).
-#[derive(Resource, Default)]
-pub struct EpisodeTable {
-    pub rows: Vec<EpisodeRow>,
 }

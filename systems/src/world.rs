@@ -5,7 +5,7 @@ use crate::combat::{draw_heading, start_heading, start_pos};
 use crate::components::*;
 use crate::config::{BattleConfig, FieldError, Task, check_level_speed};
 use crate::network::CompiledNetwork;
-use crate::table::{EndReason, EpisodeRow, EpisodeTable, MonsterView, OpponentView};
+use crate::table::{EndReason, EpisodeRow, MonsterView, OpponentView};
 use crate::trace::{Frame, MonsterFrame, OpponentFrame, Trace, TraceEvent};
 use crate::{Config, N_INPUTS, Parallel};
 use bevy_ecs::prelude::*;
@@ -56,7 +56,7 @@ pub struct BatchStats {
     /// Seconds spent in each stage, in step order; empty unless the batch was timed
     /// ([`Batch::timed`]).
     pub stage_seconds: Vec<(&'static str, f64)>,
-    /// Entities spawned and bytes of component and table data per episode (networks aside).
+    /// Bytes of component data per episode (networks aside).
     pub bytes_per_episode: usize,
 }
 
@@ -93,7 +93,6 @@ fn step_systems() -> Vec<(&'static str, ScheduleConfigs<ScheduleSystem>)> {
         ("sense", sensors::sense.into_configs()),
         // 2. Think.
         ("think", brain::think.into_configs()),
-        ("snapshot_actions", snapshot_actions.into_configs()),
         ("trace_inputs", trace_inputs.into_configs()),
         // 3. Decide the opponent's action from the same state.
         (
@@ -103,22 +102,10 @@ fn step_systems() -> Vec<(&'static str, ScheduleConfigs<ScheduleSystem>)> {
                 .into_configs(),
         ),
         // 4. Move every agent; the fighter's swing advances.
-        (
-            "move",
-            (
-                motion::move_monsters,
-                motion::move_opponents,
-                opponents::swing_bats,
-            )
-                .chain()
-                .into_configs(),
-        ),
-        ("snapshot_moved", snapshot_moved.into_configs()),
-        // 5-6. Bat and contact hits, opponent respawn.
+        ("move", motion::move_agents.into_configs()),
+        // 5-7. Bat and contact hits, opponent respawn; the hits land on monsters, and respawn
+        // resets them.
         ("strike", combat::strike.into_configs()),
-        ("snapshot_events", snapshot_events.into_configs()),
-        // 5, 7. Hits land on monsters; respawn resets them.
-        ("take_hits", combat::take_hits.into_configs()),
         // 7-9. Deaths, end checks, flags for the next step.
         ("settle", settle.into_configs()),
     ]
@@ -176,128 +163,42 @@ fn fused_step(fuse_sense_think: bool) -> Schedule {
     schedule
 }
 
-/// Copies each team's chosen actions into the table for the move stage.
-fn snapshot_actions(
-    teams: Query<(&EpisodeId, &TeamBrain), With<Team>>,
-    mut table: ResMut<EpisodeTable>,
-) {
-    let rows = &mut table.rows;
-    for (ep, brain) in &teams {
-        rows[ep.0 as usize].actions = brain.actions;
-    }
-}
-
-/// Copies post-move state into the table for the strike stage.
-fn snapshot_moved(
-    monsters: Query<(&EpisodeId, &TeamSlot, &Body, &Knockback), With<Monster>>,
-    opponents: Query<(&EpisodeId, &Body, &Knockback, Option<&Swing>), With<Opponent>>,
-    mut table: ResMut<EpisodeTable>,
-) {
-    let rows = &mut table.rows;
-    for (ep, slot, body, kb) in &monsters {
-        let m = &mut rows[ep.0 as usize].monsters[slot.0 as usize];
-        m.pos = body.pos;
-        m.heading = body.heading;
-        m.knockback = kb.counter;
-        m.invulnerable = kb.invulnerable;
-    }
-    for (ep, body, kb, swing) in &opponents {
-        let o = &mut rows[ep.0 as usize].opponent;
-        o.pos = body.pos;
-        o.heading = body.heading;
-        o.knockback = kb.counter;
-        o.invulnerable = kb.invulnerable;
-        o.sweep = swing.and_then(|s| s.sweep);
-    }
-}
-
-/// Copies the strike stage's events into the table: they are this step's flags.
-fn snapshot_events(
-    opponents: Query<(&EpisodeId, &StepEvents), With<Opponent>>,
-    mut table: ResMut<EpisodeTable>,
-) {
-    let rows = &mut table.rows;
-    for (ep, ev) in &opponents {
-        rows[ep.0 as usize].events = *ev;
-    }
-}
-
-/// Deaths, damage accounting, end checks, traces; leaves the table holding the next step's start
+/// Deaths, damage accounting, end checks, traces; leaves each row holding the next step's start
 /// state. Ended episodes give their results and are despawned, so they stop costing time.
-#[allow(clippy::too_many_arguments)]
 fn settle(
     mut commands: Commands,
-    monsters: Query<
-        (
-            Entity,
-            &EpisodeId,
-            &TeamSlot,
-            &Body,
-            &Knockback,
-            &Health,
-            &MonsterRecord,
-        ),
-        With<Monster>,
-    >,
-    opponents: Query<
-        (
-            Entity,
-            &EpisodeId,
-            &Body,
-            &Knockback,
-            &Health,
-            Option<&Swing>,
-            Has<Prey>,
-        ),
-        With<Opponent>,
-    >,
-    teams: Query<&TeamBrain, With<Team>>,
-    mut table: ResMut<EpisodeTable>,
+    mut q: Query<(Entity, &EpisodeId, &mut EpisodeRow, &TeamBrain)>,
     mut finished: ResMut<Finished>,
     mut traces: ResMut<Traces>,
     cfg: Res<Config>,
 ) {
     let cfg = &cfg.0;
-    let rows = &mut table.rows;
     let finished = &mut *finished;
     let mut monster_steps = 0u64;
-    for (e, ep, slot, body, kb, hp, record) in &monsters {
-        monster_steps += 1;
-        let row = &mut rows[ep.0 as usize];
-        let s = slot.0 as usize;
-        let m = &mut row.monsters[s];
-        m.pos = body.pos;
-        m.heading = body.heading;
-        m.knockback = kb.counter;
-        m.hp = hp.0;
-        if hp.0 <= 0 {
-            m.alive = false;
-            row.death_step[s] = Some(row.steps_run);
-            row.events.deaths[s] = true;
-            let out =
-                finished.outcomes[ep.0 as usize].get_or_insert_with(|| blank_outcome(row.task));
-            let team = teams
-                .get(row.team_entity)
-                .expect("a running episode has its team");
-            take_record(out, s, record, team);
-            commands.entity(e).despawn();
-        }
-    }
-    finished.monster_steps += monster_steps;
-    for (opp_e, ep, body, kb, hp, swing, prey) in &opponents {
+    for (e, ep, mut row, team) in &mut q {
         let i = ep.0 as usize;
-        let row = &mut rows[i];
-        let o = &mut row.opponent;
-        o.pos = body.pos;
-        o.heading = body.heading;
-        o.knockback = kb.counter;
-        o.hp = hp.0;
-        o.swing_phase = swing.map_or(0, |s| s.phase);
+        let row = &mut *row;
+        for s in 0..4 {
+            let m = &mut row.monsters[s];
+            if !m.alive {
+                continue;
+            }
+            monster_steps += 1;
+            if m.hp <= 0 {
+                m.alive = false;
+                row.death_step[s] = Some(row.steps_run);
+                row.events.deaths[s] = true;
+                let out = finished.outcomes[i].get_or_insert_with(|| blank_outcome(row.task));
+                take_record(out, s, row.damage_taken[s], team);
+            }
+        }
         if row.events.contact.is_some() {
             row.damage_dealt += cfg.damage;
         }
         row.steps_run += 1;
         let alive = row.monsters.iter().filter(|m| m.alive).count();
+        let prey = !row.opponent.has_bat;
+        debug_assert_eq!(prey, row.task == Task::Flight);
         row.end = if alive == 0 && !prey {
             Some(EndReason::AllDead)
         } else if prey && escaped(cfg, &row.opponent.pos, &row.monsters) {
@@ -319,20 +220,13 @@ fn settle(
         let Some(end) = row.end else { continue };
         finished.running -= 1;
         let out = finished.outcomes[i].get_or_insert_with(|| blank_outcome(row.task));
-        let team = teams
-            .get(row.team_entity)
-            .expect("a running episode has its team");
         for s in 0..4 {
             if row.monsters[s].alive {
-                let e = row.monster_entities[s];
-                let (.., record) = monsters.get(e).expect("a living monster is in the world");
-                take_record(out, s, record, team);
-                commands.entity(e).despawn();
+                take_record(out, s, row.damage_taken[s], team);
             }
             out.time_alive[s] = row.death_step[s].unwrap_or(cfg.steps);
         }
-        commands.entity(opp_e).despawn();
-        commands.entity(row.team_entity).despawn();
+        commands.entity(e).despawn();
         out.steps_run = row.steps_run;
         out.end = end;
         out.damage_dealt = row.damage_dealt;
@@ -348,10 +242,11 @@ fn settle(
             traces.active -= 1;
         }
     }
+    finished.monster_steps += monster_steps;
 }
 
-fn take_record(out: &mut EpisodeOutcome, slot: usize, record: &MonsterRecord, team: &TeamBrain) {
-    out.damage_taken[slot] = record.damage_taken;
+fn take_record(out: &mut EpisodeOutcome, slot: usize, damage_taken: i32, team: &TeamBrain) {
+    out.damage_taken[slot] = damage_taken;
     out.mode_usage[slot] = team.mode_usage.slot(slot).to_vec();
     out.non_finite_outputs += team.non_finite_outputs[slot];
 }
@@ -468,25 +363,18 @@ fn state_frame(row: &EpisodeRow) -> Frame {
 
 /// Opens this step's trace frame: the start-of-step state and what each monster sensed and chose.
 fn trace_inputs(
-    teams: Query<(&EpisodeId, &TeamSenses, &TeamBrain), (With<Team>, With<Traced>)>,
+    teams: Query<(&EpisodeId, &TeamSenses, &TeamBrain, &EpisodeRow), With<Traced>>,
     nets: Res<Networks>,
-    table: Res<EpisodeTable>,
     mut traces: ResMut<Traces>,
 ) {
     if traces.active == 0 {
         return;
     }
-    for (i, tr) in traces.traces.iter_mut().enumerate() {
-        if let Some(tr) = tr {
-            tr.frames.push(state_frame(&table.rows[i]));
-        }
-    }
-    for (ep, senses, brain) in &teams {
-        let row = &table.rows[ep.0 as usize];
+    for (ep, senses, brain, row) in &teams {
         let Some(tr) = traces.traces[ep.0 as usize].as_mut() else {
             continue;
         };
-        let f = tr.frames.last_mut().expect("frame pushed above");
+        let mut f = state_frame(row);
         for slot in (0..4).filter(|&s| row.monsters[s].alive) {
             let m = &mut f.monsters[slot];
             let net = &nets.nets[brain.nets[slot] as usize];
@@ -494,6 +382,7 @@ fn trace_inputs(
             m.outputs = Some(brain.reported_outputs(net, slot));
             m.mode = Some(brain.actions[slot].mode);
         }
+        tr.frames.push(f);
     }
 }
 
@@ -549,7 +438,8 @@ pub struct Batch {
 }
 
 impl Batch {
-    /// Builds the world: one opponent and 4 monsters per episode.
+    /// Builds the world: one entity per episode, carrying its row (its four monsters and its
+    /// opponent), its team's senses and brains, and its task's marker.
     pub fn new(
         cfg: &BattleConfig,
         networks: Arc<Vec<CompiledNetwork>>,
@@ -570,65 +460,19 @@ impl Batch {
         t0: Instant,
     ) -> Batch {
         let mut world = World::new();
-        let mut rows = Vec::with_capacity(episodes.len());
         let mut traces = Vec::with_capacity(episodes.len());
         for (i, spec) in episodes.iter().enumerate() {
             let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(spec.seed);
             let heading = draw_heading(&mut rng);
             let ep = EpisodeId(i as u32);
-            let opp_body = Body {
-                pos: Vec2::ZERO,
-                heading,
-            };
-            let mut opp = world.spawn((
-                Opponent,
-                ep,
-                opp_body,
-                Speed(spec.level_speed * cfg.monster_speed),
-                Health(cfg.health),
-                Knockback::default(),
-                Action::default(),
-                StepEvents::default(),
-                EpisodeRng(rng),
-            ));
-            match spec.task {
-                Task::Fight => opp.insert((Fighter, Swing::default())),
-                Task::Flight => opp.insert(Prey),
-            };
-            if spec.trace {
-                opp.insert(Traced);
-            }
-            let opponent_entity = opp.id();
-            let mut monster_entities = [Entity::PLACEHOLDER; 4];
-            let mut views = [MonsterView::default(); 4];
-            for s in 0..4 {
-                let body = Body {
-                    pos: start_pos(cfg, s),
-                    heading: start_heading(cfg, s),
-                };
-                let mut m = world.spawn((
-                    Monster,
-                    ep,
-                    TeamSlot(s as u8),
-                    body,
-                    Speed(cfg.monster_speed),
-                    Health(cfg.health),
-                    Knockback::default(),
-                    MonsterRecord::default(),
-                ));
-                if spec.trace {
-                    m.insert(Traced);
-                }
-                monster_entities[s] = m.id();
-                views[s] = MonsterView {
-                    pos: body.pos,
-                    heading: body.heading,
-                    alive: true,
-                    hp: cfg.health,
-                    knockback: 0,
-                    invulnerable: false,
-                };
-            }
+            let monsters = std::array::from_fn(|s| MonsterView {
+                pos: start_pos(cfg, s),
+                heading: start_heading(cfg, s),
+                alive: true,
+                hp: cfg.health,
+                knockback: 0,
+                invulnerable: false,
+            });
             let nets = spec.networks;
             let net = |s: usize| &networks[nets[s] as usize];
             let state = if nets.iter().all(|&n| n == nets[0]) {
@@ -636,7 +480,33 @@ impl Batch {
             } else {
                 TeamState::Slots(std::array::from_fn(|s| vec![0.0; net(s).n_nodes()]))
             };
-            let mut team = world.spawn((
+            let row = EpisodeRow {
+                task: spec.task,
+                level_speed: spec.level_speed,
+                seed: spec.seed,
+                running: true,
+                steps_run: 0,
+                end: None,
+                monsters,
+                opponent: OpponentView {
+                    pos: Vec2::ZERO,
+                    heading,
+                    hp: cfg.health,
+                    knockback: 0,
+                    invulnerable: false,
+                    has_bat: spec.task == Task::Fight,
+                    swing_phase: 0,
+                    sweep: None,
+                },
+                events: StepEvents::default(),
+                damage_dealt: 0,
+                death_step: [None; 4],
+                damage_taken: [0; 4],
+                opponent_speed: spec.level_speed * cfg.monster_speed,
+                opponent_action: Action::default(),
+                rng,
+            };
+            let mut episode = world.spawn((
                 Team,
                 ep,
                 TeamSenses::default(),
@@ -648,37 +518,15 @@ impl Batch {
                     mode_usage: ModeUsage::new(std::array::from_fn(|s| net(s).modes().len())),
                     non_finite_outputs: [0; 4],
                 },
+                row,
             ));
+            match spec.task {
+                Task::Fight => episode.insert(Fighter),
+                Task::Flight => episode.insert(Prey),
+            };
             if spec.trace {
-                team.insert(Traced);
+                episode.insert(Traced);
             }
-            let team_entity = team.id();
-            rows.push(EpisodeRow {
-                task: spec.task,
-                level_speed: spec.level_speed,
-                seed: spec.seed,
-                running: true,
-                steps_run: 0,
-                end: None,
-                monsters: views,
-                opponent: OpponentView {
-                    pos: opp_body.pos,
-                    heading: opp_body.heading,
-                    hp: cfg.health,
-                    knockback: 0,
-                    invulnerable: false,
-                    has_bat: spec.task == Task::Fight,
-                    swing_phase: 0,
-                    sweep: None,
-                },
-                events: StepEvents::default(),
-                damage_dealt: 0,
-                death_step: [None; 4],
-                monster_entities,
-                opponent_entity,
-                team_entity,
-                actions: Default::default(),
-            });
             traces.push(spec.trace.then(|| Trace {
                 task: spec.task.name().to_string(),
                 level_speed: spec.level_speed,
@@ -689,7 +537,6 @@ impl Batch {
                 objectives: serde_json::Map::new(),
             }));
         }
-        world.insert_resource(EpisodeTable { rows });
         let active = traces.iter().filter(|t| t.is_some()).count();
         world.insert_resource(Traces { traces, active });
         world.insert_resource(Finished {
@@ -793,27 +640,10 @@ impl Batch {
     /// Component and table bytes per episode, networks' shared arrays aside (brain state included).
     fn bytes_per_episode(&self) -> usize {
         use std::mem::size_of;
-        let monster = size_of::<EpisodeId>()
-            + size_of::<TeamSlot>()
-            + size_of::<Body>()
-            + size_of::<Speed>()
-            + size_of::<Health>()
-            + size_of::<Knockback>()
-            + size_of::<MonsterRecord>()
-            + size_of::<Entity>();
-        let team = size_of::<EpisodeId>()
+        let episode = size_of::<EpisodeId>()
             + size_of::<TeamSenses>()
             + size_of::<TeamBrain>()
-            + size_of::<Entity>();
-        let opponent = size_of::<EpisodeId>()
-            + size_of::<Body>()
-            + size_of::<Speed>()
-            + size_of::<Health>()
-            + size_of::<Knockback>()
-            + size_of::<Action>()
-            + size_of::<StepEvents>()
-            + size_of::<EpisodeRng>()
-            + size_of::<Swing>()
+            + size_of::<EpisodeRow>()
             + size_of::<Entity>();
         let nets = &self.world.resource::<Networks>().nets;
         let mean_state = if nets.is_empty() {
@@ -824,10 +654,8 @@ impl Batch {
                 .sum::<usize>()
                 / nets.len()
         };
-        4 * (monster + mean_state)
-            + team
-            + opponent
-            + size_of::<EpisodeRow>()
+        4 * mean_state
+            + episode
             + size_of::<Option<EpisodeOutcome>>()
             // Its place in the sense-and-think groups' order (`brain::GroupOrder`).
             + size_of::<(u32, u32, bool)>()

@@ -140,7 +140,7 @@ fn thousand_episodes_match_the_reference_alone_and_in_a_batch_of_ten_thousand() 
         "the timed stages give other outcomes than the fused step"
     );
     assert!(untimed.stage_seconds.is_empty());
-    assert_eq!(stats.stage_seconds.len(), 11);
+    assert_eq!(stats.stage_seconds.len(), 7);
     assert!(
         stats
             .stage_seconds
