@@ -1,23 +1,18 @@
-//! Components of the Battle world: what every agent carries.
+//! Components of the Battle world, and the values its rules work on.
+//!
+//! Each episode is one entity: [`Team`], [`EpisodeId`], [`TeamSenses`], [`TeamBrain`], its
+//! [`EpisodeRow`](crate::EpisodeRow) (the four monsters and the opponent), [`Fighter`] or
+//! [`Prey`], and [`Traced`] if its trace is recorded. The rules' functions (`move_body`,
+//! `strike_one`, `take_hit_one`, ...) take an agent's state as the plain values below
+//! ([`Body`], [`Health`], [`Knockback`], [`Action`], [`Swing`], [`MonsterRecord`]); the stages
+//! read them from the episode's row and write them back.
 
 use bevy_ecs::prelude::*;
 use glam::Vec2;
 
-/// Index of the episode an agent belongs to (its row in the [`EpisodeTable`](crate::EpisodeTable)).
+/// Index of an episode in its batch: its place among the batch's outcomes and traces.
 #[derive(Component, Clone, Copy, Debug, PartialEq, Eq)]
 pub struct EpisodeId(pub u32);
-
-/// A monster's team slot, 0..3.
-#[derive(Component, Clone, Copy, Debug, PartialEq, Eq)]
-pub struct TeamSlot(pub u8);
-
-/// Marks an evolved, network-driven agent.
-#[derive(Component, Clone, Copy, Debug, Default)]
-pub struct Monster;
-
-/// Marks the scripted opponent of an episode.
-#[derive(Component, Clone, Copy, Debug, Default)]
-pub struct Opponent;
 
 /// Fight: the opponent chases the nearest monster in front and swings a bat.
 #[derive(Component, Clone, Copy, Debug, Default)]
@@ -28,22 +23,18 @@ pub struct Fighter;
 pub struct Prey;
 
 /// Position and heading on the plane.
-#[derive(Component, Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Body {
     pub pos: Vec2,
     pub heading: f32,
 }
 
-/// Top speed of an agent in control (u/step).
-#[derive(Component, Clone, Copy, Debug, PartialEq)]
-pub struct Speed(pub f32);
-
-#[derive(Component, Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Health(pub i32);
 
 /// Knockback counter: while above 0 at the start of a step the agent is pushed backward,
 /// ignores its controller and cannot be damaged during that step.
-#[derive(Component, Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Knockback {
     pub counter: u8,
     /// Whether the counter was above 0 at the start of this step (set by the move stage).
@@ -51,7 +42,7 @@ pub struct Knockback {
 }
 
 /// A controller's wish for this step; `mode` is the network mode that produced it.
-#[derive(Component, Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Action {
     pub turn: f32,
     pub thrust: f32,
@@ -59,14 +50,14 @@ pub struct Action {
 }
 
 /// The bat's swing. `sweep` is the phase pair swept on this step, if any.
-#[derive(Component, Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Swing {
     pub phase: u8,
     pub sweep: Option<(u8, u8)>,
 }
 
-/// Marks an episode's team entity: it carries the senses and brains of the episode's four
-/// monsters, so the sense and think stages work on a whole team at once.
+/// Marks an episode's entity: it carries the senses and brains of the episode's four monsters,
+/// so the sense and think stages work on a whole team at once, and its row.
 #[derive(Component, Clone, Copy, Debug, Default)]
 pub struct Team;
 
@@ -161,15 +152,16 @@ impl TeamBrain {
     }
 }
 
-/// What a monster accumulates over its trial on its own entity: the damage it took. (What its
-/// network did, steps per mode and non-finite outputs, is counted on its team's [`TeamBrain`].)
-#[derive(Component, Clone, Debug, Default, PartialEq)]
+/// What a monster accumulates over its trial: the damage it took (kept in its episode's row).
+/// (What its network did, steps per mode and non-finite outputs, is counted on its team's
+/// [`TeamBrain`].)
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct MonsterRecord {
     pub damage_taken: i32,
 }
 
-/// What happened in the current step around an opponent: written by the strike stage.
-#[derive(Component, Clone, Copy, Debug, Default, PartialEq, Eq)]
+/// What happened in the current step of an episode: written by the strike stage.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct StepEvents {
     /// Slots hit by the bat in this step.
     pub bat_hit: [bool; 4],
@@ -183,14 +175,10 @@ pub struct StepEvents {
     pub escape: bool,
 }
 
-/// The generator of one episode; lives on its opponent.
-#[derive(Component, Clone, Debug)]
-pub struct EpisodeRng(pub rand_pcg::Pcg64Mcg);
-
 /// A monster's own generator, for probabilistic (softmax) arbitration: seeded from the
 /// episode's seed and the monster's slot ([`monster_seed`]), so its draws depend on nothing
 /// else (not the batch, not the thread count). It keeps running across respawns.
-#[derive(Component, Clone, Debug)]
+#[derive(Clone, Debug)]
 pub struct MonsterRng(pub rand_pcg::Pcg64Mcg);
 
 impl MonsterRng {
@@ -212,6 +200,6 @@ pub fn monster_seed(episode_seed: u64, slot: usize) -> u64 {
     mix64(mix64(episode_seed ^ 0x6D6F_6E73_7465_7221) ^ slot as u64)
 }
 
-/// Marks the agents of an episode whose trace is recorded.
+/// Marks an episode whose trace is recorded.
 #[derive(Component, Clone, Copy, Debug, Default)]
 pub struct Traced;

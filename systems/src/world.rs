@@ -89,7 +89,7 @@ struct Stage {
 fn step_systems() -> Vec<(&'static str, ScheduleConfigs<ScheduleSystem>)> {
     use crate::{brain, combat, motion, opponents, sensors};
     vec![
-        // 1. Sense, from the start-of-step state in the table.
+        // 1. Sense, from the start-of-step state in the rows.
         ("sense", sensors::sense.into_configs()),
         // 2. Think.
         ("think", brain::think.into_configs()),
@@ -138,9 +138,9 @@ fn step_stages() -> Vec<Stage> {
 #[derive(Clone, Debug, PartialEq, Eq, Hash, SystemSet)]
 struct StageSet(usize);
 
-/// The whole step as one schedule: the stages in order, with no timer between them. It saves
-/// ten schedule runs and 22 clock readings per world-step (a gain within this machine's noise,
-/// +1% in the median of 8 bench runs), and keeps timers out of the measured throughput. In a
+/// The whole step as one schedule: the stages in order, with no timer between them. It saves a
+/// schedule run and two clock readings per stage and world-step (with eleven stages, a gain
+/// within this machine's noise, +1% in the median of 8 bench runs), and keeps timers out of the measured throughput. In a
 /// world stepped on one thread whose sensors the blocks compute, the sense and think stages run
 /// fused, group by group ([`crate::brain::sense_think`]). The outcomes are the same as stage by
 /// stage (tested).
