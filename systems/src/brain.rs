@@ -279,7 +279,7 @@ impl GroupOrder {
 }
 
 /// A team of the fused stage, in [`GroupOrder`]: its row, whether traced, its senses and brain.
-type Member<'a> = (&'a EpisodeRow, bool, Mut<'a, TeamSenses>, &'a mut TeamBrain);
+type Member<'a> = (&'a EpisodeRow, bool, &'a mut TeamSenses, &'a mut TeamBrain);
 
 /// The sense and think stages fused, group by group, for a world stepped on one thread whose
 /// sensors the blocks compute ([`crate::sensors::blocks_cover`]); the fused step runs it in
@@ -313,8 +313,9 @@ pub fn sense_think(
     let mut out = [[0.0f32; BLOCK]; crate::N_INPUTS];
     // Each running team at its place in the group order; teams of mixed networks aside.
     let mut members: Vec<Option<Member<'_>>> = (0..order.order.len()).map(|_| None).collect();
-    let mut mixed: Vec<(u64, &EpisodeRow, Mut<'_, TeamSenses>, &mut TeamBrain)> = Vec::new();
+    let mut mixed: Vec<(u64, &EpisodeRow, &mut TeamSenses, &mut TeamBrain)> = Vec::new();
     for (ep, senses, brain, row) in q.iter_mut() {
+        let senses = senses.into_inner();
         let brain = brain.into_inner();
         reset_on_respawn(row, brain);
         match order.place[ep.0 as usize] {
@@ -360,7 +361,7 @@ pub fn sense_think(
                 scratch.put_block(TEAMS * k, &out);
                 for (g, m) in block.iter_mut().enumerate() {
                     if m.1 {
-                        put_lanes(&out, g, &mut m.2);
+                        put_lanes(&out, g, m.2);
                     }
                 }
             }
