@@ -371,7 +371,7 @@ pub fn sense_think(
             let states = group.iter_mut().map(|m| &mut lane_state(m.3)[n_inputs..]);
             scratch.take_teams(n_inputs, states);
             for m in group.iter_mut() {
-                choose_actions(nets, m.0, &m.2, m.3);
+                choose_actions(nets, m.0, m.2, m.3);
             }
             group.clear();
         }
