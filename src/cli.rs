@@ -881,7 +881,7 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
             outln!("peak memory     {:.1} MiB", p as f64 / (1024.0 * 1024.0));
         }
         outln!(
-            "per episode     {} bytes of components and table (networks aside)",
+            "per episode     {} bytes of components (networks aside)",
             stats.bytes_per_episode
         );
         // Thread-seconds: each world steps on one thread, and the stages of all worlds add up.
