@@ -5,6 +5,7 @@
 // Hiding them behind aliases would hide that, so the lint that asks for it is off.
 #![allow(clippy::type_complexity)]
 
+pub mod act;
 mod brain;
 mod combat;
 mod components;

@@ -158,7 +158,6 @@ pub fn move_agents(
     par: Res<Parallel>,
     vectors: Res<crate::Vectors>,
 ) {
-    const N: usize = crate::wide::NARROW;
     let cfg = &cfg.0;
     if par.0 {
         each_mut!(q, par, |(mut row, brain)| {
@@ -178,46 +177,5 @@ pub fn move_agents(
         });
         return;
     }
-    // Up to N agents steered and waiting for their directions: (row in `rows`, agent, stride).
-    let mut rows: [Option<Mut<EpisodeRow>>; N] = Default::default();
-    let mut agents = [(0u8, 0u8, Stride::default()); N];
-    let mut headings = [0.0f32; N];
-    let (mut n_rows, mut n) = (0, 0);
-    let path = vectors.0;
-    let flush = |rows: &mut [Option<Mut<EpisodeRow>>; N],
-                 agents: &[(u8, u8, Stride); N],
-                 headings: &[f32; N],
-                 n: usize| {
-        let (sin, cos) = crate::wide::sin_cos_on(path, *headings);
-        for (i, &(r, k, stride)) in agents.iter().take(n).enumerate() {
-            let row = rows[r as usize].as_mut().expect("filled");
-            stride_agent(row, k as usize, stride, glam::Vec2::new(cos[i], sin[i]));
-        }
-    };
-    for (mut row, brain) in q.iter_mut() {
-        let mut bits = movers(&row);
-        if n + bits.count_ones() as usize > N {
-            flush(&mut rows, &agents, &headings, n);
-            (n_rows, n) = (0, 0);
-        }
-        let r = n_rows;
-        let row_ref = &mut *row;
-        while bits != 0 {
-            let k = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
-            let stride = steer_agent(cfg, row_ref, brain, k);
-            headings[n] = if k == OPPONENT {
-                row_ref.opponent.heading
-            } else {
-                row_ref.monsters[k].heading
-            };
-            agents[n] = (r as u8, k as u8, stride);
-            n += 1;
-        }
-        rows[r] = Some(row);
-        n_rows += 1;
-    }
-    if n > 0 {
-        flush(&mut rows, &agents, &headings, n);
-    }
+    crate::act::move_rows(cfg, vectors.0, q.iter_mut());
 }

@@ -133,26 +133,38 @@ fn turn_from_bearing(cfg: &BattleConfig, bearing: f32) -> f32 {
     (bearing / cfg.turn_rate).clamp(-1.0, 1.0)
 }
 
-/// The fighters' decisions, from the start-of-step state of their episodes.
+/// The fighters' decisions, from the start-of-step state of their episodes (on one thread,
+/// sixteen episodes at a time: [`crate::act::decide_block`]).
 pub fn decide_fighter(
     mut q: Query<&mut EpisodeRow, With<Fighter>>,
     cfg: Res<crate::Config>,
     par: Res<Parallel>,
+    vectors: Res<crate::Vectors>,
 ) {
     let cfg = &cfg.0;
+    if !par.0 {
+        crate::act::decide_rows(cfg, vectors.0, q.iter_mut());
+        return;
+    }
     each_mut!(q, par, |mut row| {
         let row = &mut *row;
         row.opponent_action = fighter_action_lanes(cfg, &row.opponent.body(), &row.monsters);
     });
 }
 
-/// The prey's decisions, from the start-of-step state of their episodes.
+/// The prey's decisions, from the start-of-step state of their episodes (on one thread,
+/// sixteen at a time).
 pub fn decide_prey(
     mut q: Query<&mut EpisodeRow, With<Prey>>,
     cfg: Res<crate::Config>,
     par: Res<Parallel>,
+    vectors: Res<crate::Vectors>,
 ) {
     let cfg = &cfg.0;
+    if !par.0 {
+        crate::act::decide_rows(cfg, vectors.0, q.iter_mut());
+        return;
+    }
     each_mut!(q, par, |mut row| {
         let row = &mut *row;
         row.opponent_action = prey_action_lanes(cfg, &row.opponent.body(), &row.monsters);

@@ -1,0 +1,552 @@
+//! The decide and move stages of sixteen episodes at a time, one vector lane per episode, for a
+//! world stepped on one thread.
+//!
+//! Each stage copies the fields it reads from sixteen rows into a block ([`DecideBlock`],
+//! [`MoveBlock`]: one array per field, one lane per episode), runs a kernel on the block on the
+//! widest vectors the processor has ([`crate::wide`]), and copies the results back. The kernels
+//! do the operations of the scalar rules ([`crate::fighter_action`], [`crate::prey_action`],
+//! [`crate::move_body`]) lane by lane, each choice computed both ways and selected after, so
+//! every lane gets the scalar rule's bits (tested here against the rules, and on whole batches
+//! against the reference). A world stepped on the pool keeps the rules' scalar form.
+//!
+//! Why: with the episode's agents in its row, the per-episode stages were scalar code that
+//! spent most of its instructions on branches and on one agent at a time: 230 instructions an
+//! episode-step for the decision, 345 for the move (callgrind, AVX2 path).
+
+use crate::components::{Swing, TeamBrain};
+use crate::config::BattleConfig;
+use crate::lanes::{self, Lanes, Mask, Wm, Wv};
+use crate::table::EpisodeRow;
+use crate::wide::{NARROW, multiversion};
+use bevy_ecs::prelude::*;
+use std::f32::consts::FRAC_PI_2;
+
+/// Episodes in a block: one per lane.
+pub const ROWS: usize = NARROW;
+
+/// What the decide stage reads of up to [`ROWS`] episodes, one lane per episode. Lanes past the
+/// last episode hold whatever the previous block left, and are not read back.
+#[derive(Clone, Copy, Debug)]
+pub struct DecideBlock {
+    pub ox: [f32; ROWS],
+    pub oy: [f32; ROWS],
+    pub oh: [f32; ROWS],
+    /// Monster `j`'s position in `mx[j]`, `my[j]`; whether it is alive in `alive[j]`.
+    pub mx: [[f32; ROWS]; 4],
+    pub my: [[f32; ROWS]; 4],
+    pub alive: [[u32; ROWS]; 4],
+    /// The opponent is a prey (Flight), else a fighter.
+    pub prey: [u32; ROWS],
+    /// The decision: the opponent's turn and thrust.
+    pub turn: [f32; ROWS],
+    pub thrust: [f32; ROWS],
+}
+
+impl Default for DecideBlock {
+    fn default() -> Self {
+        DecideBlock {
+            ox: [0.0; ROWS],
+            oy: [0.0; ROWS],
+            oh: [0.0; ROWS],
+            mx: [[0.0; ROWS]; 4],
+            my: [[0.0; ROWS]; 4],
+            alive: [[0; ROWS]; 4],
+            prey: [0; ROWS],
+            turn: [0.0; ROWS],
+            thrust: [0.0; ROWS],
+        }
+    }
+}
+
+impl DecideBlock {
+    /// Lane `l` from `row`'s start-of-step state.
+    #[inline(always)]
+    pub fn put(&mut self, l: usize, row: &EpisodeRow) {
+        let o = &row.opponent;
+        (self.ox[l], self.oy[l], self.oh[l]) = (o.pos.x, o.pos.y, o.heading);
+        self.prey[l] = if o.has_bat { 0 } else { u32::MAX };
+        for (j, m) in row.monsters.iter().enumerate() {
+            (self.mx[j][l], self.my[j][l]) = (m.pos.x, m.pos.y);
+            self.alive[j][l] = if m.alive { u32::MAX } else { 0 };
+        }
+    }
+}
+
+/// Lanes where `m` does not hold. (Kernels use loops, not `array::map` or `array::from_fn`: a
+/// closure the compiler leaves out of line is compiled without the kernel's vector features.)
+#[inline(always)]
+fn not(m: Wm<ROWS>) -> Wm<ROWS> {
+    let mut r = m.0;
+    for x in &mut r {
+        *x = !*x;
+    }
+    Wm(r)
+}
+
+/// `crate::opponents::nearest_of` in every lane: of the monsters in `candidates` (alive, and in
+/// front if asked), the nearest (ties: the lowest slot; a NaN distance never beats the best, and
+/// the first candidate is taken whatever its distance). Returns whether there was one and its
+/// bearing.
+#[inline(always)]
+fn nearest(
+    candidates: &[Wm<ROWS>; 4],
+    bearing: &[Wv<ROWS>; 4],
+    d2: &[Wv<ROWS>; 4],
+) -> (Wm<ROWS>, Wv<ROWS>) {
+    let mut found = Wm::none();
+    let mut best_d = Wv::splat(0.0);
+    let mut best_b = Wv::splat(0.0);
+    for j in 0..4 {
+        let take = candidates[j].and(not(found).or(d2[j].lt(best_d)));
+        best_d = take.select(d2[j], best_d);
+        best_b = take.select(bearing[j], best_b);
+        found = found.or(candidates[j]);
+    }
+    (found, best_b)
+}
+
+/// The decisions of a block's opponents ([`crate::fighter_action`], [`crate::prey_action`]).
+#[inline(always)]
+fn decide_lanes(cfg: &BattleConfig, b: &mut DecideBlock) {
+    let (ox, oy, oh) = (Wv(b.ox), Wv(b.oy), Wv(b.oh));
+    let half = Wv::splat(FRAC_PI_2);
+    let mut bearing = [Wv::splat(0.0); 4];
+    let mut d2 = [Wv::splat(0.0); 4];
+    let mut alive = [Wm::none(); 4];
+    let mut front = [Wm::none(); 4];
+    for j in 0..4 {
+        let (mx, my) = (Wv(b.mx[j]), Wv(b.my[j]));
+        bearing[j] = lanes::bearing(ox, oy, oh, mx, my);
+        d2[j] = lanes::dist2(ox, oy, mx, my);
+        alive[j] = Wm(b.alive[j]);
+        // "In front": `!(|bearing| >= pi/2)`, so a NaN bearing counts as in front, as in the
+        // rule.
+        front[j] = alive[j].and(not(bearing[j].abs().ge(half)));
+    }
+    let (any_found, any_b) = nearest(&alive, &bearing, &d2);
+    let (front_found, front_b) = nearest(&front, &bearing, &d2);
+    let prey = Wm(b.prey);
+    // A fighter turns to the nearest in front, else the nearest; a prey to the nearest.
+    let use_front = not(prey).and(front_found);
+    let target_b = use_front.select(front_b, any_b);
+    let found = use_front.or(any_found);
+    for l in 0..ROWS {
+        let turn = if cfg.turn_rate == 0.0 {
+            0.0
+        } else {
+            (target_b.0[l] / cfg.turn_rate).clamp(-1.0, 1.0)
+        };
+        b.turn[l] = if found.0[l] != 0 { turn } else { 0.0 };
+        b.thrust[l] = if prey.0[l] != 0 { -1.0 } else { 1.0 };
+    }
+}
+
+multiversion! {
+    /// [`decide_lanes`] on `path` (see [`crate::wide`]).
+    pub fn decide_block(cfg: &BattleConfig, b: &mut DecideBlock) {
+        decide_lanes(cfg, b)
+    }
+}
+
+/// The decide stage on one thread: every episode's opponent decides, sixteen at a time.
+pub(crate) fn decide_rows<'w>(
+    cfg: &BattleConfig,
+    path: crate::wide::Path,
+    rows: impl Iterator<Item = Mut<'w, EpisodeRow>>,
+) {
+    let mut block = DecideBlock::default();
+    let mut held: [Option<Mut<'w, EpisodeRow>>; ROWS] = Default::default();
+    let mut n = 0;
+    let mut rows = rows.peekable();
+    while rows.peek().is_some() {
+        n = 0;
+        for (l, slot) in held.iter_mut().enumerate() {
+            let Some(row) = rows.next() else { break };
+            block.put(l, &row);
+            *slot = Some(row);
+            n += 1;
+        }
+        decide_block(path, cfg, &mut block);
+        for (l, slot) in held.iter_mut().take(n).enumerate() {
+            let row = slot.as_mut().expect("filled");
+            row.opponent_action = crate::components::Action {
+                turn: block.turn[l],
+                thrust: block.thrust[l],
+                mode: 0,
+            };
+        }
+    }
+    let _ = n;
+}
+
+/// Agents of an episode in a [`MoveBlock`]: its monsters by slot, then its opponent.
+const AGENTS: usize = 5;
+const OPPONENT: usize = 4;
+
+/// What the move stage reads and writes of up to [`ROWS`] episodes' agents, one lane per
+/// episode. Lanes of dead monsters and past the last episode are computed and not read back.
+#[derive(Clone, Copy, Debug)]
+pub struct MoveBlock {
+    pub x: [[f32; ROWS]; AGENTS],
+    pub y: [[f32; ROWS]; AGENTS],
+    pub heading: [[f32; ROWS]; AGENTS],
+    /// The controller's wish: a monster's from its network, the opponent's from its decision.
+    pub turn: [[f32; ROWS]; AGENTS],
+    pub thrust: [[f32; ROWS]; AGENTS],
+    pub speed: [[f32; ROWS]; AGENTS],
+    /// Pushed back this step: the knockback counter was above 0 at the start of the step.
+    pub pushed: [[u32; ROWS]; AGENTS],
+}
+
+impl Default for MoveBlock {
+    fn default() -> Self {
+        MoveBlock {
+            x: [[0.0; ROWS]; AGENTS],
+            y: [[0.0; ROWS]; AGENTS],
+            heading: [[0.0; ROWS]; AGENTS],
+            turn: [[0.0; ROWS]; AGENTS],
+            thrust: [[0.0; ROWS]; AGENTS],
+            speed: [[0.0; ROWS]; AGENTS],
+            pushed: [[0; ROWS]; AGENTS],
+        }
+    }
+}
+
+impl MoveBlock {
+    /// Lane `l` from `row` and its team's actions.
+    #[inline(always)]
+    fn put(&mut self, l: usize, cfg: &BattleConfig, row: &EpisodeRow, brain: &TeamBrain) {
+        for (a, m) in row.monsters.iter().enumerate() {
+            (self.x[a][l], self.y[a][l], self.heading[a][l]) = (m.pos.x, m.pos.y, m.heading);
+            let act = &brain.actions[a];
+            (self.turn[a][l], self.thrust[a][l]) = (act.turn, act.thrust);
+            self.speed[a][l] = cfg.monster_speed;
+            self.pushed[a][l] = if m.knockback > 0 { u32::MAX } else { 0 };
+        }
+        let o = &row.opponent;
+        let a = OPPONENT;
+        (self.x[a][l], self.y[a][l], self.heading[a][l]) = (o.pos.x, o.pos.y, o.heading);
+        let act = &row.opponent_action;
+        (self.turn[a][l], self.thrust[a][l]) = (act.turn, act.thrust);
+        self.speed[a][l] = row.opponent_speed;
+        self.pushed[a][l] = if o.knockback > 0 { u32::MAX } else { 0 };
+    }
+
+    /// Lane `l`'s moved agents into `row`: the living monsters and the opponent, with their
+    /// knockback counters and the fighter's swing ([`crate::motion::steer`] and
+    /// [`crate::opponents::advance_swing`] in the rest).
+    #[inline(always)]
+    fn take(&self, l: usize, cfg: &BattleConfig, row: &mut EpisodeRow) {
+        for (a, m) in row.monsters.iter_mut().enumerate() {
+            if !m.alive {
+                continue;
+            }
+            (m.pos.x, m.pos.y, m.heading) = (self.x[a][l], self.y[a][l], self.heading[a][l]);
+            m.invulnerable = m.knockback > 0;
+            m.knockback = m.knockback.saturating_sub(1);
+        }
+        let o = &mut row.opponent;
+        let a = OPPONENT;
+        (o.pos.x, o.pos.y, o.heading) = (self.x[a][l], self.y[a][l], self.heading[a][l]);
+        o.invulnerable = o.knockback > 0;
+        o.knockback = o.knockback.saturating_sub(1);
+        if o.has_bat {
+            let mut swing = Swing {
+                phase: o.swing_phase,
+                sweep: o.sweep,
+            };
+            crate::opponents::advance_swing(cfg, &mut swing, o.invulnerable);
+            o.swing_phase = swing.phase;
+            o.sweep = swing.sweep;
+        }
+    }
+}
+
+/// Every agent's move in a block ([`crate::motion::steer`], then the stride along the new
+/// heading): pushed agents go backward at the knockback speed keeping their heading; the others
+/// turn by their clamped turn and go by their clamped thrust (a non-finite wish counts as 0).
+#[inline(always)]
+fn move_lanes(cfg: &BattleConfig, b: &mut MoveBlock) {
+    let clamped = |v: f32| {
+        if v.is_finite() {
+            v.clamp(-1.0, 1.0)
+        } else {
+            0.0
+        }
+    };
+    for a in 0..AGENTS {
+        let mut turned = [0.0f32; ROWS];
+        let mut length = [0.0f32; ROWS];
+        for l in 0..ROWS {
+            turned[l] = b.heading[a][l] + clamped(b.turn[a][l]) * cfg.turn_rate;
+            length[l] = clamped(b.thrust[a][l]) * b.speed[a][l];
+        }
+        let pushed = Wm(b.pushed[a]);
+        let heading = pushed.select(Wv(b.heading[a]), lanes::wrap(Wv(turned)));
+        b.heading[a] = heading.0;
+        let (sin, cos) = crate::math::sin_cos_lanes(heading.0);
+        for l in 0..ROWS {
+            let back = b.pushed[a][l] != 0;
+            let len = if back { cfg.knockback_speed } else { length[l] };
+            let (dx, dy) = (cos[l] * len, sin[l] * len);
+            if back {
+                b.x[a][l] -= dx;
+                b.y[a][l] -= dy;
+            } else {
+                b.x[a][l] += dx;
+                b.y[a][l] += dy;
+            }
+        }
+    }
+}
+
+multiversion! {
+    /// [`move_lanes`] on `path` (see [`crate::wide`]).
+    pub fn move_block(cfg: &BattleConfig, b: &mut MoveBlock) {
+        move_lanes(cfg, b)
+    }
+}
+
+/// The move stage on one thread: every episode's agents move, sixteen episodes at a time.
+pub(crate) fn move_rows<'w>(
+    cfg: &BattleConfig,
+    path: crate::wide::Path,
+    rows: impl Iterator<Item = (Mut<'w, EpisodeRow>, &'w TeamBrain)>,
+) {
+    let mut block = MoveBlock::default();
+    let mut held: [Option<Mut<'w, EpisodeRow>>; ROWS] = Default::default();
+    let mut rows = rows.peekable();
+    while rows.peek().is_some() {
+        let mut n = 0;
+        for (l, slot) in held.iter_mut().enumerate() {
+            let Some((row, brain)) = rows.next() else {
+                break;
+            };
+            block.put(l, cfg, &row, brain);
+            *slot = Some(row);
+            n += 1;
+        }
+        move_block(path, cfg, &mut block);
+        for (l, slot) in held.iter_mut().take(n).enumerate() {
+            block.take(l, cfg, slot.as_mut().expect("filled"));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::components::{Action, Body, Knockback};
+    use crate::config::Task;
+    use crate::table::{MonsterView, OpponentView};
+    use crate::wide::available_paths;
+    use rand::{Rng, SeedableRng};
+
+    /// A row with agents mostly close together (so "in front", ties and reach vary), sometimes
+    /// far or on top of each other, headings sometimes outside (-pi, pi], some knocked back.
+    fn random_row(rng: &mut impl Rng) -> EpisodeRow {
+        // On a small grid of whole numbers, so equal distances (ties) are common.
+        let grid = rng.random_bool(0.3);
+        let spread = [3.0, 50.0, 500.0][rng.random_range(0..3)];
+        let coord = |rng: &mut dyn rand::RngCore| -> f32 {
+            if grid {
+                rng.random_range(-3..=3) as f32
+            } else if rng.random_bool(0.05) {
+                0.0
+            } else {
+                rng.random_range(-spread..spread)
+            }
+        };
+        let v = |rng: &mut rand_pcg::Pcg64Mcg| glam::Vec2::new(coord(rng), coord(rng));
+        let mut rng2 = rand_pcg::Pcg64Mcg::seed_from_u64(rng.random());
+        let monsters = std::array::from_fn(|_| MonsterView {
+            pos: v(&mut rng2),
+            heading: rng2.random_range(-3.3..3.3),
+            alive: rng2.random_bool(0.8),
+            hp: 50,
+            knockback: if rng2.random_bool(0.2) {
+                rng2.random_range(1..4)
+            } else {
+                0
+            },
+            invulnerable: rng2.random_bool(0.1),
+        });
+        let fight = rng.random_bool(0.6);
+        let opponent = OpponentView {
+            pos: v(&mut rng2),
+            heading: rng2.random_range(-3.3..3.3),
+            hp: 50,
+            knockback: if rng2.random_bool(0.2) {
+                rng2.random_range(1..4)
+            } else {
+                0
+            },
+            invulnerable: false,
+            has_bat: fight,
+            swing_phase: rng2.random_range(0..4),
+            sweep: None,
+        };
+        let task = if fight { Task::Fight } else { Task::Flight };
+        let mut row = EpisodeRow::new(task, monsters, opponent);
+        row.opponent_speed = rng.random_range(0.0..4.0);
+        row.opponent_action = Action {
+            turn: rng.random_range(-1.5..1.5),
+            thrust: rng.random_range(-1.5..1.5),
+            mode: 0,
+        };
+        row
+    }
+
+    /// Wishes a network may give: in range, beyond it, and not finite.
+    fn random_wish(rng: &mut impl Rng) -> f32 {
+        match rng.random_range(0..20) {
+            0 => f32::NAN,
+            1 => f32::INFINITY,
+            2 => f32::NEG_INFINITY,
+            _ => rng.random_range(-1.5..1.5),
+        }
+    }
+
+    #[test]
+    fn decide_blocks_give_every_opponent_the_bits_of_its_rule_on_every_path() {
+        let cfg = BattleConfig::default();
+        let still = BattleConfig {
+            turn_rate: 0.0,
+            ..BattleConfig::default()
+        };
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(11);
+        let mut checked = 0;
+        for case in 0..4_000 {
+            let cfg = if case % 40 == 0 { &still } else { &cfg };
+            let rows: Vec<EpisodeRow> =
+                (0..1 + case % ROWS).map(|_| random_row(&mut rng)).collect();
+            for &path in available_paths() {
+                let mut b = DecideBlock::default();
+                for (l, row) in rows.iter().enumerate() {
+                    b.put(l, row);
+                }
+                decide_block(path, cfg, &mut b);
+                for (l, row) in rows.iter().enumerate() {
+                    let me = row.opponent.body();
+                    let want = if row.opponent.has_bat {
+                        crate::fighter_action(cfg, &me, &row.monsters)
+                    } else {
+                        crate::prey_action(cfg, &me, &row.monsters)
+                    };
+                    assert_eq!(
+                        (b.turn[l].to_bits(), b.thrust[l].to_bits()),
+                        (want.turn.to_bits(), want.thrust.to_bits()),
+                        "lane {l} on the {} path",
+                        path.name()
+                    );
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 30_000);
+    }
+
+    #[test]
+    fn move_blocks_give_every_agent_the_bits_of_move_body_on_every_path() {
+        let cfg = BattleConfig::default();
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(12);
+        let mut moved = 0;
+        for case in 0..4_000 {
+            let rows: Vec<(EpisodeRow, TeamBrain)> = (0..1 + case % ROWS)
+                .map(|_| {
+                    let row = random_row(&mut rng);
+                    let mut brain = test_brain();
+                    for a in &mut brain.actions {
+                        (a.turn, a.thrust) = (random_wish(&mut rng), random_wish(&mut rng));
+                    }
+                    (row, brain)
+                })
+                .collect();
+            for &path in available_paths() {
+                let mut b = MoveBlock::default();
+                for (l, (row, brain)) in rows.iter().enumerate() {
+                    b.put(l, &cfg, row, brain);
+                }
+                move_block(path, &cfg, &mut b);
+                for (l, (row, brain)) in rows.iter().enumerate() {
+                    let mut got = row.clone();
+                    b.take(l, &cfg, &mut got);
+                    let mut want = row.clone();
+                    for (s, m) in want.monsters.iter_mut().enumerate() {
+                        if !m.alive {
+                            continue;
+                        }
+                        let (mut body, mut kb) = (m.body(), m.knockback());
+                        crate::move_body(
+                            &cfg,
+                            &mut body,
+                            &mut kb,
+                            &brain.actions[s],
+                            cfg.monster_speed,
+                        );
+                        (m.pos, m.heading, m.knockback, m.invulnerable) =
+                            (body.pos, body.heading, kb.counter, kb.invulnerable);
+                        moved += 1;
+                    }
+                    let o = &mut want.opponent;
+                    let (mut body, mut kb): (Body, Knockback) = (o.body(), o.knockback());
+                    crate::move_body(
+                        &cfg,
+                        &mut body,
+                        &mut kb,
+                        &row.opponent_action,
+                        row.opponent_speed,
+                    );
+                    (o.pos, o.heading, o.knockback, o.invulnerable) =
+                        (body.pos, body.heading, kb.counter, kb.invulnerable);
+                    if o.has_bat {
+                        let mut swing = Swing {
+                            phase: o.swing_phase,
+                            sweep: o.sweep,
+                        };
+                        crate::advance_swing(&cfg, &mut swing, kb.invulnerable);
+                        (o.swing_phase, o.sweep) = (swing.phase, swing.sweep);
+                    }
+                    let bits = |r: &EpisodeRow| {
+                        let mut v: Vec<u32> = Vec::new();
+                        for m in &r.monsters {
+                            v.extend([m.pos.x.to_bits(), m.pos.y.to_bits(), m.heading.to_bits()]);
+                            v.extend([m.knockback as u32, m.invulnerable as u32]);
+                        }
+                        let o = &r.opponent;
+                        v.extend([o.pos.x.to_bits(), o.pos.y.to_bits(), o.heading.to_bits()]);
+                        v.extend([
+                            o.knockback as u32,
+                            o.invulnerable as u32,
+                            o.swing_phase as u32,
+                        ]);
+                        v.push(
+                            o.sweep
+                                .map_or(u32::MAX, |(a, b)| (a as u32) << 8 | b as u32),
+                        );
+                        v
+                    };
+                    assert_eq!(
+                        bits(&got),
+                        bits(&want),
+                        "lane {l} on the {} path",
+                        path.name()
+                    );
+                }
+            }
+        }
+        assert!(moved > 50_000);
+    }
+
+    fn test_brain() -> TeamBrain {
+        use crate::components::{ModeUsage, MonsterRng, TeamState};
+        TeamBrain {
+            nets: [0; 4],
+            state: TeamState::Lanes(Vec::new()),
+            rngs: std::array::from_fn(|s| MonsterRng::new(0, s)),
+            actions: Default::default(),
+            mode_usage: ModeUsage::new([1; 4]),
+            non_finite_outputs: [0; 4],
+        }
+    }
+}
