@@ -333,6 +333,142 @@ pub(crate) fn move_rows<'w>(
     }
 }
 
+/// What the strike stage's filter reads of up to [`ROWS`] episodes after the move, one lane
+/// per episode (see [`strike_rows`]).
+#[derive(Clone, Copy, Debug)]
+pub struct StrikeBlock {
+    pub ox: [f32; ROWS],
+    pub oy: [f32; ROWS],
+    pub oh: [f32; ROWS],
+    /// The opponent was knocked back at the start of the step: it deals no contact hit.
+    pub opp_pushed: [u32; ROWS],
+    /// The bat sweeps this step, from angle `from` to angle `to` (about the heading).
+    pub sweeping: [u32; ROWS],
+    pub from: [f32; ROWS],
+    pub to: [f32; ROWS],
+    /// Monster `j`'s position, and whether it can be hit: alive and not knocked back.
+    pub mx: [[f32; ROWS]; 4],
+    pub my: [[f32; ROWS]; 4],
+    pub open: [[u32; ROWS]; 4],
+    /// The filter's answer: whether the step may have a bat or contact hit.
+    pub maybe: [u32; ROWS],
+}
+
+impl Default for StrikeBlock {
+    fn default() -> Self {
+        StrikeBlock {
+            ox: [0.0; ROWS],
+            oy: [0.0; ROWS],
+            oh: [0.0; ROWS],
+            opp_pushed: [0; ROWS],
+            sweeping: [0; ROWS],
+            from: [0.0; ROWS],
+            to: [0.0; ROWS],
+            mx: [[0.0; ROWS]; 4],
+            my: [[0.0; ROWS]; 4],
+            open: [[0; ROWS]; 4],
+            maybe: [0; ROWS],
+        }
+    }
+}
+
+impl StrikeBlock {
+    /// Lane `l` from `row` as the move stage left it.
+    #[inline(always)]
+    fn put(&mut self, l: usize, cfg: &BattleConfig, row: &EpisodeRow) {
+        let o = &row.opponent;
+        (self.ox[l], self.oy[l], self.oh[l]) = (o.pos.x, o.pos.y, o.heading);
+        self.opp_pushed[l] = if o.invulnerable { u32::MAX } else { 0 };
+        let (sweeping, from, to) = match o.sweep {
+            Some((f, t)) => (u32::MAX, cfg.bat_angle(f), cfg.bat_angle(t)),
+            None => (0, 0.0, 0.0),
+        };
+        (self.sweeping[l], self.from[l], self.to[l]) = (sweeping, from, to);
+        for (j, m) in row.monsters.iter().enumerate() {
+            (self.mx[j][l], self.my[j][l]) = (m.pos.x, m.pos.y);
+            self.open[j][l] = if m.alive && !m.invulnerable {
+                u32::MAX
+            } else {
+                0
+            };
+        }
+    }
+}
+
+/// The strike filter: lanes where some monster that can be hit is within a contact hit's reach
+/// of an opponent in control, or where the bat sweeps and might meet one. It never misses a hit
+/// ([`crate::combat::strike_one`] decides them): a contact needs `dist2 < (2 r)^2`, as here;
+/// a bat hit needs `d <= r`, or `d <= bat_length + r` and the bearing within the sweep widened
+/// by `asin(r / d)`, which is at most `(pi / 2) (r / d)` (asin is convex on [0, 1]); the filter
+/// widens by that bound, grown by a margin far above the rounding of either side.
+#[inline(always)]
+fn strike_filter_lanes(cfg: &BattleConfig, b: &mut StrikeBlock) {
+    let (ox, oy, oh) = (Wv(b.ox), Wv(b.oy), Wv(b.oh));
+    let r = cfg.radius;
+    let contact2 = Wv::splat((2.0 * r) * (2.0 * r));
+    let reach = Wv::splat(cfg.bat_length + r);
+    let (from, to) = (Wv(b.from), Wv(b.to));
+    let can_contact = not(Wm(b.opp_pushed));
+    let sweeping = Wm(b.sweeping);
+    let mut maybe = Wm::none();
+    for j in 0..4 {
+        let (mx, my) = (Wv(b.mx[j]), Wv(b.my[j]));
+        let open = Wm(b.open[j]);
+        let d2 = lanes::dist2(ox, oy, mx, my);
+        maybe = maybe.or(open.and(can_contact).and(d2.lt(contact2)));
+        let mut d = d2;
+        for x in &mut d.0 {
+            *x = x.sqrt();
+        }
+        let near = not(d.gt(reach));
+        let close = d.le(Wv::splat(r));
+        let widen = Wv::splat(r * FRAC_PI_2 * 1.001) / d + Wv::splat(1e-4);
+        let bearing = lanes::bearing(ox, oy, oh, mx, my);
+        let within = bearing.ge(from - widen).and(bearing.le(to + widen));
+        maybe = maybe.or(open.and(sweeping).and(near).and(close.or(within)));
+    }
+    b.maybe = maybe.0;
+}
+
+multiversion! {
+    /// [`strike_filter_lanes`] on `path` (see [`crate::wide`]).
+    pub fn strike_filter(cfg: &BattleConfig, b: &mut StrikeBlock) {
+        strike_filter_lanes(cfg, b)
+    }
+}
+
+/// The strike stage on one thread, sixteen episodes at a time: the filter
+/// ([`strike_filter`]) finds the episodes where a hit may land, and those strike one by one
+/// ([`crate::combat::strike_row`]); in the others nothing happens this step but their events
+/// are cleared, as the strike would find them.
+pub(crate) fn strike_rows<'w>(
+    cfg: &BattleConfig,
+    path: crate::wide::Path,
+    rows: impl Iterator<Item = Mut<'w, EpisodeRow>>,
+) {
+    let mut block = StrikeBlock::default();
+    let mut held: [Option<Mut<'w, EpisodeRow>>; ROWS] = Default::default();
+    let mut rows = rows.peekable();
+    while rows.peek().is_some() {
+        let mut n = 0;
+        for (l, slot) in held.iter_mut().enumerate() {
+            let Some(row) = rows.next() else { break };
+            block.put(l, cfg, &row);
+            *slot = Some(row);
+            n += 1;
+        }
+        strike_filter(path, cfg, &mut block);
+        for (l, slot) in held.iter_mut().take(n).enumerate() {
+            let row = &mut **slot.as_mut().expect("filled");
+            if block.maybe[l] != 0 {
+                crate::combat::strike_row(cfg, row);
+            } else {
+                row.events = crate::components::StepEvents::default();
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -536,6 +672,74 @@ mod tests {
             }
         }
         assert!(moved > 50_000);
+    }
+
+    #[test]
+    fn the_strike_filter_never_misses_a_hit_on_every_path() {
+        let cfg = BattleConfig::default();
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(13);
+        let (mut hits, mut passed, mut lanes) = (0, 0, 0);
+        for case in 0..6_000 {
+            let rows: Vec<EpisodeRow> = (0..1 + case % ROWS)
+                .map(|_| {
+                    let mut row = random_row(&mut rng);
+                    // Close to the opponent, where the bat and contacts reach; swinging.
+                    let o = row.opponent.pos;
+                    for m in &mut row.monsters {
+                        if rng.random_bool(0.7) {
+                            let (a, d) = (
+                                rng.random_range(-3.3..3.3f32),
+                                rng.random_range(0.0..12.0f32),
+                            );
+                            m.pos = o + glam::Vec2::new(a.cos(), a.sin()) * d;
+                        }
+                    }
+                    row.opponent.invulnerable = rng.random_bool(0.2);
+                    if row.opponent.has_bat && rng.random_bool(0.8) {
+                        let from = rng.random_range(0..cfg.swing_phases as u8 - 1);
+                        row.opponent.sweep = Some((from, from + 1));
+                    }
+                    row
+                })
+                .collect();
+            for &path in available_paths() {
+                let mut b = StrikeBlock::default();
+                for (l, row) in rows.iter().enumerate() {
+                    b.put(l, &cfg, row);
+                }
+                strike_filter(path, &cfg, &mut b);
+                for (l, row) in rows.iter().enumerate() {
+                    let o = &row.opponent;
+                    let (mut body, mut hp, mut kb) = (o.body(), crate::Health(o.hp), o.knockback());
+                    let mut swing = o.has_bat.then_some(Swing {
+                        phase: o.swing_phase,
+                        sweep: o.sweep,
+                    });
+                    let mut r = row.rng.clone();
+                    let ev = crate::strike_one(
+                        &cfg,
+                        row,
+                        &mut body,
+                        &mut hp,
+                        &mut kb,
+                        swing.as_mut(),
+                        &mut r,
+                    );
+                    let hit = ev.contact.is_some() || ev.bat_hit.iter().any(|&h| h);
+                    assert!(
+                        !hit || b.maybe[l] != 0,
+                        "lane {l} on the {} path: a hit the filter missed",
+                        path.name()
+                    );
+                    hits += hit as u32;
+                    passed += (b.maybe[l] != 0) as u32;
+                    lanes += 1;
+                }
+            }
+        }
+        // Hits of both kinds were tried, and the filter lets through far from every lane.
+        assert!(hits > 5_000, "{hits} hits");
+        assert!(passed < lanes * 9 / 10, "{passed} of {lanes} lanes passed");
     }
 
     fn test_brain() -> TeamBrain {

@@ -108,14 +108,23 @@ pub fn strike_one(
 /// events become the step's, then the monsters' side ([`take_hit_one`]) for each living monster
 /// that the bat hit or that the respawn sends back to its slot. Both read the row as the move
 /// stage left it, so the hits face the opponent where it moved to.
-pub fn strike(mut q: Query<&mut EpisodeRow>, cfg: Res<crate::Config>, par: Res<Parallel>) {
+pub fn strike(
+    mut q: Query<&mut EpisodeRow>,
+    cfg: Res<crate::Config>,
+    par: Res<Parallel>,
+    vectors: Res<crate::Vectors>,
+) {
     let cfg = &cfg.0;
+    if !par.0 {
+        crate::act::strike_rows(cfg, vectors.0, q.iter_mut());
+        return;
+    }
     each_mut!(q, par, |mut row| strike_row(cfg, &mut row));
 }
 
 /// [`strike`] for one episode.
 #[inline]
-fn strike_row(cfg: &BattleConfig, row: &mut EpisodeRow) {
+pub(crate) fn strike_row(cfg: &BattleConfig, row: &mut EpisodeRow) {
     let o = &row.opponent;
     let (mut body, mut hp, mut kb) = (o.body(), Health(o.hp), o.knockback());
     let mut swing = o.has_bat.then_some(Swing {
