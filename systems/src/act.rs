@@ -469,6 +469,95 @@ pub(crate) fn strike_rows<'w>(
     }
 }
 
+/// Up to [`ROWS`] episodes for the fused stages of a world stepped on one thread (see
+/// `world.rs`, `act`): the decide, move and strike filter blocks of the same lanes. Each
+/// episode's fields are copied in once ([`ActBlock::put`]); the kernel ([`act_block`]) passes
+/// the decisions to the move and the moved agents to the filter in vector registers.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ActBlock {
+    pub decide: DecideBlock,
+    pub moves: MoveBlock,
+    pub strike: StrikeBlock,
+}
+
+impl ActBlock {
+    /// Lane `l` from `row`'s start-of-step state and its team's actions.
+    #[inline(always)]
+    pub fn put(&mut self, l: usize, cfg: &BattleConfig, row: &EpisodeRow, brain: &TeamBrain) {
+        self.moves.put(l, cfg, row, brain);
+        let o = &row.opponent;
+        self.decide.prey[l] = if o.has_bat { 0 } else { u32::MAX };
+        let s = &mut self.strike;
+        s.opp_pushed[l] = self.moves.pushed[OPPONENT][l];
+        for (j, m) in row.monsters.iter().enumerate() {
+            self.decide.alive[j][l] = if m.alive { u32::MAX } else { 0 };
+            // Open to hits this step: alive and not knocked back at its start.
+            s.open[j][l] = if m.alive && m.knockback == 0 {
+                u32::MAX
+            } else {
+                0
+            };
+        }
+        // The swing as the move will advance it.
+        let mut swing = Swing {
+            phase: o.swing_phase,
+            sweep: o.sweep,
+        };
+        let sweep = if o.has_bat {
+            crate::opponents::advance_swing(cfg, &mut swing, o.knockback > 0);
+            swing.sweep
+        } else {
+            None
+        };
+        (s.sweeping[l], s.from[l], s.to[l]) = match sweep {
+            Some((f, t)) => (u32::MAX, cfg.bat_angle(f), cfg.bat_angle(t)),
+            None => (0, 0.0, 0.0),
+        };
+    }
+
+    /// Lane `l` back into `row`: the opponent's decision, the moved agents and the swing, then
+    /// the strike if the filter let the lane through (else the step's events are cleared).
+    #[inline(always)]
+    pub fn take(&self, l: usize, cfg: &BattleConfig, row: &mut EpisodeRow) {
+        row.opponent_action = crate::components::Action {
+            turn: self.decide.turn[l],
+            thrust: self.decide.thrust[l],
+            mode: 0,
+        };
+        self.moves.take(l, cfg, row);
+        if self.strike.maybe[l] != 0 {
+            crate::combat::strike_row(cfg, row);
+        } else {
+            row.events = crate::components::StepEvents::default();
+        }
+    }
+}
+
+/// Decide, move and the strike filter of a block, lanes handed from one to the next.
+#[inline(always)]
+fn act_lanes(cfg: &BattleConfig, b: &mut ActBlock) {
+    let (d, m, s) = (&mut b.decide, &mut b.moves, &mut b.strike);
+    (d.ox, d.oy, d.oh) = (m.x[OPPONENT], m.y[OPPONENT], m.heading[OPPONENT]);
+    for j in 0..4 {
+        (d.mx[j], d.my[j]) = (m.x[j], m.y[j]);
+    }
+    decide_lanes(cfg, d);
+    (m.turn[OPPONENT], m.thrust[OPPONENT]) = (d.turn, d.thrust);
+    move_lanes(cfg, m);
+    (s.ox, s.oy, s.oh) = (m.x[OPPONENT], m.y[OPPONENT], m.heading[OPPONENT]);
+    for j in 0..4 {
+        (s.mx[j], s.my[j]) = (m.x[j], m.y[j]);
+    }
+    strike_filter_lanes(cfg, s);
+}
+
+multiversion! {
+    /// [`act_lanes`] on `path` (see [`crate::wide`]).
+    pub fn act_block(cfg: &BattleConfig, b: &mut ActBlock) {
+        act_lanes(cfg, b)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

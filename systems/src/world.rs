@@ -144,9 +144,15 @@ struct StageSet(usize);
 /// world stepped on one thread whose sensors the blocks compute, the sense and think stages run
 /// fused, group by group ([`crate::brain::sense_think`]). The outcomes are the same as stage by
 /// stage (tested).
-fn fused_step(fuse_sense_think: bool) -> Schedule {
+fn fused_step(fuse_sense_think: bool, fuse_act: bool) -> Schedule {
     let mut schedule = one_thread_schedule("step");
     let mut systems = step_systems();
+    if fuse_act {
+        let at = systems.len() - 4;
+        let names: Vec<_> = systems.drain(at..).map(|(name, _)| name).collect();
+        debug_assert_eq!(names, ["decide", "move", "strike", "settle"]);
+        systems.push(("act", act.into_configs()));
+    }
     if fuse_sense_think {
         let (name, _) = systems.remove(0);
         debug_assert_eq!((name, systems[0].0), ("sense", "think"));
@@ -172,77 +178,152 @@ fn settle(
     mut traces: ResMut<Traces>,
     cfg: Res<Config>,
 ) {
-    let cfg = &cfg.0;
-    let finished = &mut *finished;
+    let mut ended = Ended {
+        commands: &mut commands,
+        finished: &mut finished,
+        traces: &mut traces,
+    };
     let mut monster_steps = 0u64;
     for (e, ep, mut row, team) in &mut q {
-        let i = ep.0 as usize;
-        let row = &mut *row;
-        for s in 0..4 {
-            let m = &mut row.monsters[s];
-            if !m.alive {
-                continue;
-            }
-            monster_steps += 1;
-            if m.hp <= 0 {
-                m.alive = false;
-                row.death_step[s] = Some(row.steps_run);
-                row.events.deaths[s] = true;
-                let out = finished.outcomes[i].get_or_insert_with(|| blank_outcome(row.task));
-                take_record(out, s, row.damage_taken[s], team);
-            }
+        monster_steps += settle_row(&cfg.0, e, ep.0 as usize, &mut row, team, &mut ended);
+    }
+    ended.finished.monster_steps += monster_steps;
+}
+
+/// Where [`settle_row`] leaves what ended: the despawns, the outcomes, the traces.
+struct Ended<'a, 'w, 's> {
+    commands: &'a mut Commands<'w, 's>,
+    finished: &'a mut Finished,
+    traces: &'a mut Traces,
+}
+
+/// [`settle`] for the episode in row `i`, entity `e`; returns its monster-steps of this step
+/// (its monsters alive at the start of the settle).
+#[inline]
+fn settle_row(
+    cfg: &BattleConfig,
+    e: Entity,
+    i: usize,
+    row: &mut EpisodeRow,
+    team: &TeamBrain,
+    ended: &mut Ended,
+) -> u64 {
+    let finished = &mut *ended.finished;
+    let mut monster_steps = 0;
+    for s in 0..4 {
+        let m = &mut row.monsters[s];
+        if !m.alive {
+            continue;
         }
-        if row.events.contact.is_some() {
-            row.damage_dealt += cfg.damage;
-        }
-        row.steps_run += 1;
-        let alive = row.monsters.iter().filter(|m| m.alive).count();
-        let prey = !row.opponent.has_bat;
-        debug_assert_eq!(prey, row.task == Task::Flight);
-        row.end = if alive == 0 && !prey {
-            Some(EndReason::AllDead)
-        } else if prey && escaped(cfg, &row.opponent.pos, &row.monsters) {
-            row.events.escape = true;
-            Some(EndReason::Escape)
-        } else if row.steps_run >= cfg.steps {
-            Some(EndReason::Time)
-        } else {
-            None
-        };
-        row.running = row.end.is_none();
-        if let Some(tr) = traces.traces[i].as_mut() {
-            let frame = tr.frames.last_mut().expect("trace frame of this step");
-            frame.events = step_events(&row.events);
-            if !row.running {
-                tr.frames.push(state_frame(row));
-            }
-        }
-        let Some(end) = row.end else { continue };
-        finished.running -= 1;
-        let out = finished.outcomes[i].get_or_insert_with(|| blank_outcome(row.task));
-        for s in 0..4 {
-            if row.monsters[s].alive {
-                take_record(out, s, row.damage_taken[s], team);
-            }
-            out.time_alive[s] = row.death_step[s].unwrap_or(cfg.steps);
-        }
-        commands.entity(e).despawn();
-        out.steps_run = row.steps_run;
-        out.end = end;
-        out.damage_dealt = row.damage_dealt;
-        out.objectives = objectives(row.task, out);
-        if let Some(mut tr) = traces.traces[i].take() {
-            tr.steps_run = out.steps_run;
-            tr.end = end.name().to_string();
-            for (spec, v) in row.task.objectives(cfg).iter().zip(&out.objectives) {
-                tr.objectives
-                    .insert(spec.name.clone(), serde_json::json!(*v));
-            }
-            out.trace = Some(tr);
-            traces.active -= 1;
+        monster_steps += 1;
+        if m.hp <= 0 {
+            m.alive = false;
+            row.death_step[s] = Some(row.steps_run);
+            row.events.deaths[s] = true;
+            let out = finished.outcomes[i].get_or_insert_with(|| blank_outcome(row.task));
+            take_record(out, s, row.damage_taken[s], team);
         }
     }
-    finished.monster_steps += monster_steps;
+    if row.events.contact.is_some() {
+        row.damage_dealt += cfg.damage;
+    }
+    row.steps_run += 1;
+    let alive = row.monsters.iter().filter(|m| m.alive).count();
+    let prey = !row.opponent.has_bat;
+    debug_assert_eq!(prey, row.task == Task::Flight);
+    row.end = if alive == 0 && !prey {
+        Some(EndReason::AllDead)
+    } else if prey && escaped(cfg, &row.opponent.pos, &row.monsters) {
+        row.events.escape = true;
+        Some(EndReason::Escape)
+    } else if row.steps_run >= cfg.steps {
+        Some(EndReason::Time)
+    } else {
+        None
+    };
+    row.running = row.end.is_none();
+    let traces = &mut *ended.traces;
+    if let Some(tr) = traces.traces[i].as_mut() {
+        let frame = tr.frames.last_mut().expect("trace frame of this step");
+        frame.events = step_events(&row.events);
+        if !row.running {
+            tr.frames.push(state_frame(row));
+        }
+    }
+    let Some(end) = row.end else {
+        return monster_steps;
+    };
+    finished.running -= 1;
+    let out = finished.outcomes[i].get_or_insert_with(|| blank_outcome(row.task));
+    for s in 0..4 {
+        if row.monsters[s].alive {
+            take_record(out, s, row.damage_taken[s], team);
+        }
+        out.time_alive[s] = row.death_step[s].unwrap_or(cfg.steps);
+    }
+    ended.commands.entity(e).despawn();
+    out.steps_run = row.steps_run;
+    out.end = end;
+    out.damage_dealt = row.damage_dealt;
+    out.objectives = objectives(row.task, out);
+    if let Some(mut tr) = traces.traces[i].take() {
+        tr.steps_run = out.steps_run;
+        tr.end = end.name().to_string();
+        for (spec, v) in row.task.objectives(cfg).iter().zip(&out.objectives) {
+            tr.objectives
+                .insert(spec.name.clone(), serde_json::json!(*v));
+        }
+        out.trace = Some(tr);
+        traces.active -= 1;
+    }
+    monster_steps
+}
+
+/// The stages from decide to settle in one pass, for a world stepped on one thread: sixteen
+/// episodes at a time are copied into one block ([`crate::act::ActBlock`]), decide, move and
+/// pass the strike filter in vector lanes, and are copied back; then each strikes if a hit may
+/// land, and is settled. The same operations on each episode, in the same order, as the stages
+/// one by one, and episodes are independent, so the same bits (tested); each episode's fields
+/// are copied into lanes once instead of three times.
+fn act(
+    mut commands: Commands,
+    mut q: Query<(Entity, &EpisodeId, &mut EpisodeRow, &TeamBrain)>,
+    mut finished: ResMut<Finished>,
+    mut traces: ResMut<Traces>,
+    cfg: Res<Config>,
+    vectors: Res<crate::Vectors>,
+) {
+    use crate::act::{ActBlock, ROWS, act_block};
+    let cfg = &cfg.0;
+    let path = vectors.0;
+    let mut ended = Ended {
+        commands: &mut commands,
+        finished: &mut finished,
+        traces: &mut traces,
+    };
+    let mut monster_steps = 0u64;
+    let mut block = ActBlock::default();
+    let mut held: [Option<(Entity, usize, Mut<EpisodeRow>, &TeamBrain)>; ROWS] = Default::default();
+    let mut it = q.iter_mut().peekable();
+    while it.peek().is_some() {
+        let mut n = 0;
+        for (l, slot) in held.iter_mut().enumerate() {
+            let Some((e, ep, row, team)) = it.next() else {
+                break;
+            };
+            block.put(l, cfg, &row, team);
+            *slot = Some((e, ep.0 as usize, row, team));
+            n += 1;
+        }
+        act_block(path, cfg, &mut block);
+        for (l, slot) in held.iter_mut().take(n).enumerate() {
+            let (e, i, row, team) = slot.as_mut().expect("filled");
+            let row = &mut **row;
+            block.take(l, cfg, row);
+            monster_steps += settle_row(cfg, *e, *i, row, team, &mut ended);
+        }
+    }
+    ended.finished.monster_steps += monster_steps;
 }
 
 fn take_record(out: &mut EpisodeOutcome, slot: usize, damage_taken: i32, team: &TeamBrain) {
@@ -564,7 +645,7 @@ impl Batch {
         Batch {
             world,
             stages: Vec::new(),
-            fused: fused_step(fuse),
+            fused: fused_step(fuse, !on_pool),
             build_seconds: t0.elapsed().as_secs_f64(),
             episodes: episodes.len(),
         }
