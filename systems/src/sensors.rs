@@ -161,6 +161,9 @@ pub struct Block<'a, const W: usize> {
     pub ox: Wv<W>,
     pub oy: Wv<W>,
     pub oh: Wv<W>,
+    /// The direction of the opponent's bat: its heading plus the swing's angle (the bat's tip
+    /// is at `bat_length` along it).
+    pub bat: Wv<W>,
     /// Each lane's flags, one bit each (the `BIT_*` constants): the conditions the sensors read
     /// from the rows, gathered once for the block so each is a vector test, not a gather.
     bits: [u32; W],
@@ -229,6 +232,7 @@ impl<'a, const W: usize> Block<'a, W> {
             ox: Wv([0.0; W]),
             oy: Wv([0.0; W]),
             oh: Wv([0.0; W]),
+            bat: Wv([0.0; W]),
             bits: [0; W],
             reads: reads & ALL_INPUTS,
         };
@@ -257,8 +261,10 @@ impl<'a, const W: usize> Block<'a, W> {
                     }
                 }
             }
+            let bat = opp.heading + cfg.bat_angle(opp.swing_phase);
             for (s, m) in row.monsters.iter().enumerate() {
                 let l = 4 * g + s;
+                b.bat.0[l] = bat;
                 b.x.0[l] = m.pos.x;
                 b.y.0[l] = m.pos.y;
                 b.heading.0[l] = m.heading;
@@ -415,16 +421,17 @@ pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INP
         return;
     }
     // The bat's tip, for teams whose bat is in reach; the facing of lanes that look.
-    let (mut tx, mut ty) = (b.ox, b.oy);
-    for (g, row) in b.rows.iter().enumerate() {
-        let o = &row.opponent;
-        if bat_near.0[4 * g..4 * g + 4].iter().any(|&n| n != 0) {
-            let tip = o.pos + unit(o.heading + cfg.bat_angle(o.swing_phase)) * cfg.bat_length;
-            tx.0[4 * g..4 * g + 4].fill(tip.x);
-            ty.0[4 * g..4 * g + 4].fill(tip.y);
+    // `o.pos + unit(bat) * bat_length` in every lane (read only where the bat is near).
+    let tip = if bat_near.any() {
+        let (s, c) = crate::math::sin_cos_lanes(b.bat.0);
+        let len = Wv::splat(cfg.bat_length);
+        P {
+            x: b.ox + Wv(c) * len,
+            y: b.oy + Wv(s) * len,
         }
-    }
-    let tip = P { x: tx, y: ty };
+    } else {
+        opp
+    };
     // Every lane's facing, `unit(heading)`; lanes that see nothing drop theirs.
     let (fy, fx) = crate::math::sin_cos_lanes(b.heading.0);
     let (fx, fy) = (Wv(fx), Wv(fy));
