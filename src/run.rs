@@ -298,13 +298,21 @@ pub fn csv_row(
     r
 }
 
+/// Appends `text` to the file at `path` (made if missing). Not yet on disk: see [`sync_file`].
 fn append(path: &Path, text: &str) -> std::io::Result<()> {
     let mut f = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
         .open(path)?;
-    f.write_all(text.as_bytes())?;
-    f.sync_data()
+    f.write_all(text.as_bytes())
+}
+
+/// Flushes the data of the file at `path` to disk.
+fn sync_file(path: &Path) -> std::io::Result<()> {
+    std::fs::OpenOptions::new()
+        .append(true)
+        .open(path)?
+        .sync_data()
 }
 
 fn truncate_to(path: &Path, len: u64) -> std::io::Result<()> {
@@ -671,7 +679,7 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
     drive(&cfg, dir, cp.state, opts, ledger)
 }
 
-/// Appends the generation's rows, then checkpoints.
+/// Appends the generation's rows, then checkpoints, and waits until both are on disk.
 fn record(
     cfg: &RunConfig,
     dir: &Path,
@@ -681,6 +689,53 @@ fn record(
     secs: f64,
     ledger: &mut Ledger,
 ) -> Result<(), UserError> {
+    record_in_background(cfg, dir, st, rep, level, secs, ledger)?.wait()
+}
+
+/// A generation's records being made durable, then its checkpoint written, on a thread of its
+/// own while the run goes on ([`record_in_background`]).
+struct Recording(Option<std::thread::JoinHandle<Result<(), UserError>>>);
+
+impl Recording {
+    /// Waits until the generation's records and checkpoint are on disk.
+    fn wait(mut self) -> Result<(), UserError> {
+        match self.0.take() {
+            Some(h) => h
+                .join()
+                .unwrap_or_else(|_| Err(UserError("the checkpoint writer panicked".into()))),
+            None => Ok(()),
+        }
+    }
+}
+
+impl Drop for Recording {
+    /// A recording not waited for (an error on the way out) still finishes: a run never leaves
+    /// while a checkpoint is half written.
+    fn drop(&mut self) {
+        if let Some(h) = self.0.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+/// Appends the generation's rows to the record files (`generations.csv`, `timing.csv`,
+/// `goals.csv`), then hands the rest to a thread: flush the record files to disk, then write
+/// the checkpoint ([`write_atomic`]: a temporary file flushed to disk, then renamed). The order
+/// on disk is the same as writing them one after the other, so a crash at any moment leaves
+/// the last complete checkpoint and record files holding at least its rows (a resume cuts the
+/// rows after it). The caller waits ([`Recording::wait`]) before it appends the next
+/// generation's rows, so the disk's time is spent while the next generation plays: in the
+/// source's homogeneous configuration the rows' and checkpoint's flushes took about 1.3 ms of
+/// a 13 ms generation on two threads.
+fn record_in_background(
+    cfg: &RunConfig,
+    dir: &Path,
+    st: &RunState,
+    rep: &GenerationReport,
+    level: usize,
+    secs: f64,
+    ledger: &mut Ledger,
+) -> Result<Recording, UserError> {
     let gen_path = dir.join(GENERATIONS_FILE);
     let row = csv_row(cfg, st, rep, level);
     append(&gen_path, &row).map_err(|e| io_err(&gen_path, e))?;
@@ -696,6 +751,7 @@ fn record(
     )
     .map_err(|e| io_err(&timing_path, e))?;
     let goals_path = dir.join(GOALS_FILE);
+    let mut synced = vec![gen_path.clone(), timing_path];
     if !rep.goal_changes.is_empty() {
         let mut rows = String::new();
         let objs = cfg.objectives();
@@ -708,6 +764,7 @@ fn record(
         }
         append(&goals_path, &rows).map_err(|e| io_err(&goals_path, e))?;
         ledger.goals = fnv1a_extend(ledger.goals, rows.as_bytes());
+        synced.push(goals_path.clone());
     }
     let cp = Checkpoint {
         state: st.clone(),
@@ -717,7 +774,17 @@ fn record(
         goals_fnv: Some(ledger.goals),
         config_fnv: Some(ledger.config),
     };
-    write_checkpoint(dir, &cp).map_err(|e| io_err(&dir.join(CHECKPOINT_FILE), e))
+    let dir = dir.to_path_buf();
+    let writer = std::thread::Builder::new()
+        .name("mmevo-checkpoint".into())
+        .spawn(move || {
+            for path in &synced {
+                sync_file(path).map_err(|e| io_err(path, e))?;
+            }
+            write_checkpoint(&dir, &cp).map_err(|e| io_err(&dir.join(CHECKPOINT_FILE), e))
+        })
+        .map_err(|e| UserError(format!("cannot start the checkpoint writer: {e}")))?;
+    Ok(Recording(Some(writer)))
 }
 
 fn progress_bar(cfg: &RunConfig, st: &RunState, show: bool) -> indicatif::ProgressBar {
@@ -762,8 +829,11 @@ fn drive(
 ) -> Result<RunOutcome, UserError> {
     let pb = progress_bar(cfg, &st, opts.progress);
     let mut session = 0;
+    // The last generation's records and checkpoint, going to disk while the next one plays.
+    let mut recording = Recording(None);
     while !st.done(cfg) {
         if opts.stop_after.is_some_and(|n| session >= n) {
+            recording.wait()?;
             pb.abandon_with_message(format!(
                 "stopped after generation {}; resume with --resume",
                 st.generation
@@ -780,7 +850,8 @@ fn drive(
             .step(cfg, opts.execution())
             .map_err(|e| UserError(e.to_string()))?;
         let secs = t.elapsed().as_secs_f64();
-        record(cfg, dir, &st, &rep, level, secs, &mut ledger)?;
+        std::mem::replace(&mut recording, Recording(None)).wait()?;
+        recording = record_in_background(cfg, dir, &st, &rep, level, secs, &mut ledger)?;
         session += 1;
         pb.set_position(st.generation as u64);
         pb.set_message(progress_message(
@@ -789,6 +860,7 @@ fn drive(
             rep.episodes as f64 / secs.max(1e-9),
         ));
     }
+    recording.wait()?;
     pb.finish_with_message(progress_message(cfg, &st, 0.0));
     finish(cfg, dir, &st)?;
     Ok(RunOutcome {
