@@ -1,7 +1,7 @@
 //! The think stage: every living monster's network is activated and a mode chosen.
 
 use crate::components::{Action, EpisodeId, Team, TeamBrain, TeamSenses, TeamState};
-use crate::network::{CompiledNetwork, GroupScratch, LANES, Lane, NetCode, NodeValues};
+use crate::network::{Choices, CompiledNetwork, GroupScratch, LANES, Lane, NetCode, NodeValues};
 use crate::table::EpisodeRow;
 use crate::{Parallel, each_mut};
 use bevy_ecs::prelude::*;
@@ -153,6 +153,26 @@ fn choose_actions(nets: &Networks, row: &EpisodeRow, senses: &TeamSenses, brain:
                 let rng = &mut rngs[slot].0;
                 chose(slot, think_one(net, &mut s[slot], &inputs, task_index, rng));
             }
+        }
+    }
+}
+
+/// [`choose_actions`] for a team of an activated group, from the group's choices
+/// ([`GroupScratch::choose`]; the team's slots are lanes `base..base + 4`): the same actions
+/// and counts.
+#[inline]
+fn take_choices(row: &EpisodeRow, brain: &mut TeamBrain, c: &Choices, base: usize) {
+    for slot in (0..4).filter(|&s| row.monsters[s].alive) {
+        let l = base + slot;
+        let mode = c.mode[l];
+        brain.actions[slot] = Action {
+            turn: c.turn[l],
+            thrust: c.thrust[l],
+            mode,
+        };
+        if row.monsters[slot].knockback == 0 {
+            brain.mode_usage.count(slot, mode as usize);
+            brain.non_finite_outputs[slot] += c.bad[l] as u32;
         }
     }
 }
@@ -327,6 +347,7 @@ pub fn sense_think(
         }
     }
     let mut group: Vec<Member<'_>> = Vec::with_capacity(THINK_GROUP);
+    let mut choices = Choices::default();
     let mut net = u32::MAX;
     let mut next = members
         .iter_mut()
@@ -370,8 +391,14 @@ pub fn sense_think(
             scratch.activate(path, code);
             let states = group.iter_mut().map(|m| &mut lane_state(m.3)[n_inputs..]);
             scratch.take_teams(n_inputs, states);
-            for m in group.iter_mut() {
-                choose_actions(nets, m.0, m.2, m.3);
+            if scratch.choose(code, &mut choices) {
+                for (g, m) in group.iter_mut().enumerate() {
+                    take_choices(m.0, m.3, &choices, LANES * g);
+                }
+            } else {
+                for m in group.iter_mut() {
+                    choose_actions(nets, m.0, m.2, m.3);
+                }
             }
             group.clear();
         }

@@ -501,6 +501,88 @@ impl GroupScratch {
     }
 }
 
+/// What each lane's monster of an activated group does ([`GroupScratch::choose`]): its mode,
+/// its turn and thrust sanitised ([`crate::sanitize`]), and how many of the two were not
+/// finite.
+pub struct Choices {
+    pub mode: [u8; crate::wide::WIDE],
+    pub turn: [f32; crate::wide::WIDE],
+    pub thrust: [f32; crate::wide::WIDE],
+    pub bad: [u8; crate::wide::WIDE],
+}
+
+impl Default for Choices {
+    fn default() -> Self {
+        Choices {
+            mode: [0; crate::wide::WIDE],
+            turn: [0.0; crate::wide::WIDE],
+            thrust: [0.0; crate::wide::WIDE],
+            bad: [0; crate::wide::WIDE],
+        }
+    }
+}
+
+impl GroupScratch {
+    /// Every lane's choice after [`GroupScratch::activate`], as the think stage makes it one
+    /// monster at a time ([`NetCode::draw_mode`], [`NetCode::mode_outputs`], sanitised), for a
+    /// network whose mode needs no draw and no task: preference arbitration, or a single mode.
+    /// Returns false (and leaves `out` as it was) for the others: softmax or multitask
+    /// arbitration with several modes.
+    pub fn choose(&self, net: NetCode<'_>, out: &mut Choices) -> bool {
+        let n_modes = net.0[2] as usize;
+        if n_modes > 1 && net.0[3] != ARB_PREFERENCE {
+            return false;
+        }
+        match self.width {
+            w if w == crate::wide::NARROW => choose_rows(&self.narrow, net, out),
+            w if w == 2 * crate::wide::NARROW => choose_rows(&self.middle, net, out),
+            w if w == crate::wide::WIDE => choose_rows(&self.wide, net, out),
+            _ => panic!("GroupScratch::prepare was not called"),
+        }
+        true
+    }
+}
+
+/// [`GroupScratch::choose`] on rows of `W` lanes: lane by lane, the mode with the highest
+/// preference (ties: the lower mode; NaN never wins; no preference counts as 0), then its
+/// outputs, sanitised.
+#[inline]
+fn choose_rows<const W: usize>(rows: &[[f32; W]], net: NetCode<'_>, out: &mut Choices) {
+    let n_modes = net.0[2] as usize;
+    let mut best = [0u8; W];
+    if n_modes > 1 {
+        let mut best_pref = [f32::NEG_INFINITY; W];
+        for m in 0..n_modes {
+            let (_, _, pref) = net.mode(m);
+            for l in 0..W {
+                let p = pref.map_or(0.0, |p| rows[p][l]);
+                if p > best_pref[l] {
+                    best_pref[l] = p;
+                    best[l] = m as u8;
+                }
+            }
+        }
+    }
+    let (mut turn, mut thrust) = ([0.0f32; W], [0.0f32; W]);
+    for m in 0..n_modes {
+        let (t, th, _) = net.mode(m);
+        for l in 0..W {
+            if best[l] as usize == m {
+                turn[l] = rows[t][l];
+                thrust[l] = rows[th][l];
+            }
+        }
+    }
+    for l in 0..W {
+        let (t, bad_t) = crate::sanitize(turn[l]);
+        let (th, bad_th) = crate::sanitize(thrust[l]);
+        out.mode[l] = best[l];
+        out.turn[l] = t;
+        out.thrust[l] = th;
+        out.bad[l] = bad_t as u8 + bad_th as u8;
+    }
+}
+
 /// Rows `from..` of `dst`, team `team`'s four lanes, from `rows`.
 #[inline(always)]
 fn put_lanes_of<const W: usize>(
@@ -1062,6 +1144,72 @@ mod tests {
     fn rng(seed: u64) -> rand_pcg::Pcg64Mcg {
         use rand::SeedableRng;
         rand_pcg::Pcg64Mcg::seed_from_u64(seed)
+    }
+
+    #[test]
+    fn group_choices_are_each_lanes_own_choice() {
+        use rand::Rng;
+        let mut r = rng(41);
+        let nets = [
+            three_modes(Arbitration::Preference),
+            tiny().compile(2).unwrap(),
+            three_modes(Arbitration::Multitask),
+            three_modes(Arbitration::Softmax { temperature: 1.0 }),
+        ];
+        let value = |r: &mut rand_pcg::Pcg64Mcg| match r.random_range(0..12) {
+            0 => f32::NAN,
+            1 => f32::INFINITY,
+            2 => f32::NEG_INFINITY,
+            // Ties: the same few values often.
+            3..=5 => [0.25, -0.5, 1.0][r.random_range(0..3)],
+            _ => r.random_range(-2.0..2.0),
+        };
+        let mut scratch = GroupScratch::default();
+        let mut checked = 0;
+        for case in 0..3_000 {
+            let net = &nets[case % nets.len()];
+            let code = net.code();
+            let teams = 1 + case % 16;
+            let n = net.n_nodes();
+            scratch.prepare(teams, n);
+            let states: Vec<Vec<[f32; LANES]>> = (0..teams)
+                .map(|_| {
+                    (0..n)
+                        .map(|_| std::array::from_fn(|_| value(&mut r)))
+                        .collect()
+                })
+                .collect();
+            for (g, st) in states.iter().enumerate() {
+                scratch.put_team(g, 0, st);
+            }
+            let mut c = Choices::default();
+            let vector = scratch.choose(code, &mut c);
+            assert_eq!(
+                vector,
+                case % nets.len() < 2,
+                "which networks the group path takes"
+            );
+            if !vector {
+                continue;
+            }
+            for (g, st) in states.iter().enumerate() {
+                for slot in 0..LANES {
+                    let lane = Lane(st, slot);
+                    let mode = code.draw_mode(lane, 0, &mut rng(0));
+                    let (t, th) = code.mode_outputs(lane, mode);
+                    let ((t, bt), (th, bth)) = (crate::sanitize(t), crate::sanitize(th));
+                    let l = LANES * g + slot;
+                    assert_eq!(c.mode[l] as usize, mode, "case {case} lane {l}");
+                    assert_eq!(
+                        (c.turn[l].to_bits(), c.thrust[l].to_bits()),
+                        (t.to_bits(), th.to_bits())
+                    );
+                    assert_eq!(c.bad[l], bt as u8 + bth as u8);
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 10_000);
     }
 
     #[test]
