@@ -555,15 +555,8 @@ fn start_locked(cfg: &RunConfig, dir: &Path, opts: &RunOptions) -> Result<RunOut
     let t = Instant::now();
     let (state, rep) =
         RunState::initial(cfg, opts.execution()).map_err(|e| UserError(e.to_string()))?;
-    record(
-        cfg,
-        dir,
-        &state,
-        &rep,
-        0,
-        t.elapsed().as_secs_f64(),
-        &mut ledger,
-    )?;
+    let secs = t.elapsed().as_secs_f64();
+    record_in_background(cfg, dir, &state, &rep, 0, secs, &mut ledger)?.wait()?;
     drive(cfg, dir, state, opts, ledger)
 }
 
@@ -677,19 +670,6 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunOutcome, UserError> {
         config,
     };
     drive(&cfg, dir, cp.state, opts, ledger)
-}
-
-/// Appends the generation's rows, then checkpoints, and waits until both are on disk.
-fn record(
-    cfg: &RunConfig,
-    dir: &Path,
-    st: &RunState,
-    rep: &GenerationReport,
-    level: usize,
-    secs: f64,
-    ledger: &mut Ledger,
-) -> Result<(), UserError> {
-    record_in_background(cfg, dir, st, rep, level, secs, ledger)?.wait()
 }
 
 /// A generation's records being made durable, then its checkpoint written, on a thread of its

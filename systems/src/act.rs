@@ -13,7 +13,7 @@
 //! spent most of its instructions on branches and on one agent at a time: 230 instructions an
 //! episode-step for the decision, 345 for the move (callgrind, AVX2 path).
 
-use crate::components::{Swing, TeamBrain};
+use crate::components::TeamBrain;
 use crate::config::BattleConfig;
 use crate::lanes::{self, Lanes, Mask, Wm, Wv};
 use crate::table::EpisodeRow;
@@ -23,6 +23,33 @@ use std::f32::consts::FRAC_PI_2;
 
 /// Episodes in a block: one per lane.
 pub const ROWS: usize = NARROW;
+
+/// Plays `items` through `block` sixteen at a time: `put` copies item `l` of a block into lane
+/// `l`, `kernel` runs on the filled block, `take` hands each item its lane's results, in order.
+#[inline(always)]
+pub(crate) fn in_blocks<B, T>(
+    block: &mut B,
+    items: impl Iterator<Item = T>,
+    mut put: impl FnMut(&mut B, usize, &T),
+    mut kernel: impl FnMut(&mut B),
+    mut take: impl FnMut(&B, usize, T),
+) {
+    let mut held: [Option<T>; ROWS] = std::array::from_fn(|_| None);
+    let mut items = items.peekable();
+    while items.peek().is_some() {
+        let mut n = 0;
+        for (l, slot) in held.iter_mut().enumerate() {
+            let Some(item) = items.next() else { break };
+            put(block, l, &item);
+            *slot = Some(item);
+            n += 1;
+        }
+        kernel(block);
+        for (l, slot) in held.iter_mut().take(n).enumerate() {
+            take(block, l, slot.take().expect("filled"));
+        }
+    }
+}
 
 /// What the decide stage reads of up to [`ROWS`] episodes, one lane per episode. Lanes past the
 /// last episode hold whatever the previous block left, and are not read back.
@@ -154,29 +181,19 @@ pub(crate) fn decide_rows<'w>(
     path: crate::wide::Path,
     rows: impl Iterator<Item = Mut<'w, EpisodeRow>>,
 ) {
-    let mut block = DecideBlock::default();
-    let mut held: [Option<Mut<'w, EpisodeRow>>; ROWS] = Default::default();
-    let mut n = 0;
-    let mut rows = rows.peekable();
-    while rows.peek().is_some() {
-        n = 0;
-        for (l, slot) in held.iter_mut().enumerate() {
-            let Some(row) = rows.next() else { break };
-            block.put(l, &row);
-            *slot = Some(row);
-            n += 1;
-        }
-        decide_block(path, cfg, &mut block);
-        for (l, slot) in held.iter_mut().take(n).enumerate() {
-            let row = slot.as_mut().expect("filled");
+    in_blocks(
+        &mut DecideBlock::default(),
+        rows,
+        |b, l, row| b.put(l, row),
+        |b| decide_block(path, cfg, b),
+        |b, l, mut row| {
             row.opponent_action = crate::components::Action {
-                turn: block.turn[l],
-                thrust: block.thrust[l],
+                turn: b.turn[l],
+                thrust: b.thrust[l],
                 mode: 0,
             };
-        }
-    }
-    let _ = n;
+        },
+    );
 }
 
 /// Agents of an episode in a [`MoveBlock`]: its monsters by slot, then its opponent.
@@ -250,15 +267,8 @@ impl MoveBlock {
         (o.pos.x, o.pos.y, o.heading) = (self.x[a][l], self.y[a][l], self.heading[a][l]);
         o.invulnerable = o.knockback > 0;
         o.knockback = o.knockback.saturating_sub(1);
-        if o.has_bat {
-            let mut swing = Swing {
-                phase: o.swing_phase,
-                sweep: o.sweep,
-            };
-            crate::opponents::advance_swing(cfg, &mut swing, o.invulnerable);
-            o.swing_phase = swing.phase;
-            o.sweep = swing.sweep;
-        }
+        let swing = crate::opponents::swing_after_move(cfg, o, o.invulnerable);
+        (o.swing_phase, o.sweep) = (swing.phase, swing.sweep);
     }
 }
 
@@ -313,24 +323,13 @@ pub(crate) fn move_rows<'w>(
     path: crate::wide::Path,
     rows: impl Iterator<Item = (Mut<'w, EpisodeRow>, &'w TeamBrain)>,
 ) {
-    let mut block = MoveBlock::default();
-    let mut held: [Option<Mut<'w, EpisodeRow>>; ROWS] = Default::default();
-    let mut rows = rows.peekable();
-    while rows.peek().is_some() {
-        let mut n = 0;
-        for (l, slot) in held.iter_mut().enumerate() {
-            let Some((row, brain)) = rows.next() else {
-                break;
-            };
-            block.put(l, cfg, &row, brain);
-            *slot = Some(row);
-            n += 1;
-        }
-        move_block(path, cfg, &mut block);
-        for (l, slot) in held.iter_mut().take(n).enumerate() {
-            block.take(l, cfg, slot.as_mut().expect("filled"));
-        }
-    }
+    in_blocks(
+        &mut MoveBlock::default(),
+        rows,
+        |b, l, (row, brain)| b.put(l, cfg, row, brain),
+        |b| move_block(path, cfg, b),
+        |b, l, (mut row, _)| b.take(l, cfg, &mut row),
+    );
 }
 
 /// What the strike stage's filter reads of up to [`ROWS`] episodes after the move, one lane
@@ -446,27 +445,19 @@ pub(crate) fn strike_rows<'w>(
     path: crate::wide::Path,
     rows: impl Iterator<Item = Mut<'w, EpisodeRow>>,
 ) {
-    let mut block = StrikeBlock::default();
-    let mut held: [Option<Mut<'w, EpisodeRow>>; ROWS] = Default::default();
-    let mut rows = rows.peekable();
-    while rows.peek().is_some() {
-        let mut n = 0;
-        for (l, slot) in held.iter_mut().enumerate() {
-            let Some(row) = rows.next() else { break };
-            block.put(l, cfg, &row);
-            *slot = Some(row);
-            n += 1;
-        }
-        strike_filter(path, cfg, &mut block);
-        for (l, slot) in held.iter_mut().take(n).enumerate() {
-            let row = &mut **slot.as_mut().expect("filled");
-            if block.maybe[l] != 0 {
-                crate::combat::strike_row(cfg, row);
+    in_blocks(
+        &mut StrikeBlock::default(),
+        rows,
+        |b, l, row| b.put(l, cfg, row),
+        |b| strike_filter(path, cfg, b),
+        |b, l, mut row| {
+            if b.maybe[l] != 0 {
+                crate::combat::strike_row(cfg, &mut row);
             } else {
                 row.events = crate::components::StepEvents::default();
             }
-        }
-    }
+        },
+    );
 }
 
 /// Up to [`ROWS`] episodes for the fused stages of a world stepped on one thread (see
@@ -499,16 +490,7 @@ impl ActBlock {
             };
         }
         // The swing as the move will advance it.
-        let mut swing = Swing {
-            phase: o.swing_phase,
-            sweep: o.sweep,
-        };
-        let sweep = if o.has_bat {
-            crate::opponents::advance_swing(cfg, &mut swing, o.knockback > 0);
-            swing.sweep
-        } else {
-            None
-        };
+        let sweep = crate::opponents::swing_after_move(cfg, o, o.knockback > 0).sweep;
         (s.sweeping[l], s.from[l], s.to[l]) = match sweep {
             Some((f, t)) => (u32::MAX, cfg.bat_angle(f), cfg.bat_angle(t)),
             None => (0, 0.0, 0.0),
@@ -561,7 +543,7 @@ multiversion! {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::components::{Action, Body, Knockback};
+    use crate::components::{Action, Body, Knockback, Swing};
     use crate::config::Task;
     use crate::table::{MonsterView, OpponentView};
     use crate::wide::available_paths;

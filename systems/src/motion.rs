@@ -1,7 +1,7 @@
 //! The move stage: agents in control turn then move; knocked-back agents are pushed; the
 //! fighter's swing advances.
 
-use crate::components::{Action, Body, Knockback, Swing, TeamBrain};
+use crate::components::{Action, Body, Knockback, TeamBrain};
 use crate::config::BattleConfig;
 use crate::geometry::{unit, wrap};
 use crate::table::EpisodeRow;
@@ -98,15 +98,8 @@ fn steer_agent(cfg: &BattleConfig, row: &mut EpisodeRow, brain: &TeamBrain, k: u
         o.heading = body.heading;
         o.knockback = kb.counter;
         o.invulnerable = kb.invulnerable;
-        if o.has_bat {
-            let mut swing = Swing {
-                phase: o.swing_phase,
-                sweep: o.sweep,
-            };
-            crate::opponents::advance_swing(cfg, &mut swing, kb.invulnerable);
-            o.swing_phase = swing.phase;
-            o.sweep = swing.sweep;
-        }
+        let swing = crate::opponents::swing_after_move(cfg, o, kb.invulnerable);
+        (o.swing_phase, o.sweep) = (swing.phase, swing.sweep);
         return stride;
     }
     let m = &mut row.monsters[k];

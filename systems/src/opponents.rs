@@ -171,6 +171,24 @@ pub fn decide_prey(
     });
 }
 
+/// The opponent's swing as this step's move leaves it ([`advance_swing`]; `knocked_back`: its
+/// knockback counter was above 0 at the start of the step); a prey has no bat and keeps it.
+#[inline]
+pub(crate) fn swing_after_move(
+    cfg: &BattleConfig,
+    o: &crate::table::OpponentView,
+    knocked_back: bool,
+) -> Swing {
+    let mut swing = Swing {
+        phase: o.swing_phase,
+        sweep: o.sweep,
+    };
+    if o.has_bat {
+        advance_swing(cfg, &mut swing, knocked_back);
+    }
+    swing
+}
+
 /// Advances a swing by one step; while knocked back it is held at phase 0.
 #[inline]
 pub fn advance_swing(cfg: &BattleConfig, swing: &mut Swing, knocked_back: bool) {

@@ -46,26 +46,6 @@ pub struct MonsterView {
     pub invulnerable: bool,
 }
 
-impl MonsterView {
-    /// Its position and heading.
-    #[inline]
-    pub fn body(&self) -> Body {
-        Body {
-            pos: self.pos,
-            heading: self.heading,
-        }
-    }
-
-    /// Its knockback counter, and whether it was knocked back at the start of this step.
-    #[inline]
-    pub fn knockback(&self) -> Knockback {
-        Knockback {
-            counter: self.knockback,
-            invulnerable: self.invulnerable,
-        }
-    }
-}
-
 /// The opponent of an episode, with the fighter's bat (`swing_phase`, `sweep`).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct OpponentView {
@@ -80,25 +60,32 @@ pub struct OpponentView {
     pub sweep: Option<(u8, u8)>,
 }
 
-impl OpponentView {
-    /// Its position and heading.
-    #[inline]
-    pub fn body(&self) -> Body {
-        Body {
-            pos: self.pos,
-            heading: self.heading,
-        }
-    }
+/// `body()` and `knockback()` for the views of agents.
+macro_rules! agent_view {
+    ($($view:ty),*) => {$(
+        impl $view {
+            /// Its position and heading.
+            #[inline]
+            pub fn body(&self) -> Body {
+                Body {
+                    pos: self.pos,
+                    heading: self.heading,
+                }
+            }
 
-    /// Its knockback counter, and whether it was knocked back at the start of this step.
-    #[inline]
-    pub fn knockback(&self) -> Knockback {
-        Knockback {
-            counter: self.knockback,
-            invulnerable: self.invulnerable,
+            /// Its knockback counter, and whether it was knocked back at the start of this
+            /// step.
+            #[inline]
+            pub fn knockback(&self) -> Knockback {
+                Knockback {
+                    counter: self.knockback,
+                    invulnerable: self.invulnerable,
+                }
+            }
         }
-    }
+    )*};
 }
+agent_view!(MonsterView, OpponentView);
 
 /// One episode's row: the component that holds the episode's agents.
 #[derive(Component, Clone, Debug)]

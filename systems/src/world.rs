@@ -293,7 +293,7 @@ fn act(
     cfg: Res<Config>,
     vectors: Res<crate::Vectors>,
 ) {
-    use crate::act::{ActBlock, ROWS, act_block};
+    use crate::act::{ActBlock, act_block, in_blocks};
     let cfg = &cfg.0;
     let path = vectors.0;
     let mut ended = Ended {
@@ -302,27 +302,16 @@ fn act(
         traces: &mut traces,
     };
     let mut monster_steps = 0u64;
-    let mut block = ActBlock::default();
-    let mut held: [Option<(Entity, usize, Mut<EpisodeRow>, &TeamBrain)>; ROWS] = Default::default();
-    let mut it = q.iter_mut().peekable();
-    while it.peek().is_some() {
-        let mut n = 0;
-        for (l, slot) in held.iter_mut().enumerate() {
-            let Some((e, ep, row, team)) = it.next() else {
-                break;
-            };
-            block.put(l, cfg, &row, team);
-            *slot = Some((e, ep.0 as usize, row, team));
-            n += 1;
-        }
-        act_block(path, cfg, &mut block);
-        for (l, slot) in held.iter_mut().take(n).enumerate() {
-            let (e, i, row, team) = slot.as_mut().expect("filled");
-            let row = &mut **row;
-            block.take(l, cfg, row);
-            monster_steps += settle_row(cfg, *e, *i, row, team, &mut ended);
-        }
-    }
+    in_blocks(
+        &mut ActBlock::default(),
+        q.iter_mut(),
+        |b, l, (_, _, row, team)| b.put(l, cfg, row, team),
+        |b| act_block(path, cfg, b),
+        |b, l, (e, ep, mut row, team)| {
+            b.take(l, cfg, &mut row);
+            monster_steps += settle_row(cfg, e, ep.0 as usize, &mut row, team, &mut ended);
+        },
+    );
     ended.finished.monster_steps += monster_steps;
 }
 
