@@ -13,7 +13,7 @@
 //! spent most of its instructions on branches and on one agent at a time: 230 instructions an
 //! episode-step for the decision, 345 for the move (callgrind, AVX2 path).
 
-use crate::components::TeamBrain;
+use crate::components::{Swing, TeamBrain};
 use crate::config::BattleConfig;
 use crate::lanes::{self, Lanes, Mask, Wm, Wv};
 use crate::table::EpisodeRow;
@@ -254,6 +254,15 @@ impl MoveBlock {
     /// [`crate::opponents::advance_swing`] in the rest).
     #[inline(always)]
     fn take(&self, l: usize, cfg: &BattleConfig, row: &mut EpisodeRow) {
+        self.take_agents(l, row);
+        let o = &mut row.opponent;
+        let swing = crate::opponents::swing_after_move(cfg, o, o.invulnerable);
+        (o.swing_phase, o.sweep) = (swing.phase, swing.sweep);
+    }
+
+    /// [`MoveBlock::take`] but the swing.
+    #[inline(always)]
+    fn take_agents(&self, l: usize, row: &mut EpisodeRow) {
         for (a, m) in row.monsters.iter_mut().enumerate() {
             if !m.alive {
                 continue;
@@ -267,8 +276,6 @@ impl MoveBlock {
         (o.pos.x, o.pos.y, o.heading) = (self.x[a][l], self.y[a][l], self.heading[a][l]);
         o.invulnerable = o.knockback > 0;
         o.knockback = o.knockback.saturating_sub(1);
-        let swing = crate::opponents::swing_after_move(cfg, o, o.invulnerable);
-        (o.swing_phase, o.sweep) = (swing.phase, swing.sweep);
     }
 }
 
@@ -469,6 +476,9 @@ pub struct ActBlock {
     pub decide: DecideBlock,
     pub moves: MoveBlock,
     pub strike: StrikeBlock,
+    /// Each lane's swing as the move advances it, worked out once (`put`) for the filter and
+    /// the row.
+    pub swing: [Swing; ROWS],
 }
 
 impl ActBlock {
@@ -490,8 +500,8 @@ impl ActBlock {
             };
         }
         // The swing as the move will advance it.
-        let sweep = crate::opponents::swing_after_move(cfg, o, o.knockback > 0).sweep;
-        (s.sweeping[l], s.from[l], s.to[l]) = match sweep {
+        self.swing[l] = crate::opponents::swing_after_move(cfg, o, o.knockback > 0);
+        (s.sweeping[l], s.from[l], s.to[l]) = match self.swing[l].sweep {
             Some((f, t)) => (u32::MAX, cfg.bat_angle(f), cfg.bat_angle(t)),
             None => (0, 0.0, 0.0),
         };
@@ -506,7 +516,9 @@ impl ActBlock {
             thrust: self.decide.thrust[l],
             mode: 0,
         };
-        self.moves.take(l, cfg, row);
+        self.moves.take_agents(l, row);
+        let o = &mut row.opponent;
+        (o.swing_phase, o.sweep) = (self.swing[l].phase, self.swing[l].sweep);
         if self.strike.maybe[l] != 0 {
             crate::combat::strike_row(cfg, row);
         } else {
@@ -543,7 +555,7 @@ multiversion! {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::components::{Action, Body, Knockback, Swing};
+    use crate::components::{Action, Body, Knockback};
     use crate::config::Task;
     use crate::table::{MonsterView, OpponentView};
     use crate::wide::available_paths;
