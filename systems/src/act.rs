@@ -1,17 +1,24 @@
-//! The decide and move stages of sixteen episodes at a time, one vector lane per episode, for a
-//! world stepped on one thread.
+//! The decide, move and strike stages of sixteen episodes at a time, one vector lane per
+//! episode, for a world stepped on one thread.
 //!
 //! Each stage copies the fields it reads from sixteen rows into a block ([`DecideBlock`],
-//! [`MoveBlock`]: one array per field, one lane per episode), runs a kernel on the block on the
-//! widest vectors the processor has ([`crate::wide`]), and copies the results back. The kernels
-//! do the operations of the scalar rules ([`crate::fighter_action`], [`crate::prey_action`],
-//! [`crate::move_body`]) lane by lane, each choice computed both ways and selected after, so
-//! every lane gets the scalar rule's bits (tested here against the rules, and on whole batches
-//! against the reference). A world stepped on the pool keeps the rules' scalar form.
+//! [`MoveBlock`], [`StrikeBlock`]: one array per field, one lane per episode), runs a kernel on
+//! the block on the widest vectors the processor has ([`crate::wide`]), and copies the results
+//! back (`in_blocks`). The decide and move kernels do the operations of the scalar rules
+//! ([`crate::fighter_action`], [`crate::prey_action`], [`crate::move_body`]) lane by lane, each
+//! choice computed both ways and selected after, so every lane gets the scalar rule's bits
+//! (tested here against the rules, and on whole batches against the reference). The strike
+//! kernel is a filter: it finds the episodes where a hit may land, and only those strike by the
+//! scalar rule (`strike_rows`; tested never to miss a hit). The untimed step runs the three
+//! kernels as one ([`ActBlock`], [`act_block`]), so each episode is copied into lanes once. A
+//! world stepped on the pool keeps the rules' scalar form.
 //!
 //! Why: with the episode's agents in its row, the per-episode stages were scalar code that
 //! spent most of its instructions on branches and on one agent at a time: 230 instructions an
 //! episode-step for the decision, 345 for the move (callgrind, AVX2 path).
+//!
+//! Kernels use plain loops, not `array::map` or `array::from_fn`: a closure the compiler leaves
+//! out of line is compiled without the kernel's vector features.
 
 use crate::components::{Swing, TeamBrain};
 use crate::config::BattleConfig;
@@ -99,8 +106,7 @@ impl DecideBlock {
     }
 }
 
-/// Lanes where `m` does not hold. (Kernels use loops, not `array::map` or `array::from_fn`: a
-/// closure the compiler leaves out of line is compiled without the kernel's vector features.)
+/// Lanes where `m` does not hold.
 #[inline(always)]
 fn not(m: Wm<ROWS>) -> Wm<ROWS> {
     let mut r = m.0;
@@ -169,7 +175,7 @@ fn decide_lanes(cfg: &BattleConfig, b: &mut DecideBlock) {
 }
 
 multiversion! {
-    /// [`decide_lanes`] on `path` (see [`crate::wide`]).
+    /// `decide_lanes` on `path` (see [`crate::wide`]).
     pub fn decide_block(cfg: &BattleConfig, b: &mut DecideBlock) {
         decide_lanes(cfg, b)
     }
@@ -318,7 +324,7 @@ fn move_lanes(cfg: &BattleConfig, b: &mut MoveBlock) {
 }
 
 multiversion! {
-    /// [`move_lanes`] on `path` (see [`crate::wide`]).
+    /// `move_lanes` on `path` (see [`crate::wide`]).
     pub fn move_block(cfg: &BattleConfig, b: &mut MoveBlock) {
         move_lanes(cfg, b)
     }
@@ -340,7 +346,7 @@ pub(crate) fn move_rows<'w>(
 }
 
 /// What the strike stage's filter reads of up to [`ROWS`] episodes after the move, one lane
-/// per episode (see [`strike_rows`]).
+/// per episode (see `strike_rows`).
 #[derive(Clone, Copy, Debug)]
 pub struct StrikeBlock {
     pub ox: [f32; ROWS],
@@ -437,7 +443,7 @@ fn strike_filter_lanes(cfg: &BattleConfig, b: &mut StrikeBlock) {
 }
 
 multiversion! {
-    /// [`strike_filter_lanes`] on `path` (see [`crate::wide`]).
+    /// `strike_filter_lanes` on `path` (see [`crate::wide`]).
     pub fn strike_filter(cfg: &BattleConfig, b: &mut StrikeBlock) {
         strike_filter_lanes(cfg, b)
     }
@@ -546,7 +552,7 @@ fn act_lanes(cfg: &BattleConfig, b: &mut ActBlock) {
 }
 
 multiversion! {
-    /// [`act_lanes`] on `path` (see [`crate::wide`]).
+    /// `act_lanes` on `path` (see [`crate::wide`]).
     pub fn act_block(cfg: &BattleConfig, b: &mut ActBlock) {
         act_lanes(cfg, b)
     }
