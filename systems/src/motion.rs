@@ -77,74 +77,11 @@ pub fn steer(
     }
 }
 
-/// Agent `k` of an episode row: slots 0-3 are its monsters, [`OPPONENT`] its opponent.
-const OPPONENT: usize = 4;
-
-/// The first half of the move of agent `k` of `row` (see [`steer`]), on its view in the row,
-/// for a living monster or the opponent: the monster drives by its team's chosen action, the
-/// opponent by its decided one. The opponent's swing advances once it has steered.
-#[inline(always)]
-fn steer_agent(cfg: &BattleConfig, row: &mut EpisodeRow, brain: &TeamBrain, k: usize) -> Stride {
-    if k == OPPONENT {
-        let o = &mut row.opponent;
-        let (mut body, mut kb) = (o.body(), o.knockback());
-        let stride = steer(
-            cfg,
-            &mut body,
-            &mut kb,
-            &row.opponent_action,
-            row.opponent_speed,
-        );
-        o.heading = body.heading;
-        o.knockback = kb.counter;
-        o.invulnerable = kb.invulnerable;
-        let swing = crate::opponents::swing_after_move(cfg, o, kb.invulnerable);
-        (o.swing_phase, o.sweep) = (swing.phase, swing.sweep);
-        return stride;
-    }
-    let m = &mut row.monsters[k];
-    let (mut body, mut kb) = (m.body(), m.knockback());
-    let stride = steer(
-        cfg,
-        &mut body,
-        &mut kb,
-        &brain.actions[k],
-        cfg.monster_speed,
-    );
-    m.heading = body.heading;
-    m.knockback = kb.counter;
-    m.invulnerable = kb.invulnerable;
-    stride
-}
-
-/// Moves agent `k` of `row` by `stride` along `dir`, `unit` of its new heading.
-#[inline(always)]
-fn stride_agent(row: &mut EpisodeRow, k: usize, stride: Stride, dir: glam::Vec2) {
-    let (pos, heading) = if k == OPPONENT {
-        (&mut row.opponent.pos, row.opponent.heading)
-    } else {
-        (&mut row.monsters[k].pos, row.monsters[k].heading)
-    };
-    let mut body = Body { pos: *pos, heading };
-    stride.apply(&mut body, dir);
-    *pos = body.pos;
-}
-
-/// The agents of `row` that move this step: its living monsters, then its opponent, as bits.
-#[inline(always)]
-fn movers(row: &EpisodeRow) -> u32 {
-    let mut bits = 1 << OPPONENT;
-    for (s, m) in row.monsters.iter().enumerate() {
-        bits |= (m.alive as u32) << s;
-    }
-    bits
-}
-
 /// The move stage: every living monster moves by the action its team's think stage chose for
 /// its slot, the opponent by the action its decide stage wrote ([`move_body`]), and the
-/// fighter's swing advances ([`crate::opponents::advance_swing`]). Stepped on one thread, the
-/// agents of consecutive episodes are steered, then the sixteen new headings' directions come
-/// from one vector [`crate::wide::sin_cos_on`] (the bits of `unit`, tested), then each moves.
+/// fighter's swing advances ([`crate::opponents::advance_swing`]). Stepped on one thread,
+/// sixteen episodes at a time in vector lanes ([`crate::act::move_block`]); on the pool, agent
+/// by agent.
 pub fn move_agents(
     mut q: Query<(&mut EpisodeRow, &TeamBrain)>,
     cfg: Res<crate::Config>,
@@ -155,18 +92,27 @@ pub fn move_agents(
     if par.0 {
         each_mut!(q, par, |(mut row, brain)| {
             let row = &mut *row;
-            let mut bits = movers(row);
-            while bits != 0 {
-                let k = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                let stride = steer_agent(cfg, row, brain, k);
-                let heading = if k == OPPONENT {
-                    row.opponent.heading
-                } else {
-                    row.monsters[k].heading
-                };
-                stride_agent(row, k, stride, unit(heading));
+            for (m, action) in row.monsters.iter_mut().zip(&brain.actions) {
+                if m.alive {
+                    let (mut body, mut kb) = (m.body(), m.knockback());
+                    move_body(cfg, &mut body, &mut kb, action, cfg.monster_speed);
+                    (m.pos, m.heading) = (body.pos, body.heading);
+                    (m.knockback, m.invulnerable) = (kb.counter, kb.invulnerable);
+                }
             }
+            let o = &mut row.opponent;
+            let (mut body, mut kb) = (o.body(), o.knockback());
+            move_body(
+                cfg,
+                &mut body,
+                &mut kb,
+                &row.opponent_action,
+                row.opponent_speed,
+            );
+            (o.pos, o.heading) = (body.pos, body.heading);
+            (o.knockback, o.invulnerable) = (kb.counter, kb.invulnerable);
+            let swing = crate::opponents::swing_after_move(cfg, o, kb.invulnerable);
+            (o.swing_phase, o.sweep) = (swing.phase, swing.sweep);
         });
         return;
     }

@@ -1,6 +1,6 @@
 //! The scripted opponents' decisions (from the start-of-step state) and the fighter's swing.
 
-use crate::components::{Action, Body, Fighter, Prey, Swing};
+use crate::components::{Action, Body, Swing};
 use crate::config::BattleConfig;
 use crate::geometry::{bearing, dist2};
 use crate::table::{EpisodeRow, MonsterView};
@@ -133,10 +133,12 @@ fn turn_from_bearing(cfg: &BattleConfig, bearing: f32) -> f32 {
     (bearing / cfg.turn_rate).clamp(-1.0, 1.0)
 }
 
-/// The fighters' decisions, from the start-of-step state of their episodes (on one thread,
-/// sixteen episodes at a time: [`crate::act::decide_block`]).
-pub fn decide_fighter(
-    mut q: Query<&mut EpisodeRow, With<Fighter>>,
+/// The decide stage: every opponent's action from its episode's start-of-step state, a
+/// fighter's ([`fighter_action`]: the opponent holds a bat) or a prey's ([`prey_action`]). On one
+/// thread, sixteen episodes at a time ([`crate::act::decide_block`]); on the pool, episode by
+/// episode.
+pub fn decide(
+    mut q: Query<&mut EpisodeRow>,
     cfg: Res<crate::Config>,
     par: Res<Parallel>,
     vectors: Res<crate::Vectors>,
@@ -148,26 +150,12 @@ pub fn decide_fighter(
     }
     each_mut!(q, par, |mut row| {
         let row = &mut *row;
-        row.opponent_action = fighter_action_lanes(cfg, &row.opponent.body(), &row.monsters);
-    });
-}
-
-/// The prey's decisions, from the start-of-step state of their episodes (on one thread,
-/// sixteen at a time).
-pub fn decide_prey(
-    mut q: Query<&mut EpisodeRow, With<Prey>>,
-    cfg: Res<crate::Config>,
-    par: Res<Parallel>,
-    vectors: Res<crate::Vectors>,
-) {
-    let cfg = &cfg.0;
-    if !par.0 {
-        crate::act::decide_rows(cfg, vectors.0, q.iter_mut());
-        return;
-    }
-    each_mut!(q, par, |mut row| {
-        let row = &mut *row;
-        row.opponent_action = prey_action_lanes(cfg, &row.opponent.body(), &row.monsters);
+        let me = row.opponent.body();
+        row.opponent_action = if row.opponent.has_bat {
+            fighter_action_lanes(cfg, &me, &row.monsters)
+        } else {
+            prey_action_lanes(cfg, &me, &row.monsters)
+        };
     });
 }
 

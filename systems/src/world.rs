@@ -95,12 +95,7 @@ fn step_systems() -> Vec<(&'static str, ScheduleConfigs<ScheduleSystem>)> {
         ("think", brain::think.into_configs()),
         ("trace_inputs", trace_inputs.into_configs()),
         // 3. Decide the opponent's action from the same state.
-        (
-            "decide",
-            (opponents::decide_fighter, opponents::decide_prey)
-                .chain()
-                .into_configs(),
-        ),
+        ("decide", opponents::decide.into_configs()),
         // 4. Move every agent; the fighter's swing advances.
         ("move", motion::move_agents.into_configs()),
         // 5-7. Bat and contact hits, opponent respawn; the hits land on monsters, and respawn
