@@ -130,13 +130,8 @@ fn choose_actions(nets: &Networks, row: &EpisodeRow, senses: &TeamSenses, brain:
         mode_usage,
         non_finite_outputs,
     } = brain;
-    // The monster in `slot` drives with `a`; its mode counts only in steps it is in control.
     let mut chose = |slot: usize, (a, bad): (Action, u32)| {
-        actions[slot] = a;
-        if row.monsters[slot].knockback == 0 {
-            mode_usage.count(slot, a.mode as usize);
-            non_finite_outputs[slot] += bad;
-        }
+        chosen(row, slot, a, bad, actions, mode_usage, non_finite_outputs);
     };
     let alive = |slot: &usize| row.monsters[*slot].alive;
     match state {
@@ -164,16 +159,41 @@ fn choose_actions(nets: &Networks, row: &EpisodeRow, senses: &TeamSenses, brain:
 fn take_choices(row: &EpisodeRow, brain: &mut TeamBrain, c: &Choices, base: usize) {
     for slot in (0..4).filter(|&s| row.monsters[s].alive) {
         let l = base + slot;
-        let mode = c.mode[l];
-        brain.actions[slot] = Action {
+        let a = Action {
             turn: c.turn[l],
             thrust: c.thrust[l],
-            mode,
+            mode: c.mode[l],
         };
-        if row.monsters[slot].knockback == 0 {
-            brain.mode_usage.count(slot, mode as usize);
-            brain.non_finite_outputs[slot] += c.bad[l] as u32;
-        }
+        let b = &mut *brain;
+        let bad = c.bad[l] as u32;
+        chosen(
+            row,
+            slot,
+            a,
+            bad,
+            &mut b.actions,
+            &mut b.mode_usage,
+            &mut b.non_finite_outputs,
+        );
+    }
+}
+
+/// The monster in `slot` drives with `a`, which replaced `bad` non-finite outputs; its mode and
+/// those outputs count only in steps it is in control.
+#[inline]
+fn chosen(
+    row: &EpisodeRow,
+    slot: usize,
+    a: Action,
+    bad: u32,
+    actions: &mut [Action; 4],
+    mode_usage: &mut crate::components::ModeUsage,
+    non_finite_outputs: &mut [u32; 4],
+) {
+    actions[slot] = a;
+    if row.monsters[slot].knockback == 0 {
+        mode_usage.count(slot, a.mode as usize);
+        non_finite_outputs[slot] += bad;
     }
 }
 
