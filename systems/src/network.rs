@@ -381,7 +381,7 @@ impl CompiledNetwork {
     }
 }
 
-/// The values of one group of up to sixteen teams that share a network, in rows of 16, 32 or 64
+/// The values of one group of up to sixteen teams that share a network, in rows of 16, 32, 48 or 64
 /// lanes (the fewest that hold the group): lane `4 * g + slot` is slot `slot` of team `g`, row
 /// `i` is node `i` (inputs first). Teams' inputs and node values are put in
 /// ([`GroupScratch::put_block`], [`GroupScratch::put_team`]), the whole group is activated at
@@ -391,6 +391,7 @@ impl CompiledNetwork {
 pub struct GroupScratch {
     narrow: Vec<[f32; crate::wide::NARROW]>,
     middle: Vec<[f32; 2 * crate::wide::NARROW]>,
+    three: Vec<[f32; 3 * crate::wide::NARROW]>,
     wide: Vec<[f32; crate::wide::WIDE]>,
     /// Lanes of the rows in use (set by [`GroupScratch::prepare`]).
     width: usize,
@@ -406,6 +407,10 @@ macro_rules! with_rows {
             }
             w if w == 2 * crate::wide::NARROW => {
                 let $rows = &mut $scratch.middle;
+                $body
+            }
+            w if w == 3 * crate::wide::NARROW => {
+                let $rows = &mut $scratch.three;
                 $body
             }
             w if w == crate::wide::WIDE => {
@@ -430,6 +435,8 @@ impl GroupScratch {
             crate::wide::NARROW
         } else if lanes <= 2 * crate::wide::NARROW {
             2 * crate::wide::NARROW
+        } else if lanes <= 3 * crate::wide::NARROW {
+            3 * crate::wide::NARROW
         } else {
             crate::wide::WIDE
         };
@@ -536,6 +543,7 @@ impl GroupScratch {
         match self.width {
             w if w == crate::wide::NARROW => choose_rows(&self.narrow, net, out),
             w if w == 2 * crate::wide::NARROW => choose_rows(&self.middle, net, out),
+            w if w == 3 * crate::wide::NARROW => choose_rows(&self.three, net, out),
             w if w == crate::wide::WIDE => choose_rows(&self.wide, net, out),
             _ => panic!("GroupScratch::prepare was not called"),
         }
@@ -1381,6 +1389,9 @@ mod tests {
             }
             for v in scratch.middle.iter_mut() {
                 *v = [f32::NAN; 2 * crate::wide::NARROW];
+            }
+            for v in scratch.three.iter_mut() {
+                *v = [f32::NAN; 3 * crate::wide::NARROW];
             }
             for v in scratch.wide.iter_mut() {
                 *v = [f32::NAN; crate::wide::WIDE];

@@ -243,6 +243,7 @@ mod tests {
     #[test]
     fn wide_activation_gives_the_bits_of_one_agent_activations_on_every_path() {
         check_activation::<NARROW>(11);
+        check_activation::<{ 3 * NARROW }>(13);
         check_activation::<WIDE>(12);
     }
 
