@@ -148,17 +148,18 @@ macro_rules! multiversion {
 }
 pub(crate) use multiversion;
 
-/// [`crate::math::tanh`] of every lane: the Padé approximant of the argument clamped to
-/// [-7, 7] (which leaves the lanes that use it unchanged), then the saturated and NaN lanes
-/// selected, with no branch, so the loop vectorises.
+/// [`crate::math::tanh`] of every lane: the Padé approximant of every lane's argument, then
+/// the saturated and NaN lanes selected, with no branch, so the loop vectorises. The lanes that
+/// keep the approximant (`|x| < 7`) do exactly the scalar operations, so they get its bits
+/// (tested); the others may compute infinities or NaN there, which are never selected.
 #[inline(always)]
 pub fn tanh<const W: usize>(x: [f32; W]) -> [f32; W] {
     let mut out = [0.0f32; W];
     for l in 0..W {
         let v = x[l];
-        // NaN stays NaN through the clamp and the approximant; it is selected back below.
-        let c = v.clamp(-7.0, 7.0);
-        let r = crate::math::tanh_pade(c);
+        // The approximant of the argument itself: lanes at or beyond 7, and NaN, select
+        // another value below, so what it gives there (infinities, NaN) is never used.
+        let r = crate::math::tanh_pade(v);
         let saturated = 1.0f32.copysign(v);
         let a = f32::from_bits(v.to_bits() & 0x7fff_ffff);
         out[l] = if v.is_nan() {
