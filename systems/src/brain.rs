@@ -399,7 +399,7 @@ pub fn sense_think(
                 };
                 let b = Block::reading(cfg, rays, &team_rows[..n], reads);
                 battle_block_on(path, &b, &mut out);
-                scratch.put_block(TEAMS * k, &out);
+                scratch.put_block(TEAMS * k, &out, reads);
                 for (g, m) in block.iter_mut().enumerate() {
                     if m.1 {
                         put_lanes(&out, g, m.2);

@@ -445,15 +445,28 @@ impl GroupScratch {
         })
     }
 
-    /// Rows `0..rows.len()` of the sixteen lanes from `4 * first_team` on: one sense block of
-    /// up to four teams, where the group's teams `first_team..` read them (lanes past the
-    /// group's last team are overwritten too, and never read).
+    /// The rows `i` of `0..rows.len()` whose bit is set in `reads` (bit `i` for row `i`), in
+    /// the sixteen lanes from `4 * first_team` on: one sense block of up to four teams, where
+    /// the group's teams `first_team..` read them (lanes past the group's last team are
+    /// overwritten too, and never read). The other rows keep what they held: the sense stage
+    /// passes the inputs the network's links read, and nothing else reads input rows.
     #[inline]
-    pub fn put_block(&mut self, first_team: usize, rows: &[[f32; crate::wide::NARROW]]) {
+    pub fn put_block(
+        &mut self,
+        first_team: usize,
+        rows: &[[f32; crate::wide::NARROW]],
+        reads: u64,
+    ) {
         let at = first_team * LANES;
         with_rows!(self, |dst| {
-            for (d, s) in dst.iter_mut().zip(rows) {
-                d[at..at + crate::wide::NARROW].copy_from_slice(s);
+            let mut bits = reads;
+            while bits != 0 {
+                let i = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                if i >= rows.len() {
+                    break;
+                }
+                dst[i][at..at + crate::wide::NARROW].copy_from_slice(&rows[i]);
             }
         })
     }
