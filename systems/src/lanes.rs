@@ -625,6 +625,11 @@ pub fn segments_meet<L: Lanes>(p1: P<L>, p2: P<L>, q1: P<L>, q2: P<L>) -> L::Mas
     let d4 = cross(p2.sub(p1), q2.sub(p1));
     let z = L::splat(0.0);
     let proper = opposite(d1, d2, z).and(opposite(d3, d4, z));
+    // Touching needs some cross product to be exactly zero; with none in any lane (the usual
+    // case), the touch tests are false in every lane and are skipped.
+    if !d1.eq(z).or(d2.eq(z)).or(d3.eq(z)).or(d4.eq(z)).any() {
+        return proper;
+    }
     let touch = d1
         .eq(z)
         .and(on_segment(q1, q2, p1))
