@@ -669,6 +669,59 @@ mod tests {
     }
 
     #[test]
+    fn lane_segment_tests_give_the_scalar_answers_when_touching_or_not() {
+        // On a small grid of whole numbers, so collinear and touching segments (a cross product
+        // of exactly zero) are common, mixed in a block with lanes that only cross or miss;
+        // sometimes far apart, or with special values.
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(21);
+        let sp = specials();
+        let (mut touching, mut met) = (0, 0);
+        for i in 0..100_000 {
+            let kind = i % 4;
+            let mut coord = |rng: &mut rand_pcg::Pcg64Mcg| -> Wv<16> {
+                Wv(std::array::from_fn(|_| match kind {
+                    0 => rng.random_range(-3..=3) as f32,
+                    1 => rng.random_range(-50.0..50.0),
+                    2 if rng.random_bool(0.5) => rng.random_range(-2..=2) as f32,
+                    2 => rng.random_range(-2.0..2.0),
+                    _ if rng.random_bool(0.1) => sp[rng.random_range(0..sp.len())],
+                    _ => rng.random_range(-3..=3) as f32,
+                }))
+            };
+            let mut point = |rng: &mut rand_pcg::Pcg64Mcg| P {
+                x: coord(rng),
+                y: coord(rng),
+            };
+            let (p1, p2, q1, q2) = (
+                point(&mut rng),
+                point(&mut rng),
+                point(&mut rng),
+                point(&mut rng),
+            );
+            let r = [0.5f32, 1.0, 2.0][i % 3];
+            let meet = segments_meet(p1, p2, q1, q2).0;
+            let disc = segment_meets_disc(p1, p2, q1, r).0;
+            for l in 0..16 {
+                let v = |p: &P<Wv<16>>| Vec2::new(p.x.0[l], p.y.0[l]);
+                let (a, b, c, d) = (v(&p1), v(&p2), v(&q1), v(&q2));
+                let want = geometry::segments_meet(a, b, c, d);
+                assert_eq!(meet[l] != 0, want, "segments {a} {b} {c} {d}");
+                let cross = |u: Vec2, w: Vec2| u.x * w.y - u.y * w.x;
+                if want && cross(d - c, a - c) == 0.0 {
+                    touching += 1;
+                }
+                met += want as u32;
+                let want = geometry::segment_meets_disc(a, b, c, r);
+                assert_eq!(disc[l] != 0, want, "segment {a} {b}, disc {c} {r}");
+            }
+        }
+        assert!(
+            touching > 1_000 && met > 100_000,
+            "{touching} touching of {met}"
+        );
+    }
+
+    #[test]
     fn lane_wrap_of_angle_differences_gives_the_scalar_bits() {
         // Differences of two wrapped angles (the sensors' case), near the boundaries too.
         use std::f32::consts::{PI, TAU};
