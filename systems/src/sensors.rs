@@ -162,7 +162,8 @@ pub struct Block<'a, const W: usize> {
     pub oy: Wv<W>,
     pub oh: Wv<W>,
     /// The direction of the opponent's bat: its heading plus the swing's angle (the bat's tip
-    /// is at `bat_length` along it).
+    /// is at `bat_length` along it). The same in the four lanes of a team (the rays rely on
+    /// it).
     pub bat: Wv<W>,
     /// Each lane's flags, one bit each (the `BIT_*` constants): the conditions the sensors read
     /// from the rows, gathered once for the block so each is a vector test, not a gather.
@@ -423,7 +424,7 @@ pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INP
     // The bat's tip, for teams whose bat is in reach; the facing of lanes that look.
     // `o.pos + unit(bat) * bat_length` in every lane (read only where the bat is near).
     let tip = if bat_near.any() {
-        let (s, c) = crate::math::sin_cos_lanes(b.bat.0);
+        let (s, c) = team_sin_cos(&b.bat.0);
         let len = Wv::splat(cfg.bat_length);
         P {
             x: b.ox + Wv(c) * len,
@@ -472,6 +473,25 @@ pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INP
             out[33 + k] = bat_near.and(segments_meet(me, end, opp, tip)).flag();
         }
     }
+}
+
+/// [`crate::math::sin_cos`] of a value that is the same in the four lanes of each team (as the
+/// bat's direction is): worked out once a team, four teams to a vector of four lanes, then
+/// given to the team's lanes.
+#[inline(always)]
+fn team_sin_cos<const W: usize>(x: &[f32; W]) -> ([f32; W], [f32; W]) {
+    let (mut s, mut c) = ([0.0f32; W], [0.0f32; W]);
+    for first in (0..W).step_by(16) {
+        let mut t = [0.0f32; 4];
+        for g in 0..4 {
+            t[g] = x[(first + 4 * g).min(W - 1)];
+        }
+        let (ts, tc) = crate::math::sin_cos_lanes(t);
+        for l in first..(first + 16).min(W) {
+            (s[l], c[l]) = (ts[(l - first) / 4], tc[(l - first) / 4]);
+        }
+    }
+    (s, c)
 }
 
 /// All four Battle sensors for every lane of a block.
