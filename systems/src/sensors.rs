@@ -149,7 +149,8 @@ pub fn ray_lanes(c: &TeamContext, out: &mut [[f32; 4]; crate::N_INPUTS]) {
 
 /// Up to `W / 4` teams seen by the sense stage at once: lane `4 * g + s` is slot `s` of team
 /// `g` (`rows[g]`), with its start-of-step body and its opponent's. Lanes past the last team are
-/// dead monsters at the origin, and their inputs are dropped.
+/// dead monsters at the origin, and their inputs are dropped. Or up to `W` monsters of any
+/// teams, one a lane ([`Block::reading_slots`]).
 pub struct Block<'a, const W: usize> {
     pub cfg: &'a BattleConfig,
     pub rays: &'a [Vec2; 5],
@@ -165,6 +166,10 @@ pub struct Block<'a, const W: usize> {
     /// is at `bat_length` along it). The same in the four lanes of a team (the rays rely on
     /// it).
     pub bat: Wv<W>,
+    /// For a block of monsters from any teams ([`Block::reading_slots`]): teammate `j`'s
+    /// start-of-step `x`, `y` and heading in each lane (`mates[j]`). `None` for a block of
+    /// whole teams, where a teammate is a lane of the same team.
+    mates: Option<[[[f32; W]; 3]; 4]>,
     /// Each lane's flags, one bit each (the `BIT_*` constants): the conditions the sensors read
     /// from the rows, gathered once for the block so each is a vector test, not a gather.
     bits: [u32; W],
@@ -199,6 +204,50 @@ const BIT_MATE_CONTACT: u32 = 1 << 8;
 /// Bit `BIT_MATE_SEEN << j`: teammate `j` (not this lane's monster) is alive.
 const BIT_MATE_SEEN: u32 = 1 << 12;
 
+/// What a block reads of a team once for its four slots: the flags of the team and of its
+/// living members, and the bat's direction.
+#[derive(Clone, Copy)]
+struct TeamFlags {
+    team: u32,
+    mates: u32,
+    bat: f32,
+}
+
+impl TeamFlags {
+    #[inline(always)]
+    fn of(cfg: &BattleConfig, row: &EpisodeRow) -> TeamFlags {
+        let opp = &row.opponent;
+        let ev = &row.events;
+        let mut team = 0;
+        if opp.knockback > 0 {
+            team |= BIT_KNOCKBACK;
+        }
+        if opp.has_bat {
+            team |= BIT_HAS_BAT;
+        }
+        if ev.bat_hit.iter().any(|&h| h) {
+            team |= BIT_ANY_BAT_HIT;
+        }
+        if ev.contact.is_some() {
+            team |= BIT_ANY_CONTACT;
+        }
+        let mut mates = 0;
+        for (j, m) in row.monsters.iter().enumerate() {
+            if m.alive {
+                mates |= BIT_MATE_SEEN << j;
+                if ev.contact == Some(j as u8) {
+                    mates |= BIT_MATE_CONTACT << j;
+                }
+            }
+        }
+        TeamFlags {
+            team,
+            mates,
+            bat: opp.heading + cfg.bat_angle(opp.swing_phase),
+        }
+    }
+}
+
 impl<'a, const W: usize> Block<'a, W> {
     #[inline(always)]
     pub fn new(cfg: &'a BattleConfig, rays: &'a [Vec2; 5], rows: &'a [&'a EpisodeRow]) -> Self {
@@ -222,7 +271,55 @@ impl<'a, const W: usize> Block<'a, W> {
             W.is_multiple_of(4) && !rows.is_empty() && rows.len() * 4 <= W,
             "1 to W/4 teams"
         );
-        let mut b = Block {
+        let mut b = Block::empty(cfg, rays, rows, reads);
+        for (g, row) in rows.iter().enumerate() {
+            let team = TeamFlags::of(cfg, row);
+            for s in 0..4 {
+                b.fill_lane(4 * g + s, row, s, &team);
+            }
+        }
+        b
+    }
+
+    /// The block of up to `W` monsters, each lane one `(row, slot)` of `lanes`, from any teams,
+    /// computing the inputs of `reads` ([`Block::reading`]): every lane of a living monster
+    /// gets the bits of its scalar sensors (tested); lanes past the last are dead monsters at
+    /// the origin. Its teammates come from the rows, not from neighbouring lanes.
+    #[inline(always)]
+    pub fn reading_slots(
+        cfg: &'a BattleConfig,
+        rays: &'a [Vec2; 5],
+        lanes: &[(&EpisodeRow, usize)],
+        reads: u64,
+    ) -> Self {
+        assert!(!lanes.is_empty() && lanes.len() <= W, "1 to W monsters");
+        let mut b = Block::empty(cfg, rays, &[], reads);
+        let mut mates = [[[0.0f32; W]; 3]; 4];
+        let mut last: Option<(&EpisodeRow, TeamFlags)> = None;
+        for (l, &(row, s)) in lanes.iter().enumerate() {
+            let team = match last {
+                Some((r, t)) if std::ptr::eq(r, row) => t,
+                _ => TeamFlags::of(cfg, row),
+            };
+            last = Some((row, team));
+            b.fill_lane(l, row, s, &team);
+            for (j, m) in row.monsters.iter().enumerate() {
+                (mates[j][0][l], mates[j][1][l], mates[j][2][l]) = (m.pos.x, m.pos.y, m.heading);
+            }
+        }
+        b.mates = Some(mates);
+        b
+    }
+
+    /// A block of dead monsters at the origin.
+    #[inline(always)]
+    fn empty(
+        cfg: &'a BattleConfig,
+        rays: &'a [Vec2; 5],
+        rows: &'a [&'a EpisodeRow],
+        reads: u64,
+    ) -> Self {
+        Block {
             cfg,
             rays,
             rows,
@@ -234,56 +331,32 @@ impl<'a, const W: usize> Block<'a, W> {
             oy: Wv([0.0; W]),
             oh: Wv([0.0; W]),
             bat: Wv([0.0; W]),
+            mates: None,
             bits: [0; W],
             reads: reads & ALL_INPUTS,
-        };
-        for (g, row) in rows.iter().enumerate() {
-            let opp = &row.opponent;
-            let ev = &row.events;
-            let mut team = 0;
-            if opp.knockback > 0 {
-                team |= BIT_KNOCKBACK;
-            }
-            if opp.has_bat {
-                team |= BIT_HAS_BAT;
-            }
-            if ev.bat_hit.iter().any(|&h| h) {
-                team |= BIT_ANY_BAT_HIT;
-            }
-            if ev.contact.is_some() {
-                team |= BIT_ANY_CONTACT;
-            }
-            let mut mates = 0;
-            for (j, m) in row.monsters.iter().enumerate() {
-                if m.alive {
-                    mates |= BIT_MATE_SEEN << j;
-                    if ev.contact == Some(j as u8) {
-                        mates |= BIT_MATE_CONTACT << j;
-                    }
-                }
-            }
-            let bat = opp.heading + cfg.bat_angle(opp.swing_phase);
-            for (s, m) in row.monsters.iter().enumerate() {
-                let l = 4 * g + s;
-                b.bat.0[l] = bat;
-                b.x.0[l] = m.pos.x;
-                b.y.0[l] = m.pos.y;
-                b.heading.0[l] = m.heading;
-                b.alive.0[l] = if m.alive { u32::MAX } else { 0 };
-                b.ox.0[l] = opp.pos.x;
-                b.oy.0[l] = opp.pos.y;
-                b.oh.0[l] = opp.heading;
-                let mut own = team | (mates & !((BIT_MATE_SEEN | BIT_MATE_CONTACT) << s));
-                if ev.bat_hit[s] {
-                    own |= BIT_BAT_HIT;
-                }
-                if ev.contact == Some(s as u8) {
-                    own |= BIT_CONTACT;
-                }
-                b.bits[l] = own;
-            }
         }
-        b
+    }
+
+    /// Lane `l` from slot `s` of `row`, whose team flags are `team`.
+    #[inline(always)]
+    fn fill_lane(&mut self, l: usize, row: &EpisodeRow, s: usize, team: &TeamFlags) {
+        let (opp, ev, m) = (&row.opponent, &row.events, &row.monsters[s]);
+        self.bat.0[l] = team.bat;
+        self.x.0[l] = m.pos.x;
+        self.y.0[l] = m.pos.y;
+        self.heading.0[l] = m.heading;
+        self.alive.0[l] = if m.alive { u32::MAX } else { 0 };
+        self.ox.0[l] = opp.pos.x;
+        self.oy.0[l] = opp.pos.y;
+        self.oh.0[l] = opp.heading;
+        let mut own = team.team | (team.mates & !((BIT_MATE_SEEN | BIT_MATE_CONTACT) << s));
+        if ev.bat_hit[s] {
+            own |= BIT_BAT_HIT;
+        }
+        if ev.contact == Some(s as u8) {
+            own |= BIT_CONTACT;
+        }
+        self.bits[l] = own;
     }
 
     /// Whether input `i` is computed.
@@ -299,9 +372,13 @@ impl<'a, const W: usize> Block<'a, W> {
     }
 
     /// Teammate `j`'s start-of-step position and heading in the lanes of its team: lane
-    /// `4 * g + s` takes lane `4 * g + j` (past the last team, the zeros of the lanes there).
+    /// `4 * g + s` takes lane `4 * g + j` (past the last team, the zeros of the lanes there);
+    /// in a block of monsters from any teams, each lane's from the rows.
     #[inline(always)]
     fn mate(&self, j: usize) -> (Wv<W>, Wv<W>, Wv<W>) {
+        if let Some(m) = &self.mates {
+            return (Wv(m[j][0]), Wv(m[j][1]), Wv(m[j][2]));
+        }
         let (mut x, mut y, mut h) = ([0.0; W], [0.0; W], [0.0; W]);
         for l in 0..W {
             let from = (l & !3) + j;
@@ -424,7 +501,11 @@ pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INP
     // The bat's tip, for teams whose bat is in reach; the facing of lanes that look.
     // `o.pos + unit(bat) * bat_length` in every lane (read only where the bat is near).
     let tip = if bat_near.any() {
-        let (s, c) = team_sin_cos(&b.bat.0);
+        let (s, c) = if b.mates.is_none() {
+            team_sin_cos(&b.bat.0)
+        } else {
+            crate::math::sin_cos_lanes(b.bat.0)
+        };
         let len = Wv::splat(cfg.bat_length);
         P {
             x: b.ox + Wv(c) * len,
@@ -939,6 +1020,58 @@ mod tests {
         });
         assert!(checked > 200_000, "{checked}");
         assert!(fired > 1_000, "{fired}");
+    }
+
+    #[test]
+    fn blocks_of_monsters_from_any_teams_give_each_living_one_the_bits_of_its_scalar_sensors_on_every_path()
+     {
+        // Lanes of living and dead monsters from up to sixteen teams, a team's slots side by side
+        // or apart, some teams in more lanes than others, with masks of every shape.
+        let cfg = BattleConfig::default();
+        let rays = ray_rotations(&cfg);
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(31);
+        let (mut checked, mut fired) = (0u64, 0u64);
+        for case in 0..6_000u64 {
+            let rows: Vec<EpisodeRow> = (0..1 + case as usize % 16)
+                .map(|_| random_row(&mut rng))
+                .collect();
+            let n = 1 + rng.random_range(0..BLOCK);
+            let mut lanes: Vec<(usize, usize)> = (0..n)
+                .map(|_| (rng.random_range(0..rows.len()), rng.random_range(0..4)))
+                .collect();
+            if case % 2 == 0 {
+                lanes.sort_unstable();
+            }
+            let refs: Vec<(&EpisodeRow, usize)> =
+                lanes.iter().map(|&(r, s)| (&rows[r], s)).collect();
+            let reads = match case % 4 {
+                0 => ALL_INPUTS,
+                1 => [OPP_RAYS, MATE_RAYS, BAT_RAYS][rng.random_range(0..3)] | 0xff_ffff,
+                _ => rng.random::<u64>() & rng.random::<u64>(),
+            };
+            for &path in crate::wide::available_paths() {
+                let mut out = [[f32::NAN; BLOCK]; crate::N_INPUTS];
+                let b = Block::reading_slots(&cfg, &rays, &refs, reads);
+                battle_block_on(path, &b, &mut out);
+                for (l, &(row, slot)) in refs.iter().enumerate() {
+                    if !row.monsters[slot].alive {
+                        continue;
+                    }
+                    let me = row.monsters[slot].body();
+                    let want = all_inputs(&cfg, row, slot, &me);
+                    for i in (0..crate::N_INPUTS).filter(|i| reads >> i & 1 != 0) {
+                        assert_eq!(
+                            out[i][l].to_bits(),
+                            want[i].to_bits(),
+                            "{path:?}: input {i} of lane {l} (slot {slot}), reads {reads:#x}"
+                        );
+                        checked += 1;
+                        fired += (i >= 23 && want[i] > 0.0) as u64;
+                    }
+                }
+            }
+        }
+        assert!(checked > 200_000 && fired > 1_000, "{checked} {fired}");
     }
 
     #[test]
