@@ -158,24 +158,28 @@ fn choose_actions(nets: &Networks, row: &EpisodeRow, senses: &TeamSenses, brain:
 #[inline]
 fn take_choices(row: &EpisodeRow, brain: &mut TeamBrain, c: &Choices, base: usize) {
     for slot in (0..4).filter(|&s| row.monsters[s].alive) {
-        let l = base + slot;
-        let a = Action {
-            turn: c.turn[l],
-            thrust: c.thrust[l],
-            mode: c.mode[l],
-        };
-        let b = &mut *brain;
-        let bad = c.bad[l] as u32;
-        chosen(
-            row,
-            slot,
-            a,
-            bad,
-            &mut b.actions,
-            &mut b.mode_usage,
-            &mut b.non_finite_outputs,
-        );
+        take_choice(row, brain, c, base + slot, slot);
     }
+}
+
+/// [`take_choices`] for one living monster, the one in `slot`, from lane `l` of the choices.
+#[inline]
+fn take_choice(row: &EpisodeRow, brain: &mut TeamBrain, c: &Choices, l: usize, slot: usize) {
+    let a = Action {
+        turn: c.turn[l],
+        thrust: c.thrust[l],
+        mode: c.mode[l],
+    };
+    let b = &mut *brain;
+    chosen(
+        row,
+        slot,
+        a,
+        c.bad[l] as u32,
+        &mut b.actions,
+        &mut b.mode_usage,
+        &mut b.non_finite_outputs,
+    );
 }
 
 /// The monster in `slot` drives with `a`, which replaced `bad` non-finite outputs; its mode and
@@ -366,65 +370,104 @@ pub fn sense_think(
             }
         }
     }
-    let mut group: Vec<Member<'_>> = Vec::with_capacity(THINK_GROUP);
-    let mut choices = Choices::default();
-    let mut net = u32::MAX;
-    let mut next = members
+    let mut list: Vec<(u32, Member<'_>)> = members
         .iter_mut()
         .zip(&order.order)
-        .filter_map(|(m, o)| m.take().map(|m| (o.0, m)));
-    loop {
-        // The next group: up to THINK_GROUP running teams of one network.
-        let item = next.next();
-        let ends_group = match &item {
-            Some((n, _)) => !group.is_empty() && (*n != net || group.len() == THINK_GROUP),
-            None => !group.is_empty(),
-        };
-        if ends_group {
-            let code = nets.code(net);
-            let (n_inputs, n_nodes, _, _) = code.layout();
+        .filter_map(|(m, o)| m.take().map(|m| (o.0, m)))
+        .collect();
+    let mut choices = Choices::default();
+    let mut lanes: Vec<(usize, usize)> = Vec::with_capacity(crate::wide::WIDE);
+    let mut block_lanes: Vec<(&EpisodeRow, usize)> = Vec::with_capacity(BLOCK);
+    let living = |m: &Member<'_>| m.0.monsters.iter().filter(|m| m.alive).count();
+    let mut i = 0;
+    while i < list.len() {
+        // The next group: running teams of one network, up to THINK_GROUP traced teams, or
+        // untraced teams with up to 64 living monsters among them.
+        let (net, traced) = (list[i].0, list[i].1.1);
+        let mut j = i + 1;
+        let mut n_living = living(&list[i].1);
+        while j < list.len() && list[j].0 == net && list[j].1.1 == traced {
+            let more = living(&list[j].1);
+            if traced && j - i == THINK_GROUP || n_living + more > crate::wide::WIDE {
+                break;
+            }
+            n_living += more;
+            j += 1;
+        }
+        let group = &mut list[i..j];
+        i = j;
+        let code = nets.code(net);
+        let (n_inputs, n_nodes, _, _) = code.layout();
+        // Only the inputs the network reads, unless a trace reports them all: the rule of
+        // `InputReads`, for a group's one network. (Carrying each member's row mask here
+        // instead measured 2% to 3% slower in the fastest one-thread runs.)
+        let net_reads = nets.reads(net);
+        if traced || n_living == LANES * group.len() {
+            // Whole teams, four lanes each (a trace reports every slot's inputs).
             scratch.prepare(group.len(), n_nodes);
-            // Only the inputs the network reads, unless a trace reports them all: the rule of
-            // `InputReads`, for a group's one network. (Carrying each member's row mask here
-            // instead measured 2% to 3% slower in the fastest one-thread runs.)
-            let (net_reads, all) = (nets.reads(net), crate::sensors::ALL_INPUTS);
+            let reads = if traced {
+                crate::sensors::ALL_INPUTS
+            } else {
+                net_reads
+            };
             for (k, block) in group.chunks_mut(TEAMS).enumerate() {
                 let n = block.len();
                 let team_rows: [&EpisodeRow; TEAMS] =
-                    std::array::from_fn(|g| block[g.min(n - 1)].0);
-                let reads = if block.iter().any(|m| m.1) {
-                    all
-                } else {
-                    net_reads
-                };
+                    std::array::from_fn(|g| block[g.min(n - 1)].1.0);
                 let b = Block::reading(cfg, rays, &team_rows[..n], reads);
                 battle_block_on(path, &b, &mut out);
-                scratch.put_block(TEAMS * k, &out, reads);
+                scratch.put_block(TEAMS * k, &out, net_reads);
                 for (g, m) in block.iter_mut().enumerate() {
-                    if m.1 {
-                        put_lanes(&out, g, m.2);
+                    if m.1.1 {
+                        put_lanes(&out, g, m.1.2);
                     }
                 }
             }
-            let states = group.iter_mut().map(|m| &lane_state(m.3)[n_inputs..]);
+            let states = group.iter_mut().map(|m| &lane_state(m.1.3)[n_inputs..]);
             scratch.put_teams(n_inputs, states);
             scratch.activate(path, code);
-            let states = group.iter_mut().map(|m| &mut lane_state(m.3)[n_inputs..]);
+            let states = group.iter_mut().map(|m| &mut lane_state(m.1.3)[n_inputs..]);
             scratch.take_teams(n_inputs, states);
             if scratch.choose(code, &mut choices) {
                 for (g, m) in group.iter_mut().enumerate() {
-                    take_choices(m.0, m.3, &choices, LANES * g);
+                    take_choices(m.1.0, m.1.3, &choices, LANES * g);
                 }
-            } else {
-                for m in group.iter_mut() {
-                    choose_actions(nets, m.0, m.2, m.3);
+                continue;
+            }
+        } else {
+            // The living monsters only, one a lane: the dead cost nothing.
+            lanes.clear();
+            for (g, m) in group.iter().enumerate() {
+                for s in (0..4).filter(|&s| m.1.0.monsters[s].alive) {
+                    lanes.push((g, s));
                 }
             }
-            group.clear();
+            scratch.prepare_lanes(lanes.len(), n_nodes);
+            for (c, chunk) in lanes.chunks(BLOCK).enumerate() {
+                block_lanes.clear();
+                block_lanes.extend(chunk.iter().map(|&(g, s)| (group[g].1.0, s)));
+                let b = Block::reading_slots(cfg, rays, &block_lanes, net_reads);
+                battle_block_on(path, &b, &mut out);
+                scratch.put_block(TEAMS * c, &out, net_reads);
+            }
+            for (k, &(g, s)) in lanes.iter().enumerate() {
+                scratch.put_slot(k, n_inputs, &lane_state(group[g].1.3)[n_inputs..], s);
+            }
+            scratch.activate(path, code);
+            for (k, &(g, s)) in lanes.iter().enumerate() {
+                scratch.take_slot(k, n_inputs, &mut lane_state(group[g].1.3)[n_inputs..], s);
+            }
+            if scratch.choose(code, &mut choices) {
+                for (k, &(g, s)) in lanes.iter().enumerate() {
+                    let m = &mut group[g].1;
+                    take_choice(m.0, m.3, &choices, k, s);
+                }
+                continue;
+            }
         }
-        let Some((n, m)) = item else { break };
-        net = n;
-        group.push(m);
+        for m in group.iter_mut() {
+            choose_actions(nets, m.1.0, m.1.2, m.1.3);
+        }
     }
     // Teams of mixed networks: sensed in blocks into their senses, then slot by slot.
     for block in mixed.chunks_mut(TEAMS) {

@@ -430,7 +430,16 @@ impl GroupScratch {
             (1..=crate::wide::WIDE / LANES).contains(&teams),
             "1 to 16 teams, not {teams}"
         );
-        let lanes = teams * LANES;
+        self.prepare_lanes(teams * LANES, n_nodes);
+    }
+
+    /// Makes room for `lanes` lanes (1 to 64) of a network of `n_nodes` values, for monsters
+    /// one a lane, whatever their teams ([`GroupScratch::put_slot`]).
+    pub fn prepare_lanes(&mut self, lanes: usize, n_nodes: usize) {
+        assert!(
+            (1..=crate::wide::WIDE).contains(&lanes),
+            "1 to 64 lanes, not {lanes}"
+        );
         self.width = if lanes <= crate::wide::NARROW {
             crate::wide::NARROW
         } else if lanes <= 2 * crate::wide::NARROW {
@@ -481,6 +490,26 @@ impl GroupScratch {
     #[inline]
     pub fn take_team(&mut self, team: usize, from: usize, rows: &mut [[f32; LANES]]) {
         with_rows!(self, |src| take_lanes_of(src, team, from, rows))
+    }
+
+    /// Rows `from..from + rows.len()` of lane `lane`, from slot `slot` of a team's rows.
+    #[inline]
+    pub fn put_slot(&mut self, lane: usize, from: usize, rows: &[[f32; LANES]], slot: usize) {
+        with_rows!(self, |dst| {
+            for (d, s) in dst[from..].iter_mut().zip(rows) {
+                d[lane] = s[slot];
+            }
+        })
+    }
+
+    /// Rows `from..from + rows.len()` of lane `lane`, into slot `slot` of a team's rows.
+    #[inline]
+    pub fn take_slot(&mut self, lane: usize, from: usize, rows: &mut [[f32; LANES]], slot: usize) {
+        with_rows!(self, |src| {
+            for (d, s) in rows.iter_mut().zip(&src[from..]) {
+                d[slot] = s[lane];
+            }
+        })
     }
 
     /// [`GroupScratch::put_team`] for teams `0, 1, ...` in turn, one set of rows each.
