@@ -678,7 +678,7 @@ mod tests {
         let (mut touching, mut met) = (0, 0);
         for i in 0..100_000 {
             let kind = i % 4;
-            let mut coord = |rng: &mut rand_pcg::Pcg64Mcg| -> Wv<16> {
+            let coord = |rng: &mut rand_pcg::Pcg64Mcg| -> Wv<16> {
                 Wv(std::array::from_fn(|_| match kind {
                     0 => rng.random_range(-3..=3) as f32,
                     1 => rng.random_range(-50.0..50.0),
@@ -688,7 +688,7 @@ mod tests {
                     _ => rng.random_range(-3..=3) as f32,
                 }))
             };
-            let mut point = |rng: &mut rand_pcg::Pcg64Mcg| P {
+            let point = |rng: &mut rand_pcg::Pcg64Mcg| P {
                 x: coord(rng),
                 y: coord(rng),
             };
