@@ -338,6 +338,14 @@ type Member<'a> = (&'a EpisodeRow, bool, &'a mut TeamSenses, &'a mut TeamBrain);
 /// from the second-level cache. Teams of mixed networks are sensed in blocks into their
 /// [`TeamSenses`] and think slot by slot; traced teams also get their [`TeamSenses`] (the
 /// trace reports them).
+///
+/// The living only: a group with dead monsters holds the running teams of one network with
+/// up to 64 living monsters among them, sensed sixteen a block whatever their teams
+/// ([`crate::sensors::Block::reading_slots`]) and activated one a lane (its node values copied
+/// in and out slot by slot). A dead monster never comes back, and its inputs, node values and
+/// outputs are never read, so leaving it out changes nothing (tested on whole batches against
+/// the stages and the reference), and in Fight about a third of the lanes were dead. Groups of
+/// whole teams, and traced teams, keep four lanes a team.
 #[allow(clippy::too_many_arguments)] // a system's parameters
 pub fn sense_think(
     mut q: Query<(&EpisodeId, &mut TeamSenses, &mut TeamBrain, &EpisodeRow), With<Team>>,

@@ -163,8 +163,8 @@ pub struct Block<'a, const W: usize> {
     pub oy: Wv<W>,
     pub oh: Wv<W>,
     /// The direction of the opponent's bat: its heading plus the swing's angle (the bat's tip
-    /// is at `bat_length` along it). The same in the four lanes of a team (the rays rely on
-    /// it).
+    /// is at `bat_length` along it). In a block of whole teams, the same in the four lanes of
+    /// a team (the rays rely on it there).
     pub bat: Wv<W>,
     /// For a block of monsters from any teams ([`Block::reading_slots`]): teammate `j`'s
     /// start-of-step `x`, `y` and heading in each lane (`mates[j]`). `None` for a block of
