@@ -201,7 +201,8 @@ fn chosen(
     }
 }
 
-/// How many shared-network teams the think stage activates in one loop.
+/// How many whole shared-network teams the think stage activates in one loop (the fused
+/// stage's groups of living monsters hold up to 64 monsters, of any number of teams).
 pub const THINK_GROUP: usize = crate::wide::WIDE / LANES;
 
 /// A team waiting in the think stage for others of its network.
@@ -396,7 +397,7 @@ pub fn sense_think(
         let mut n_living = living(&list[i].1);
         while j < list.len() && list[j].0 == net && list[j].1.1 == traced {
             let more = living(&list[j].1);
-            if traced && j - i == THINK_GROUP || n_living + more > crate::wide::WIDE {
+            if (traced && j - i == THINK_GROUP) || n_living + more > crate::wide::WIDE {
                 break;
             }
             n_living += more;

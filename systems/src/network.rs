@@ -381,12 +381,14 @@ impl CompiledNetwork {
     }
 }
 
-/// The values of one group of up to sixteen teams that share a network, in rows of 16, 32, 48 or 64
-/// lanes (the fewest that hold the group): lane `4 * g + slot` is slot `slot` of team `g`, row
-/// `i` is node `i` (inputs first). Teams' inputs and node values are put in
-/// ([`GroupScratch::put_block`], [`GroupScratch::put_team`]), the whole group is activated at
-/// once ([`GroupScratch::activate`]) and the node values taken back
-/// ([`GroupScratch::take_team`]). Kept between calls so activations allocate nothing.
+/// The values of one group of agents that share a network, in rows of 16, 32, 48 or 64 lanes
+/// (the fewest that hold the group), row `i` for node `i` (inputs first): up to sixteen whole
+/// teams, lane `4 * g + slot` for slot `slot` of team `g` ([`GroupScratch::prepare`]), or up to
+/// 64 monsters of any teams, one a lane ([`GroupScratch::prepare_lanes`]). Inputs and node
+/// values are put in ([`GroupScratch::put_block`], [`GroupScratch::put_team`],
+/// [`GroupScratch::put_slot`]), the whole group is activated at once
+/// ([`GroupScratch::activate`]) and the node values taken back ([`GroupScratch::take_team`],
+/// [`GroupScratch::take_slot`]). Kept between calls so activations allocate nothing.
 #[derive(Default)]
 pub struct GroupScratch {
     narrow: Vec<[f32; crate::wide::NARROW]>,
