@@ -1463,4 +1463,82 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn a_group_of_monsters_one_a_lane_gives_each_living_slot_the_bits_of_its_own_activation() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(23);
+        let nets: Vec<CompiledNetwork> = (0..5)
+            .map(|k| {
+                random_network(&mut rng, crate::N_INPUTS, 2 + 3 * k, 15 + 20 * k, 3 * k)
+                    .compile(crate::N_INPUTS)
+                    .expect("a valid random network")
+            })
+            .collect();
+        let mut scratch = GroupScratch::default();
+        let mut checked = 0u64;
+        for case in 0..300 {
+            let net = &nets[case % nets.len()];
+            let code = NetCode(net.code_words());
+            let (n, n_in) = (net.n_nodes(), net.n_inputs());
+            let random = |rng: &mut rand_pcg::Pcg64Mcg| -> Vec<[f32; LANES]> {
+                (0..n)
+                    .map(|_| std::array::from_fn(|_| rng.random_range(-2.0..2.0)))
+                    .collect()
+            };
+            // Teams with one to four living slots, as many as 64 lanes hold.
+            let (mut teams, mut lanes) = (Vec::new(), Vec::new());
+            while lanes.len() < 64 {
+                let alive: Vec<usize> = (0..LANES).filter(|_| rng.random_bool(0.6)).collect();
+                if alive.is_empty() || lanes.len() + alive.len() > 64 || rng.random_bool(0.1) {
+                    if !alive.is_empty() || lanes.is_empty() {
+                        break;
+                    }
+                    continue;
+                }
+                lanes.extend(alive.iter().map(|&s| (teams.len(), s)));
+                teams.push((random(&mut rng), random(&mut rng)));
+            }
+            if lanes.is_empty() {
+                continue;
+            }
+            // Leftovers the group must not read.
+            for v in scratch.wide.iter_mut() {
+                *v = [f32::NAN; crate::wide::WIDE];
+            }
+            let mut alone: Vec<Vec<[f32; LANES]>> = teams.iter().map(|t| t.1.clone()).collect();
+            scratch.prepare_lanes(lanes.len(), n);
+            // Each lane's inputs, as a sense block puts them: rows of sixteen lanes.
+            for (c, chunk) in lanes.chunks(crate::wide::NARROW).enumerate() {
+                let mut rows = vec![[f32::NAN; crate::wide::NARROW]; n_in];
+                for (l, &(t, s)) in chunk.iter().enumerate() {
+                    for (i, row) in rows.iter_mut().enumerate() {
+                        row[l] = teams[t].0[i][s];
+                    }
+                }
+                scratch.put_block(LANES * c, &rows, u64::MAX);
+            }
+            for (k, &(t, s)) in lanes.iter().enumerate() {
+                scratch.put_slot(k, n_in, &teams[t].1[n_in..], s);
+            }
+            scratch.activate(crate::wide::path(), code);
+            for (k, &(t, s)) in lanes.iter().enumerate() {
+                scratch.take_slot(k, n_in, &mut teams[t].1[n_in..], s);
+            }
+            for (t, a) in alone.iter_mut().enumerate() {
+                code.activate_lanes(a, &teams[t].0);
+            }
+            for &(t, s) in &lanes {
+                for node in n_in..n {
+                    assert_eq!(
+                        teams[t].1[node][s].to_bits(),
+                        alone[t][node][s].to_bits(),
+                        "case {case}: team {t} slot {s} node {node}"
+                    );
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 40_000, "{checked}");
+    }
 }
