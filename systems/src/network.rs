@@ -1529,10 +1529,11 @@ mod tests {
                 code.activate_lanes(a, &teams[t].0);
             }
             for &(t, s) in &lanes {
-                for node in n_in..n {
+                let nodes = teams[t].1.iter().zip(&alone[t]).enumerate().skip(n_in);
+                for (node, (grouped, own)) in nodes {
                     assert_eq!(
-                        teams[t].1[node][s].to_bits(),
-                        alone[t][node][s].to_bits(),
+                        grouped[s].to_bits(),
+                        own[s].to_bits(),
                         "case {case}: team {t} slot {s} node {node}"
                     );
                     checked += 1;
