@@ -364,8 +364,9 @@ pub fn sense_think(
     let path = vectors.0;
     let nets = &*nets;
     let mut out = [[0.0f32; BLOCK]; crate::N_INPUTS];
-    // Each running team at its place in the group order; teams of mixed networks aside.
-    let mut members: Vec<Option<Member<'_>>> = (0..order.order.len()).map(|_| None).collect();
+    // Each running team with its place in the group order and its network; teams of mixed
+    // networks aside.
+    let mut list: Vec<(u32, u32, Member<'_>)> = Vec::with_capacity(order.order.len());
     let mut mixed: Vec<(u64, &EpisodeRow, &mut TeamSenses, &mut TeamBrain)> = Vec::new();
     for (ep, senses, brain, row) in q.iter_mut() {
         let senses = senses.into_inner();
@@ -374,16 +375,14 @@ pub fn sense_think(
         match order.place[ep.0 as usize] {
             u32::MAX => mixed.push((input_reads.row(ep.0), row, senses, brain)),
             at => {
-                let traced = order.order[at as usize].2;
-                members[at as usize] = Some((row, traced, senses, brain));
+                let (net, _, traced) = order.order[at as usize];
+                list.push((at, net, (row, traced, senses, brain)));
             }
         }
     }
-    let mut list: Vec<(u32, Member<'_>)> = members
-        .iter_mut()
-        .zip(&order.order)
-        .filter_map(|(m, o)| m.take().map(|m| (o.0, m)))
-        .collect();
+    // In group order (the table's order but where despawns moved rows, so nearly sorted).
+    list.sort_unstable_by_key(|m| m.0);
+    let mut list: Vec<(u32, Member<'_>)> = list.into_iter().map(|(_, n, m)| (n, m)).collect();
     let mut choices = Choices::default();
     let mut lanes: Vec<(usize, usize)> = Vec::with_capacity(crate::wide::WIDE);
     let mut block_lanes: Vec<(&EpisodeRow, usize)> = Vec::with_capacity(BLOCK);
