@@ -364,9 +364,9 @@ pub fn sense_think(
     let path = vectors.0;
     let nets = &*nets;
     let mut out = [[0.0f32; BLOCK]; crate::N_INPUTS];
-    // Each running team with its place in the group order and its network; teams of mixed
+    // Each running team with its network and its place in the group order; teams of mixed
     // networks aside.
-    let mut list: Vec<(u32, u32, Member<'_>)> = Vec::with_capacity(order.order.len());
+    let mut list: Vec<(u32, Member<'_>, u32)> = Vec::with_capacity(order.order.len());
     let mut mixed: Vec<(u64, &EpisodeRow, &mut TeamSenses, &mut TeamBrain)> = Vec::new();
     for (ep, senses, brain, row) in q.iter_mut() {
         let senses = senses.into_inner();
@@ -376,13 +376,12 @@ pub fn sense_think(
             u32::MAX => mixed.push((input_reads.row(ep.0), row, senses, brain)),
             at => {
                 let (net, _, traced) = order.order[at as usize];
-                list.push((at, net, (row, traced, senses, brain)));
+                list.push((net, (row, traced, senses, brain), at));
             }
         }
     }
     // In group order (the table's order but where despawns moved rows, so nearly sorted).
-    list.sort_unstable_by_key(|m| m.0);
-    let mut list: Vec<(u32, Member<'_>)> = list.into_iter().map(|(_, n, m)| (n, m)).collect();
+    list.sort_unstable_by_key(|m| m.2);
     let mut choices = Choices::default();
     let mut lanes: Vec<(usize, usize)> = Vec::with_capacity(crate::wide::WIDE);
     let mut block_lanes: Vec<(&EpisodeRow, usize)> = Vec::with_capacity(BLOCK);
