@@ -456,16 +456,30 @@ fn is_own_temporary(name: &str) -> bool {
 /// plays the run (or the experiment).
 pub const LOCK_FILE: &str = ".mmevo.lock";
 
+/// A held folder lock. Dropping it releases the lock explicitly, not only by closing the file:
+/// a child process that another thread is starting at that moment holds a copy of every open
+/// file until it executes its program, and a lock would stay with that copy. (A run that ended
+/// could then be refused by the next command in the same process as "another process is
+/// playing it".) Releasing through any copy releases it for all of them.
+#[derive(Debug)]
+pub struct FolderLock(std::fs::File);
+
+impl Drop for FolderLock {
+    fn drop(&mut self) {
+        let _ = self.0.unlock();
+    }
+}
+
 /// Takes the run folder's lock, so two processes never write one run at once (their rows
-/// would interleave and their temporary files collide). The lock goes with the returned file,
+/// would interleave and their temporary files collide). The lock goes with the returned guard,
 /// when it is dropped or the process ends, however it ends. On a file system without locks
 /// (some network mounts) the run goes on unlocked, with a warning.
-fn lock_run(dir: &Path) -> Result<Option<std::fs::File>, UserError> {
+fn lock_run(dir: &Path) -> Result<Option<FolderLock>, UserError> {
     lock_folder(dir, "run")
 }
 
 /// [`lock_run`] for a folder holding `what` (`run` or `experiment`), named in the messages.
-pub fn lock_folder(dir: &Path, what: &str) -> Result<Option<std::fs::File>, UserError> {
+pub fn lock_folder(dir: &Path, what: &str) -> Result<Option<FolderLock>, UserError> {
     if dir.exists() && !dir.is_dir() {
         return Err(UserError::in_file(
             dir,
@@ -483,7 +497,7 @@ pub fn lock_folder(dir: &Path, what: &str) -> Result<Option<std::fs::File>, User
         .open(&path)
         .map_err(|e| io_err(&path, e))?;
     match file.try_lock() {
-        Ok(()) => Ok(Some(file)),
+        Ok(()) => Ok(Some(FolderLock(file))),
         Err(std::fs::TryLockError::Error(e)) if e.kind() == std::io::ErrorKind::Unsupported => {
             use std::io::Write as _;
             let _ = writeln!(
@@ -912,4 +926,28 @@ fn finish(cfg: &RunConfig, dir: &Path, st: &RunState) -> Result<(), UserError> {
 pub fn genome_ron(g: &crate::genome::Genome) -> String {
     ron::ser::to_string_pretty(g, ron::ser::PrettyConfig::default()).expect("a genome serialises")
         + "\n"
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A copy of the lock's file (what a child process being started holds until it executes
+    /// its program) must not keep the folder locked once the guard is dropped.
+    #[test]
+    fn a_dropped_folder_lock_is_released_even_while_a_copy_of_its_file_is_open() {
+        let dir = std::env::temp_dir().join(format!("mmevo-lock-{}", std::process::id()));
+        let first = lock_folder(&dir, "run")
+            .unwrap()
+            .expect("this file system has locks");
+        let copy = first.0.try_clone().unwrap();
+        let err = lock_folder(&dir, "run").unwrap_err();
+        assert!(err.0.contains("another mmevo process"), "{err}");
+        drop(first);
+        let again = lock_folder(&dir, "run").unwrap();
+        assert!(again.is_some());
+        drop(copy);
+        drop(again);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
