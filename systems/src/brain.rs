@@ -326,6 +326,25 @@ impl GroupOrder {
 /// A team of the fused stage, in [`GroupOrder`]: its row, whether traced, its senses and brain.
 type Member<'a> = (&'a EpisodeRow, bool, &'a mut TeamSenses, &'a mut TeamBrain);
 
+/// The inputs of one sense block of whole teams (`out`, team `g` of the block in lanes
+/// `4 * g..4 * g + 4`) into the group's rows from team `first_team` on, and into the senses of
+/// the block's traced teams (a trace reads them there).
+#[inline(always)]
+fn put_team_block<const W: usize>(
+    scratch: &mut GroupScratch,
+    first_team: usize,
+    out: &[[f32; W]; crate::N_INPUTS],
+    reads: u64,
+    block: &mut [(u32, Member<'_>, u32)],
+) {
+    scratch.put_block(first_team, out, reads);
+    for (g, m) in block.iter_mut().enumerate() {
+        if m.1.1 {
+            crate::sensors::put_lanes(out, g, m.1.2);
+        }
+    }
+}
+
 /// The sense and think stages fused, group by group, for a world stepped on one thread whose
 /// sensors the blocks compute ([`crate::sensors::blocks_cover`]); the fused step runs it in
 /// place of [`crate::sensors::sense`] and [`think`], and the timed stages run those two (the
@@ -357,13 +376,15 @@ pub fn sense_think(
     input_reads: Res<crate::sensors::InputReads>,
     mut scratch: Local<GroupScratch>,
 ) {
-    use crate::sensors::{BLOCK, Block, battle_block_on, put_lanes, ray_rotations};
+    use crate::sensors::{BLOCK, Block, HALF_BLOCK, battle_block_on, put_lanes, ray_rotations};
     const TEAMS: usize = BLOCK / 4;
     let cfg = &cfg.0;
     let rays = &ray_rotations(cfg);
     let path = vectors.0;
     let nets = &*nets;
     let mut out = [[0.0f32; BLOCK]; crate::N_INPUTS];
+    let mut half = [[0.0f32; HALF_BLOCK]; crate::N_INPUTS];
+    let mut quarter = [[0.0f32; 4]; crate::N_INPUTS];
     // Each running team with its network and its place in the group order; teams of mixed
     // networks aside.
     let mut list: Vec<(u32, Member<'_>, u32)> = Vec::with_capacity(order.order.len());
@@ -421,13 +442,20 @@ pub fn sense_think(
                 let n = block.len();
                 let team_rows: [&EpisodeRow; TEAMS] =
                     std::array::from_fn(|g| block[g.min(n - 1)].1.0);
-                let b = Block::reading(cfg, rays, &team_rows[..n], reads);
-                battle_block_on(path, &b, &mut out);
-                scratch.put_block(TEAMS * k, &out, net_reads);
-                for (g, m) in block.iter_mut().enumerate() {
-                    if m.1.1 {
-                        put_lanes(&out, g, m.1.2);
-                    }
+                let rows = &team_rows[..n];
+                if n == 1 {
+                    let b = Block::reading(cfg, rays, rows, reads);
+                    battle_block_on(path, &b, &mut quarter);
+                    put_team_block(&mut scratch, TEAMS * k, &quarter, net_reads, block);
+                } else if n * LANES <= HALF_BLOCK {
+                    // One or two teams left: a block of half the lanes.
+                    let b = Block::reading(cfg, rays, rows, reads);
+                    battle_block_on(path, &b, &mut half);
+                    put_team_block(&mut scratch, TEAMS * k, &half, net_reads, block);
+                } else {
+                    let b = Block::reading(cfg, rays, rows, reads);
+                    battle_block_on(path, &b, &mut out);
+                    put_team_block(&mut scratch, TEAMS * k, &out, net_reads, block);
                 }
             }
             let states = group.iter_mut().map(|m| &lane_state(m.1.3)[n_inputs..]);
@@ -453,9 +481,20 @@ pub fn sense_think(
             for (c, chunk) in lanes.chunks(BLOCK).enumerate() {
                 block_lanes.clear();
                 block_lanes.extend(chunk.iter().map(|&(g, s)| (group[g].1.0, s)));
-                let b = Block::reading_slots(cfg, rays, &block_lanes, net_reads);
-                battle_block_on(path, &b, &mut out);
-                scratch.put_block(TEAMS * c, &out, net_reads);
+                if chunk.len() <= 4 {
+                    let b = Block::reading_slots(cfg, rays, &block_lanes, net_reads);
+                    battle_block_on(path, &b, &mut quarter);
+                    scratch.put_block(TEAMS * c, &quarter, net_reads);
+                } else if chunk.len() <= HALF_BLOCK {
+                    // The last few monsters: a block of half the lanes.
+                    let b = Block::reading_slots(cfg, rays, &block_lanes, net_reads);
+                    battle_block_on(path, &b, &mut half);
+                    scratch.put_block(TEAMS * c, &half, net_reads);
+                } else {
+                    let b = Block::reading_slots(cfg, rays, &block_lanes, net_reads);
+                    battle_block_on(path, &b, &mut out);
+                    scratch.put_block(TEAMS * c, &out, net_reads);
+                }
             }
             for (k, &(g, s)) in lanes.iter().enumerate() {
                 scratch.put_slot(k, n_inputs, &lane_state(group[g].1.3)[n_inputs..], s);

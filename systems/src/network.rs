@@ -457,17 +457,12 @@ impl GroupScratch {
     }
 
     /// The rows `i` of `0..rows.len()` whose bit is set in `reads` (bit `i` for row `i`), in
-    /// the sixteen lanes from `4 * first_team` on: one sense block of up to four teams, where
-    /// the group's teams `first_team..` read them (lanes past the group's last team are
-    /// overwritten too, and never read). The other rows keep what they held: the sense stage
-    /// passes the inputs the network's links read, and nothing else reads input rows.
+    /// the `W` lanes from `4 * first_team` on: one sense block of up to `W / 4` teams (or `W`
+    /// monsters), where the group's teams `first_team..` read them (lanes past the group's last
+    /// team are overwritten too, and never read). The other rows keep what they held: the sense
+    /// stage passes the inputs the network's links read, and nothing else reads input rows.
     #[inline]
-    pub fn put_block(
-        &mut self,
-        first_team: usize,
-        rows: &[[f32; crate::wide::NARROW]],
-        reads: u64,
-    ) {
+    pub fn put_block<const W: usize>(&mut self, first_team: usize, rows: &[[f32; W]], reads: u64) {
         let at = first_team * LANES;
         with_rows!(self, |dst| {
             let mut bits = reads;
@@ -477,7 +472,7 @@ impl GroupScratch {
                 if i >= rows.len() {
                     break;
                 }
-                dst[i][at..at + crate::wide::NARROW].copy_from_slice(&rows[i]);
+                dst[i][at..at + W].copy_from_slice(&rows[i]);
             }
         })
     }

@@ -587,11 +587,16 @@ fn battle_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INPU
 /// Lanes of the sense stage's blocks: four teams.
 pub const BLOCK: usize = crate::wide::NARROW;
 
+/// Lanes of the sense stage's short blocks: two teams, or the last few monsters of a group
+/// (one AVX2 vector; a block of [`BLOCK`] lanes costs nearly twice as much).
+pub const HALF_BLOCK: usize = BLOCK / 2;
+
 crate::wide::multiversion! {
-    /// All four Battle sensors for every lane of a block, on `path` (see [`crate::wide`]; a
-    /// path this processor lacks falls back to the baseline). Every lane of a living monster
-    /// gets the bits of its scalar sensors, on every path (tested).
-    pub fn battle_block_on(b: &Block<BLOCK>, out: &mut [[f32; BLOCK]; crate::N_INPUTS]) {
+    /// All four Battle sensors for every lane of a block of `W` lanes ([`BLOCK`] or
+    /// [`HALF_BLOCK`]), on `path` (see [`crate::wide`]; a path this processor lacks falls back
+    /// to the baseline). Every lane of a living monster gets the bits of its scalar sensors, on
+    /// every path and at both widths (tested).
+    pub fn battle_block_on<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INPUTS]) {
         battle_block(b, out)
     }
 }
@@ -841,7 +846,11 @@ pub fn sense(
 
 /// Lanes `4 * g..4 * g + 4` of a block's inputs (team `g` of the block), into that team's senses.
 #[inline]
-pub(crate) fn put_lanes(out: &[[f32; BLOCK]; crate::N_INPUTS], g: usize, senses: &mut TeamSenses) {
+pub(crate) fn put_lanes<const W: usize>(
+    out: &[[f32; W]; crate::N_INPUTS],
+    g: usize,
+    senses: &mut TeamSenses,
+) {
     for (dst, src) in senses.0.iter_mut().zip(out) {
         dst.copy_from_slice(&src[4 * g..4 * g + 4]);
     }
@@ -969,31 +978,92 @@ mod tests {
             let rows: Vec<EpisodeRow> = (0..teams).map(|_| random_row(&mut rng)).collect();
             let refs: Vec<&EpisodeRow> = rows.iter().collect();
             let reads = mask(case, &mut rng);
-            for &path in crate::wide::available_paths() {
-                let mut out = [[f32::NAN; BLOCK]; crate::N_INPUTS];
-                let b = if reads == ALL_INPUTS {
-                    Block::new(&cfg, &rays, &refs)
-                } else {
-                    Block::reading(&cfg, &rays, &refs, reads)
-                };
-                battle_block_on(path, &b, &mut out);
-                for (g, row) in rows.iter().enumerate() {
-                    for slot in (0..4).filter(|&s| row.monsters[s].alive) {
-                        let me = Body {
-                            pos: row.monsters[slot].pos,
-                            heading: row.monsters[slot].heading,
-                        };
-                        let want = all_inputs(&cfg, row, slot, &me);
-                        for i in (0..crate::N_INPUTS).filter(|i| reads >> i & 1 != 0) {
-                            assert_eq!(
-                                out[i][4 * g + slot].to_bits(),
-                                want[i].to_bits(),
-                                "{path:?}: input {i} of team {g} slot {slot}, reads {reads:#x}"
-                            );
-                            checked += 1;
-                            fired += (i >= 23 && want[i] > 0.0) as u64;
-                        }
+            // Every block width that holds the teams: four, eight and sixteen lanes.
+            for (c, f) in [
+                team_block_matches::<4>(&cfg, &rays, &refs, reads),
+                team_block_matches::<HALF_BLOCK>(&cfg, &rays, &refs, reads),
+                team_block_matches::<BLOCK>(&cfg, &rays, &refs, reads),
+            ] {
+                checked += c;
+                fired += f;
+            }
+        }
+        (checked, fired)
+    }
+
+    /// One block of `W` lanes of the teams `rows` (nothing if they do not fit), on every path:
+    /// [`blocks_match_the_scalar_sensors`] for one case.
+    fn team_block_matches<const W: usize>(
+        cfg: &BattleConfig,
+        rays: &[Vec2; 5],
+        rows: &[&EpisodeRow],
+        reads: u64,
+    ) -> (u64, u64) {
+        let (mut checked, mut fired) = (0u64, 0u64);
+        if 4 * rows.len() > W {
+            return (0, 0);
+        }
+        for &path in crate::wide::available_paths() {
+            let mut out = [[f32::NAN; W]; crate::N_INPUTS];
+            let b = if reads == ALL_INPUTS {
+                Block::<W>::new(cfg, rays, rows)
+            } else {
+                Block::<W>::reading(cfg, rays, rows, reads)
+            };
+            battle_block_on(path, &b, &mut out);
+            for (g, row) in rows.iter().enumerate() {
+                for slot in (0..4).filter(|&s| row.monsters[s].alive) {
+                    let me = Body {
+                        pos: row.monsters[slot].pos,
+                        heading: row.monsters[slot].heading,
+                    };
+                    let want = all_inputs(cfg, row, slot, &me);
+                    for i in (0..crate::N_INPUTS).filter(|i| reads >> i & 1 != 0) {
+                        assert_eq!(
+                            out[i][4 * g + slot].to_bits(),
+                            want[i].to_bits(),
+                            "{path:?}, {W} lanes: input {i} of team {g} slot {slot}, reads \
+                             {reads:#x}"
+                        );
+                        checked += 1;
+                        fired += (i >= 23 && want[i] > 0.0) as u64;
                     }
+                }
+            }
+        }
+        (checked, fired)
+    }
+
+    /// One block of `W` lanes of the monsters `refs` (nothing if they do not fit), on every
+    /// path: every living one gets the bits of its scalar sensors for the inputs of `reads`.
+    fn slot_block_matches<const W: usize>(
+        cfg: &BattleConfig,
+        rays: &[Vec2; 5],
+        refs: &[(&EpisodeRow, usize)],
+        reads: u64,
+    ) -> (u64, u64) {
+        let (mut checked, mut fired) = (0u64, 0u64);
+        if refs.len() > W {
+            return (0, 0);
+        }
+        for &path in crate::wide::available_paths() {
+            let mut out = [[f32::NAN; W]; crate::N_INPUTS];
+            let b = Block::<W>::reading_slots(cfg, rays, refs, reads);
+            battle_block_on(path, &b, &mut out);
+            for (l, &(row, slot)) in refs.iter().enumerate() {
+                if !row.monsters[slot].alive {
+                    continue;
+                }
+                let me = row.monsters[slot].body();
+                let want = all_inputs(cfg, row, slot, &me);
+                for i in (0..crate::N_INPUTS).filter(|i| reads >> i & 1 != 0) {
+                    assert_eq!(
+                        out[i][l].to_bits(),
+                        want[i].to_bits(),
+                        "{path:?}, {W} lanes: input {i} of lane {l} (slot {slot}), reads {reads:#x}"
+                    );
+                    checked += 1;
+                    fired += (i >= 23 && want[i] > 0.0) as u64;
                 }
             }
         }
@@ -1030,7 +1100,7 @@ mod tests {
         let cfg = BattleConfig::default();
         let rays = ray_rotations(&cfg);
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(31);
-        let (mut checked, mut fired) = (0u64, 0u64);
+        let (mut checked, mut fired, mut small) = (0u64, 0u64, 0u64);
         for case in 0..6_000u64 {
             let rows: Vec<EpisodeRow> = (0..1 + case as usize % 16)
                 .map(|_| random_row(&mut rng))
@@ -1049,29 +1119,19 @@ mod tests {
                 1 => [OPP_RAYS, MATE_RAYS, BAT_RAYS][rng.random_range(0..3)] | 0xff_ffff,
                 _ => rng.random::<u64>() & rng.random::<u64>(),
             };
-            for &path in crate::wide::available_paths() {
-                let mut out = [[f32::NAN; BLOCK]; crate::N_INPUTS];
-                let b = Block::reading_slots(&cfg, &rays, &refs, reads);
-                battle_block_on(path, &b, &mut out);
-                for (l, &(row, slot)) in refs.iter().enumerate() {
-                    if !row.monsters[slot].alive {
-                        continue;
-                    }
-                    let me = row.monsters[slot].body();
-                    let want = all_inputs(&cfg, row, slot, &me);
-                    for i in (0..crate::N_INPUTS).filter(|i| reads >> i & 1 != 0) {
-                        assert_eq!(
-                            out[i][l].to_bits(),
-                            want[i].to_bits(),
-                            "{path:?}: input {i} of lane {l} (slot {slot}), reads {reads:#x}"
-                        );
-                        checked += 1;
-                        fired += (i >= 23 && want[i] > 0.0) as u64;
-                    }
-                }
+            // Every block width that holds the lanes: four, eight and sixteen.
+            for (c, f) in [
+                slot_block_matches::<4>(&cfg, &rays, &refs, reads),
+                slot_block_matches::<HALF_BLOCK>(&cfg, &rays, &refs, reads),
+                slot_block_matches::<BLOCK>(&cfg, &rays, &refs, reads),
+            ] {
+                checked += c;
+                fired += f;
             }
+            small += (n <= HALF_BLOCK) as u64;
         }
         assert!(checked > 200_000 && fired > 1_000, "{checked} {fired}");
+        assert!(small > 2_000, "{small} cases of at most eight lanes");
     }
 
     #[test]
