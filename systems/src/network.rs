@@ -394,6 +394,8 @@ pub struct GroupScratch {
     narrow: Vec<[f32; crate::wide::NARROW]>,
     middle: Vec<[f32; 2 * crate::wide::NARROW]>,
     three: Vec<[f32; 3 * crate::wide::NARROW]>,
+    /// Rows of 24 lanes, for groups of 17 to 24 lanes (ten to twelve teams of a small batch).
+    two_halves: Vec<[f32; 24]>,
     wide: Vec<[f32; crate::wide::WIDE]>,
     /// Lanes of the rows in use (set by [`GroupScratch::prepare`]).
     width: usize,
@@ -413,6 +415,10 @@ macro_rules! with_rows {
             }
             w if w == 3 * crate::wide::NARROW => {
                 let $rows = &mut $scratch.three;
+                $body
+            }
+            24 => {
+                let $rows = &mut $scratch.two_halves;
                 $body
             }
             w if w == crate::wide::WIDE => {
@@ -444,6 +450,8 @@ impl GroupScratch {
         );
         self.width = if lanes <= crate::wide::NARROW {
             crate::wide::NARROW
+        } else if lanes <= 24 {
+            24
         } else if lanes <= 2 * crate::wide::NARROW {
             2 * crate::wide::NARROW
         } else if lanes <= 3 * crate::wide::NARROW {
@@ -583,6 +591,7 @@ impl GroupScratch {
             w if w == crate::wide::NARROW => choose_rows(&self.narrow, net, out),
             w if w == 2 * crate::wide::NARROW => choose_rows(&self.middle, net, out),
             w if w == 3 * crate::wide::NARROW => choose_rows(&self.three, net, out),
+            24 => choose_rows(&self.two_halves, net, out),
             w if w == crate::wide::WIDE => choose_rows(&self.wide, net, out),
             _ => panic!("GroupScratch::prepare was not called"),
         }
