@@ -467,22 +467,13 @@ impl GroupScratch {
     /// The rows `i` of `0..rows.len()` whose bit is set in `reads` (bit `i` for row `i`), in
     /// the `W` lanes from `4 * first_team` on: one sense block of up to `W / 4` teams (or `W`
     /// monsters), where the group's teams `first_team..` read them (lanes past the group's last
-    /// team are overwritten too, and never read). The other rows keep what they held: the sense
-    /// stage passes the inputs the network's links read, and nothing else reads input rows.
+    /// team are overwritten too, and never read; lanes past the rows' width are dropped). The
+    /// other rows keep what they held: the sense stage passes the inputs the network's links
+    /// read, and nothing else reads input rows.
     #[inline]
     pub fn put_block<const W: usize>(&mut self, first_team: usize, rows: &[[f32; W]], reads: u64) {
         let at = first_team * LANES;
-        with_rows!(self, |dst| {
-            let mut bits = reads;
-            while bits != 0 {
-                let i = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                if i >= rows.len() {
-                    break;
-                }
-                dst[i][at..at + W].copy_from_slice(&rows[i]);
-            }
-        })
+        with_rows!(self, |dst| put_rows(dst, at, rows, reads))
     }
 
     /// Rows `from..from + rows.len()` of team `team`'s four lanes.
@@ -636,6 +627,31 @@ fn choose_rows<const W: usize>(rows: &[[f32; W]], net: NetCode<'_>, out: &mut Ch
         out.turn[l] = t;
         out.thrust[l] = th;
         out.bad[l] = bad_t as u8 + bad_th as u8;
+    }
+}
+
+/// [`GroupScratch::put_block`] on rows of `D` lanes: the lanes of `rows` past the rows' width
+/// are lanes past the group's last, and are not copied.
+#[inline(always)]
+fn put_rows<const W: usize, const D: usize>(
+    dst: &mut [[f32; D]],
+    at: usize,
+    rows: &[[f32; W]],
+    reads: u64,
+) {
+    let n = W.min(D.saturating_sub(at));
+    let mut bits = reads;
+    while bits != 0 {
+        let i = bits.trailing_zeros() as usize;
+        bits &= bits - 1;
+        if i >= rows.len() {
+            break;
+        }
+        if n == W {
+            dst[i][at..at + W].copy_from_slice(&rows[i]);
+        } else {
+            dst[i][at..at + n].copy_from_slice(&rows[i][..n]);
+        }
     }
 }
 
