@@ -85,6 +85,38 @@ fn activate(c: &mut Criterion) {
     group.finish();
 }
 
+/// One activation of the same network at each width of the think stage's rows, on the widest
+/// path: how the cost of a group grows with its lanes.
+fn activate_by_width(c: &mut Criterion) {
+    fn one<const W: usize>(
+        group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+        code: NetCode<'_>,
+        n: usize,
+    ) {
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(2);
+        let mut values: Vec<[f32; W]> = (0..n)
+            .map(|_| std::array::from_fn(|_| rng.random_range(-1.0..1.0)))
+            .collect();
+        group.throughput(Throughput::Elements(W as u64));
+        group.bench_function(format!("{W}"), |b| {
+            b.iter(|| {
+                wide::activate_on(wide::path(), code, &mut values);
+                values[N_INPUTS][0]
+            })
+        });
+    }
+    let net = evolved_size_network(3, 8, 60, 10)
+        .compile(N_INPUTS)
+        .unwrap();
+    let code = NetCode(net.code_words());
+    let mut group = c.benchmark_group("activate_lanes");
+    one::<16>(&mut group, code, net.n_nodes());
+    one::<32>(&mut group, code, net.n_nodes());
+    one::<48>(&mut group, code, net.n_nodes());
+    one::<64>(&mut group, code, net.n_nodes());
+    group.finish();
+}
+
 fn sin_cos(c: &mut Criterion) {
     let x: [f32; wide::NARROW] = std::array::from_fn(|i| i as f32 * 0.37 - 3.0);
     let mut group = c.benchmark_group("sin_cos_16_lanes");
@@ -97,5 +129,5 @@ fn sin_cos(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, sense_block, activate, sin_cos);
+criterion_group!(benches, sense_block, activate, activate_by_width, sin_cos);
 criterion_main!(benches);
