@@ -43,7 +43,8 @@ pub use table::{EndReason, EpisodeRow, MonsterView, OpponentView};
 pub use trace::{Frame, MonsterFrame, OpponentFrame, Trace, TraceEvent};
 pub use world::{
     Batch, BatchStats, EpisodeOutcome, EpisodeSpec, MAX_WORLD_EPISODES, MIN_PARALLEL_EPISODES,
-    batch_threads, escaped, objectives, run_batch, run_batch_in_worlds, run_batch_on, world_sizes,
+    align_cuts, batch_threads, escaped, objectives, run_batch, run_batch_in_worlds, run_batch_on,
+    world_sizes,
 };
 
 pub use glam::Vec2;

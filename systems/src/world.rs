@@ -743,7 +743,8 @@ pub const MIN_PARALLEL_EPISODES: usize = 512;
 pub const MAX_WORLD_EPISODES: usize = 256;
 
 /// Plays a batch to the end; outcomes in the order of `episodes`. The batch is played as worlds
-/// of at most [`MAX_WORLD_EPISODES`] episodes. With `parallel`, the worlds are shared out to the
+/// of about [`MAX_WORLD_EPISODES`] episodes at most: [`world_sizes`], each cut then moved by up
+/// to a quarter of that to where the networks change ([`align_cuts`]). With `parallel`, the worlds are shared out to the
 /// threads of [`crate::init_threads`], each world stepping on one thread (see
 /// [`run_batch_in_worlds`]).
 pub fn run_batch(
@@ -775,6 +776,48 @@ pub fn world_sizes(n: usize, world_episodes: usize, threads: usize) -> Vec<usize
     }
     let (base, extra) = (n / k, n % k);
     (0..k).map(|i| base + usize::from(i < extra)).collect()
+}
+
+/// World sizes like `sizes` (which sum to the batch), but each cut between two worlds moved to
+/// the nearest place `p` (at most `tol` episodes away; the earlier one of two as near) where
+/// `boundary(p)` holds, if there is one: [`run_batch_on`] cuts where the episodes before and
+/// after run other networks, so no network's teams are split between two worlds (a split
+/// leaves a partly filled group on each side). Every world keeps at least one episode, and the
+/// cuts stay in order.
+pub fn align_cuts(sizes: &[usize], boundary: impl Fn(usize) -> bool, tol: usize) -> Vec<usize> {
+    let n: usize = sizes.iter().sum();
+    let mut cuts = Vec::with_capacity(sizes.len());
+    let mut ideal = 0;
+    let mut last = 0;
+    for (i, &s) in sizes.iter().enumerate() {
+        ideal += s;
+        if i + 1 == sizes.len() {
+            break;
+        }
+        // The cut must leave a world before it and room for one episode in each world after.
+        let (lo, hi) = (last + 1, n - (sizes.len() - 1 - i));
+        let mut cut = ideal.clamp(lo, hi);
+        for d in 0..=tol {
+            if ideal >= d && (lo..=hi).contains(&(ideal - d)) && boundary(ideal - d) {
+                cut = ideal - d;
+                break;
+            }
+            if (lo..=hi).contains(&(ideal + d)) && boundary(ideal + d) {
+                cut = ideal + d;
+                break;
+            }
+        }
+        cuts.push(cut);
+        last = cut;
+    }
+    let mut out = Vec::with_capacity(sizes.len());
+    let mut at = 0;
+    for c in cuts {
+        out.push(c - at);
+        at = c;
+    }
+    out.push(n - at);
+    out
 }
 
 /// [`run_batch`] with a chosen largest world size (at least 1), untimed, on the widest vector
@@ -830,6 +873,13 @@ pub fn run_batch_on(
     let mut order: Vec<usize> = (0..episodes.len()).collect();
     order.sort_by_key(|&i| episodes[i].networks);
     let sorted: Vec<EpisodeSpec> = order.iter().map(|&i| episodes[i].clone()).collect();
+    // No network's episodes split between two worlds where a cut can move a little to avoid
+    // it: +1% to +1.5% at 10,000 episodes of the bench's 104 networks.
+    let sizes = align_cuts(
+        &sizes,
+        |p| sorted[p - 1].networks != sorted[p].networks,
+        world_episodes / 4,
+    );
     let mut chunks = Vec::with_capacity(sizes.len());
     let mut at = 0;
     for n in &sizes {
@@ -846,6 +896,11 @@ pub fn run_batch_on(
     let t0 = Instant::now();
     let results: Vec<(Vec<EpisodeOutcome>, BatchStats)> = if threads > 1 && chunks.len() > 1 {
         let next = std::sync::atomic::AtomicUsize::new(0);
+        // The largest worlds first, so the last ones played, while the other threads may have
+        // nothing left, are the smallest.
+        let mut queue: Vec<usize> = (0..chunks.len()).collect();
+        queue.sort_by_key(|&i| std::cmp::Reverse(chunks[i].len()));
+        let queue = &queue;
         let slots: Vec<std::sync::Mutex<Option<_>>> =
             chunks.iter().map(|_| std::sync::Mutex::new(None)).collect();
         std::thread::scope(|scope| {
@@ -853,7 +908,8 @@ pub fn run_batch_on(
                 scope.spawn(|| {
                     loop {
                         let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        let Some(chunk) = chunks.get(i) else { break };
+                        let Some(&i) = queue.get(i) else { break };
+                        let chunk = chunks[i];
                         let r = play(chunk);
                         *slots[i].lock().expect("no world panicked") = Some(r);
                     }

@@ -245,6 +245,51 @@ fn batches_are_cut_into_equal_worlds_a_multiple_of_the_threads() {
 }
 
 #[test]
+fn cuts_between_worlds_move_to_the_nearest_network_change_within_reach() {
+    use mmevo_systems::align_cuts;
+    // Networks change every 96 episodes (as the bench's 10,000 episodes of 104 networks do).
+    let change = |p: usize| p.is_multiple_of(96);
+    let sizes = vec![250; 4];
+    assert_eq!(align_cuts(&sizes, change, 64), vec![288, 192, 288, 232]);
+    // Out of reach, a cut stays where it was.
+    assert_eq!(align_cuts(&sizes, change, 30), vec![250, 230, 288, 232]);
+    assert_eq!(align_cuts(&sizes, change, 0), sizes);
+    // Ties go to the earlier place.
+    assert_eq!(align_cuts(&[10, 10], |p| p == 8 || p == 12, 2), vec![8, 12]);
+    // Random sizes and change points: the sizes sum to the batch, every world keeps an
+    // episode, and a cut moves only onto a change, by at most the reach.
+    let mut seed = 7u64;
+    let mut next = |m: usize| {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 33) as usize % m
+    };
+    for _ in 0..2_000 {
+        let k = 1 + next(8);
+        let sizes: Vec<usize> = (0..k).map(|_| 1 + next(20)).collect();
+        let n: usize = sizes.iter().sum();
+        let changes: Vec<bool> = (0..=n).map(|_| next(4) == 0).collect();
+        let tol = next(10);
+        let out = align_cuts(&sizes, |p| changes[p], tol);
+        assert_eq!(out.len(), k);
+        assert_eq!(out.iter().sum::<usize>(), n, "{sizes:?} -> {out:?}");
+        assert!(out.iter().all(|&s| s >= 1), "{sizes:?} -> {out:?}");
+        // (A cut where the ones before it leave no room is pushed on to the first place left.)
+        let (mut ideal, mut cut) = (0, 0);
+        for i in 0..k - 1 {
+            ideal += sizes[i];
+            let stays = ideal.clamp(cut + 1, n - (k - 1 - i));
+            cut += out[i];
+            assert!(
+                cut == stays || (changes[cut] && cut.abs_diff(ideal) <= tol),
+                "{sizes:?} -> {out:?}, tol {tol}"
+            );
+        }
+    }
+}
+
+#[test]
 fn teams_of_one_network_activated_in_groups_match_the_reference() {
     // Few networks and many teams sharing each: the think stage activates up to 16 teams of a
     // network together, and every group size from 1 to 16 comes up as episodes end. Softmax,
