@@ -376,7 +376,9 @@ pub fn sense_think(
     input_reads: Res<crate::sensors::InputReads>,
     mut scratch: Local<GroupScratch>,
 ) {
-    use crate::sensors::{BLOCK, Block, HALF_BLOCK, battle_block_on, put_lanes, ray_rotations};
+    use crate::sensors::{
+        BLOCK, Block, HALF_BLOCK, QUARTER_BLOCK, battle_block_on, put_lanes, ray_rotations,
+    };
     const TEAMS: usize = BLOCK / 4;
     let cfg = &cfg.0;
     let rays = &ray_rotations(cfg);
@@ -384,7 +386,7 @@ pub fn sense_think(
     let nets = &*nets;
     let mut out = [[0.0f32; BLOCK]; crate::N_INPUTS];
     let mut half = [[0.0f32; HALF_BLOCK]; crate::N_INPUTS];
-    let mut quarter = [[0.0f32; 4]; crate::N_INPUTS];
+    let mut quarter = [[0.0f32; QUARTER_BLOCK]; crate::N_INPUTS];
     // Each running team with its network and its place in the group order; teams of mixed
     // networks aside.
     let mut list: Vec<(u32, Member<'_>, u32)> = Vec::with_capacity(order.order.len());
@@ -443,7 +445,8 @@ pub fn sense_think(
                 let team_rows: [&EpisodeRow; TEAMS] =
                     std::array::from_fn(|g| block[g.min(n - 1)].1.0);
                 let rows = &team_rows[..n];
-                if n == 1 {
+                if n * LANES <= QUARTER_BLOCK {
+                    // One team left: a block of a quarter of the lanes.
                     let b = Block::reading(cfg, rays, rows, reads);
                     battle_block_on(path, &b, &mut quarter);
                     put_team_block(&mut scratch, TEAMS * k, &quarter, net_reads, block);
@@ -481,7 +484,8 @@ pub fn sense_think(
             for (c, chunk) in lanes.chunks(BLOCK).enumerate() {
                 block_lanes.clear();
                 block_lanes.extend(chunk.iter().map(|&(g, s)| (group[g].1.0, s)));
-                if chunk.len() <= 4 {
+                if chunk.len() <= QUARTER_BLOCK {
+                    // The last one to four monsters: a block of a quarter of the lanes.
                     let b = Block::reading_slots(cfg, rays, &block_lanes, net_reads);
                     battle_block_on(path, &b, &mut quarter);
                     scratch.put_block(TEAMS * c, &quarter, net_reads);

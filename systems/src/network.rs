@@ -381,8 +381,8 @@ impl CompiledNetwork {
     }
 }
 
-/// The values of one group of agents that share a network, in rows of 16, 32, 48 or 64 lanes
-/// (the fewest that hold the group), row `i` for node `i` (inputs first): up to sixteen whole
+/// The values of one group of agents that share a network, in rows of 16, 24, 32, 48 or 64
+/// lanes (the fewest that hold the group), row `i` for node `i` (inputs first): up to sixteen whole
 /// teams, lane `4 * g + slot` for slot `slot` of team `g` ([`GroupScratch::prepare`]), or up to
 /// 64 monsters of any teams, one a lane ([`GroupScratch::prepare_lanes`]). Inputs and node
 /// values are put in ([`GroupScratch::put_block`], [`GroupScratch::put_team`],

@@ -587,15 +587,19 @@ fn battle_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INPU
 /// Lanes of the sense stage's blocks: four teams.
 pub const BLOCK: usize = crate::wide::NARROW;
 
-/// Lanes of the sense stage's short blocks: two teams, or the last few monsters of a group
-/// (one AVX2 vector; a block of [`BLOCK`] lanes costs nearly twice as much).
+/// Lanes of the sense stage's short blocks: two teams, or the last five to eight living
+/// monsters of a group (one AVX2 vector).
 pub const HALF_BLOCK: usize = BLOCK / 2;
 
+/// Lanes of the sense stage's shortest blocks: one team, or a group's last one to four living
+/// monsters.
+pub const QUARTER_BLOCK: usize = BLOCK / 4;
+
 crate::wide::multiversion! {
-    /// All four Battle sensors for every lane of a block of `W` lanes ([`BLOCK`] or
-    /// [`HALF_BLOCK`]), on `path` (see [`crate::wide`]; a path this processor lacks falls back
-    /// to the baseline). Every lane of a living monster gets the bits of its scalar sensors, on
-    /// every path and at both widths (tested).
+    /// All four Battle sensors for every lane of a block of `W` lanes ([`BLOCK`],
+    /// [`HALF_BLOCK`] or [`QUARTER_BLOCK`]), on `path` (see [`crate::wide`]; a path this
+    /// processor lacks falls back to the baseline). Every lane of a living monster gets the
+    /// bits of its scalar sensors, on every path and at every width (tested).
     pub fn battle_block_on<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INPUTS]) {
         battle_block(b, out)
     }
@@ -980,7 +984,7 @@ mod tests {
             let reads = mask(case, &mut rng);
             // Every block width that holds the teams: four, eight and sixteen lanes.
             for (c, f) in [
-                team_block_matches::<4>(&cfg, &rays, &refs, reads),
+                team_block_matches::<QUARTER_BLOCK>(&cfg, &rays, &refs, reads),
                 team_block_matches::<HALF_BLOCK>(&cfg, &rays, &refs, reads),
                 team_block_matches::<BLOCK>(&cfg, &rays, &refs, reads),
             ] {
@@ -1121,7 +1125,7 @@ mod tests {
             };
             // Every block width that holds the lanes: four, eight and sixteen.
             for (c, f) in [
-                slot_block_matches::<4>(&cfg, &rays, &refs, reads),
+                slot_block_matches::<QUARTER_BLOCK>(&cfg, &rays, &refs, reads),
                 slot_block_matches::<HALF_BLOCK>(&cfg, &rays, &refs, reads),
                 slot_block_matches::<BLOCK>(&cfg, &rays, &refs, reads),
             ] {

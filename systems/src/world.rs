@@ -743,10 +743,10 @@ pub const MIN_PARALLEL_EPISODES: usize = 512;
 pub const MAX_WORLD_EPISODES: usize = 256;
 
 /// Plays a batch to the end; outcomes in the order of `episodes`. The batch is played as worlds
-/// of about [`MAX_WORLD_EPISODES`] episodes at most: [`world_sizes`], each cut then moved by up
-/// to a quarter of that to where the networks change ([`align_cuts`]). With `parallel`, the worlds are shared out to the
-/// threads of [`crate::init_threads`], each world stepping on one thread (see
-/// [`run_batch_in_worlds`]).
+/// of at most [`MAX_WORLD_EPISODES`] episodes ([`world_sizes`]), each cut between two then
+/// moved by up to a quarter of that to where the networks change ([`align_cuts`]). With
+/// `parallel`, the worlds are shared out to the threads of [`crate::init_threads`], each world
+/// stepping on one thread (see [`run_batch_in_worlds`]).
 pub fn run_batch(
     cfg: &BattleConfig,
     networks: Arc<Vec<CompiledNetwork>>,
@@ -874,7 +874,7 @@ pub fn run_batch_on(
     order.sort_by_key(|&i| episodes[i].networks);
     let sorted: Vec<EpisodeSpec> = order.iter().map(|&i| episodes[i].clone()).collect();
     // No network's episodes split between two worlds where a cut can move a little to avoid
-    // it: +1% to +1.5% at 10,000 episodes of the bench's 104 networks.
+    // it: +0.3% to +1.6% at 10,000 episodes of the bench's 104 networks.
     let sizes = align_cuts(
         &sizes,
         |p| sorted[p - 1].networks != sorted[p].networks,
@@ -907,8 +907,8 @@ pub fn run_batch_on(
             for _ in 0..threads.min(chunks.len()) {
                 scope.spawn(|| {
                     loop {
-                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        let Some(&i) = queue.get(i) else { break };
+                        let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        let Some(&i) = queue.get(k) else { break };
                         let chunk = chunks[i];
                         let r = play(chunk);
                         *slots[i].lock().expect("no world panicked") = Some(r);
