@@ -1420,19 +1420,30 @@ mod tests {
         );
     }
 
+    /// `count` random networks of all the Battle inputs, network `k` with the (hidden nodes,
+    /// links, recurrent links) of `size(k)`, compiled.
+    fn compiled_random_networks(
+        rng: &mut rand_pcg::Pcg64Mcg,
+        count: usize,
+        size: impl Fn(usize) -> (usize, usize, usize),
+    ) -> Vec<CompiledNetwork> {
+        (0..count)
+            .map(|k| {
+                let (hidden, links, recurrent) = size(k);
+                random_network(rng, crate::N_INPUTS, hidden, links, recurrent)
+                    .compile(crate::N_INPUTS)
+                    .expect("a valid random network")
+            })
+            .collect()
+    }
+
     #[test]
     fn a_group_of_1_to_16_teams_gives_each_team_the_bits_of_its_own_activation() {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(17);
         // Networks of different sizes, used in turn with one scratch, so stale rows of a larger
         // network or an earlier group would show.
-        let nets: Vec<CompiledNetwork> = (0..6)
-            .map(|k| {
-                random_network(&mut rng, crate::N_INPUTS, 1 + 3 * k, 10 + 25 * k, 2 * k)
-                    .compile(crate::N_INPUTS)
-                    .expect("a valid random network")
-            })
-            .collect();
+        let nets = compiled_random_networks(&mut rng, 6, |k| (1 + 3 * k, 10 + 25 * k, 2 * k));
         let mut scratch = GroupScratch::default();
         for (case, teams) in (1..=16).chain((1..=16).rev()).enumerate() {
             let net = &nets[case % nets.len()];
@@ -1488,13 +1499,7 @@ mod tests {
     fn a_group_of_monsters_one_a_lane_gives_each_living_slot_the_bits_of_its_own_activation() {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(23);
-        let nets: Vec<CompiledNetwork> = (0..5)
-            .map(|k| {
-                random_network(&mut rng, crate::N_INPUTS, 2 + 3 * k, 15 + 20 * k, 3 * k)
-                    .compile(crate::N_INPUTS)
-                    .expect("a valid random network")
-            })
-            .collect();
+        let nets = compiled_random_networks(&mut rng, 5, |k| (2 + 3 * k, 15 + 20 * k, 3 * k));
         let mut scratch = GroupScratch::default();
         let mut checked = 0u64;
         for case in 0..300 {
