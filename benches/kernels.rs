@@ -111,6 +111,7 @@ fn activate_by_width(c: &mut Criterion) {
     let code = NetCode(net.code_words());
     let mut group = c.benchmark_group("activate_lanes");
     one::<16>(&mut group, code, net.n_nodes());
+    one::<24>(&mut group, code, net.n_nodes());
     one::<32>(&mut group, code, net.n_nodes());
     one::<48>(&mut group, code, net.n_nodes());
     one::<64>(&mut group, code, net.n_nodes());

@@ -180,6 +180,9 @@ pub fn tanh<const W: usize>(x: [f32; W]) -> [f32; W] {
 fn activate_kernel<const W: usize>(net: NetCode<'_>, values: &mut [[f32; W]]) {
     let (n_inputs, n_nodes, starts, links) = net.layout();
     let values = &mut values[..n_nodes];
+    if W == 2 * NARROW {
+        return activate_halves(n_inputs, starts, links, values);
+    }
     for (j, range) in starts.windows(2).enumerate() {
         let mut sum = [0.0f32; W];
         for pair in links[2 * range[0] as usize..2 * range[1] as usize].chunks_exact(2) {
@@ -190,6 +193,37 @@ fn activate_kernel<const W: usize>(net: NetCode<'_>, values: &mut [[f32; W]]) {
             }
         }
         values[n_inputs + j] = tanh(sum);
+    }
+}
+
+/// `activate_kernel` for rows of 32 lanes, worked as two halves of 16 lanes: the same
+/// operations in each lane (so the same bits), written so that the compiler keeps each half in
+/// whole vectors. The plain loop over 32 lanes was split into vectors of 8, 4 and 2 lanes and
+/// spilled: 370 ns an activation on AVX2 against 247 ns this way (`cargo bench --bench kernels
+/// -- activate_lanes`). Worked in chunks of 16 lanes, the other widths were no faster in the
+/// bench (48 and 64 lanes 1% faster in the kernel's bench, the whole bench 0.8% slower).
+#[inline(always)]
+fn activate_halves<const W: usize>(
+    n_inputs: usize,
+    starts: &[u32],
+    links: &[u32],
+    values: &mut [[f32; W]],
+) {
+    for (j, range) in starts.windows(2).enumerate() {
+        let mut lo = [0.0f32; NARROW];
+        let mut hi = [0.0f32; NARROW];
+        for pair in links[2 * range[0] as usize..2 * range[1] as usize].chunks_exact(2) {
+            let w = f32::from_bits(pair[1]);
+            let v = &values[pair[0] as usize];
+            for l in 0..NARROW {
+                lo[l] += w * v[l];
+                hi[l] += w * v[NARROW + l];
+            }
+        }
+        let (lo, hi) = (tanh(lo), tanh(hi));
+        let out = &mut values[n_inputs + j];
+        out[..NARROW].copy_from_slice(&lo);
+        out[NARROW..].copy_from_slice(&hi);
     }
 }
 
@@ -244,6 +278,8 @@ mod tests {
     #[test]
     fn wide_activation_gives_the_bits_of_one_agent_activations_on_every_path() {
         check_activation::<NARROW>(11);
+        check_activation::<24>(14);
+        check_activation::<{ 2 * NARROW }>(15);
         check_activation::<{ 3 * NARROW }>(13);
         check_activation::<WIDE>(12);
     }
