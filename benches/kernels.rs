@@ -110,6 +110,8 @@ fn activate_by_width(c: &mut Criterion) {
         .unwrap();
     let code = NetCode(net.code_words());
     let mut group = c.benchmark_group("activate_lanes");
+    one::<4>(&mut group, code, net.n_nodes());
+    one::<8>(&mut group, code, net.n_nodes());
     one::<16>(&mut group, code, net.n_nodes());
     one::<24>(&mut group, code, net.n_nodes());
     one::<32>(&mut group, code, net.n_nodes());

@@ -596,6 +596,20 @@ impl GroupScratch {
 #[inline]
 fn choose_rows<const W: usize>(rows: &[[f32; W]], net: NetCode<'_>, out: &mut Choices) {
     let n_modes = net.0[2] as usize;
+    if n_modes == 1 {
+        // One mode: its outputs in every lane.
+        let (t, th, _) = net.mode(0);
+        let (turn, thrust) = (&rows[t], &rows[th]);
+        for l in 0..W {
+            let (t, bad_t) = crate::sanitize(turn[l]);
+            let (th, bad_th) = crate::sanitize(thrust[l]);
+            out.mode[l] = 0;
+            out.turn[l] = t;
+            out.thrust[l] = th;
+            out.bad[l] = bad_t as u8 + bad_th as u8;
+        }
+        return;
+    }
     let mut best = [0u8; W];
     if n_modes > 1 {
         let mut best_pref = [f32::NEG_INFINITY; W];
