@@ -610,34 +610,34 @@ fn choose_rows<const W: usize>(rows: &[[f32; W]], net: NetCode<'_>, out: &mut Ch
         }
         return;
     }
-    let mut best = [0u8; W];
-    if n_modes > 1 {
-        let mut best_pref = [f32::NEG_INFINITY; W];
-        for m in 0..n_modes {
-            let (_, _, pref) = net.mode(m);
-            for l in 0..W {
-                let p = pref.map_or(0.0, |p| rows[p][l]);
-                if p > best_pref[l] {
-                    best_pref[l] = p;
-                    best[l] = m as u8;
-                }
-            }
-        }
-    }
+    // Several modes, in one pass: a mode takes a lane where its preference beats the best so
+    // far (strictly, so ties go to the lower mode and NaN never wins), with its outputs. Where
+    // none beats -inf, mode 0 drives.
+    let mut best = [0u32; W];
+    let mut best_pref = [f32::NEG_INFINITY; W];
     let (mut turn, mut thrust) = ([0.0f32; W], [0.0f32; W]);
+    if n_modes > 0 {
+        let (t, th, _) = net.mode(0);
+        (turn, thrust) = (rows[t], rows[th]);
+    }
+    let zeros = [0.0f32; W];
     for m in 0..n_modes {
-        let (t, th, _) = net.mode(m);
+        let (t, th, pref) = net.mode(m);
+        // No preference counts as 0.
+        let p = pref.map_or(&zeros, |p| &rows[p]);
+        let (t, th) = (&rows[t], &rows[th]);
         for l in 0..W {
-            if best[l] as usize == m {
-                turn[l] = rows[t][l];
-                thrust[l] = rows[th][l];
-            }
+            let take = p[l] > best_pref[l];
+            best_pref[l] = if take { p[l] } else { best_pref[l] };
+            best[l] = if take { m as u32 } else { best[l] };
+            turn[l] = if take { t[l] } else { turn[l] };
+            thrust[l] = if take { th[l] } else { thrust[l] };
         }
     }
     for l in 0..W {
         let (t, bad_t) = crate::sanitize(turn[l]);
         let (th, bad_th) = crate::sanitize(thrust[l]);
-        out.mode[l] = best[l];
+        out.mode[l] = best[l] as u8;
         out.turn[l] = t;
         out.thrust[l] = th;
         out.bad[l] = bad_t as u8 + bad_th as u8;
