@@ -63,6 +63,37 @@ fn sense_block(c: &mut Criterion) {
     group.finish();
 }
 
+/// The sensors of 1,024 teams in blocks of one, two and four teams (4, 8 and 16 lanes: the
+/// widths the sense stage uses), on the widest path: what a short block costs a team.
+fn sense_by_width(c: &mut Criterion) {
+    fn one<const W: usize>(
+        group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+        cfg: &BattleConfig,
+        rays: &[Vec2; 5],
+        refs: &[&EpisodeRow],
+    ) {
+        group.bench_function(format!("{W}"), |b| {
+            let mut out = [[0.0f32; W]; N_INPUTS];
+            b.iter(|| {
+                for block in refs.chunks(W / 4) {
+                    battle_block_on(wide::path(), &Block::new(cfg, rays, block), &mut out);
+                }
+                out[30][0]
+            })
+        });
+    }
+    let cfg = BattleConfig::default();
+    let rays = ray_rotations(&cfg);
+    let rows = rows(1024);
+    let refs: Vec<&EpisodeRow> = rows.iter().collect();
+    let mut group = c.benchmark_group("sense_lanes_1024_teams");
+    group.throughput(Throughput::Elements(rows.len() as u64));
+    one::<4>(&mut group, &cfg, &rays, &refs);
+    one::<8>(&mut group, &cfg, &rays, &refs);
+    one::<16>(&mut group, &cfg, &rays, &refs);
+    group.finish();
+}
+
 fn activate(c: &mut Criterion) {
     let net = evolved_size_network(3, 8, 60, 10)
         .compile(N_INPUTS)
@@ -132,5 +163,5 @@ fn sin_cos(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, sense_block, activate, activate_by_width, sin_cos);
+criterion_group!(benches, sense_block, sense_by_width, activate, activate_by_width, sin_cos);
 criterion_main!(benches);
