@@ -141,6 +141,19 @@ fn activate_by_width(c: &mut Criterion) {
         .unwrap();
     let code = NetCode(net.code_words());
     let mut group = c.benchmark_group("activate_lanes");
+    {
+        // One agent, scalar: what a team of mixed networks does slot by slot.
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(2);
+        let inputs: Vec<f32> = (0..N_INPUTS).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let mut state = vec![0.0f32; net.n_nodes()];
+        group.throughput(Throughput::Elements(1));
+        group.bench_function("1 (scalar)", |b| {
+            b.iter(|| {
+                code.activate(&mut state, &inputs);
+                state[N_INPUTS]
+            })
+        });
+    }
     one::<4>(&mut group, code, net.n_nodes());
     one::<8>(&mut group, code, net.n_nodes());
     one::<16>(&mut group, code, net.n_nodes());
@@ -163,5 +176,12 @@ fn sin_cos(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, sense_block, sense_by_width, activate, activate_by_width, sin_cos);
+criterion_group!(
+    benches,
+    sense_block,
+    sense_by_width,
+    activate,
+    activate_by_width,
+    sin_cos
+);
 criterion_main!(benches);

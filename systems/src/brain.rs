@@ -387,6 +387,10 @@ pub fn sense_think(
     let mut out = [[0.0f32; BLOCK]; crate::N_INPUTS];
     let mut half = [[0.0f32; HALF_BLOCK]; crate::N_INPUTS];
     let mut quarter = [[0.0f32; QUARTER_BLOCK]; crate::N_INPUTS];
+    // The blocks of monsters from any teams, filled again for each block in place.
+    let mut slots = Block::<BLOCK>::dead(cfg, rays);
+    let mut half_slots = Block::<HALF_BLOCK>::dead(cfg, rays);
+    let mut quarter_slots = Block::<QUARTER_BLOCK>::dead(cfg, rays);
     // Each running team with its network and its place in the group order; teams of mixed
     // networks aside.
     let mut list: Vec<(u32, Member<'_>, u32)> = Vec::with_capacity(order.order.len());
@@ -486,17 +490,17 @@ pub fn sense_think(
                 block_lanes.extend(chunk.iter().map(|&(g, s)| (group[g].1.0, s)));
                 if chunk.len() <= QUARTER_BLOCK {
                     // The last one to four monsters: a block of a quarter of the lanes.
-                    let b = Block::reading_slots(cfg, rays, &block_lanes, net_reads);
-                    battle_block_on(path, &b, &mut quarter);
+                    quarter_slots.refill_slots(&block_lanes, net_reads);
+                    battle_block_on(path, &quarter_slots, &mut quarter);
                     scratch.put_block(TEAMS * c, &quarter, net_reads);
                 } else if chunk.len() <= HALF_BLOCK {
                     // The last few monsters: a block of half the lanes.
-                    let b = Block::reading_slots(cfg, rays, &block_lanes, net_reads);
-                    battle_block_on(path, &b, &mut half);
+                    half_slots.refill_slots(&block_lanes, net_reads);
+                    battle_block_on(path, &half_slots, &mut half);
                     scratch.put_block(TEAMS * c, &half, net_reads);
                 } else {
-                    let b = Block::reading_slots(cfg, rays, &block_lanes, net_reads);
-                    battle_block_on(path, &b, &mut out);
+                    slots.refill_slots(&block_lanes, net_reads);
+                    battle_block_on(path, &slots, &mut out);
                     scratch.put_block(TEAMS * c, &out, net_reads);
                 }
             }

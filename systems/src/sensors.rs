@@ -311,6 +311,45 @@ impl<'a, const W: usize> Block<'a, W> {
         b
     }
 
+    /// [`Block::reading_slots`] again, in place, for the next monsters: the lanes of `lanes`
+    /// get the same values, and the lanes past them are made dead (no flag, not alive) but keep
+    /// the positions and headings of an earlier block, which are finite. A dead lane's inputs
+    /// are never read, and no living lane's inputs depend on another lane's values (every
+    /// vector operation is lane by lane, and a test of whether any lane needs some work counts
+    /// only living lanes, or gives the same bits either way), so the inputs of `lanes` are
+    /// those of a fresh block (tested) without zeroing the whole block first.
+    #[inline(always)]
+    pub fn refill_slots(&mut self, lanes: &[(&EpisodeRow, usize)], reads: u64) {
+        assert!(!lanes.is_empty() && lanes.len() <= W, "1 to W monsters");
+        self.reads = reads & ALL_INPUTS;
+        let cfg = self.cfg;
+        let mut last: Option<(&EpisodeRow, TeamFlags)> = None;
+        for (l, &(row, s)) in lanes.iter().enumerate() {
+            let team = match last {
+                Some((r, t)) if std::ptr::eq(r, row) => t,
+                _ => TeamFlags::of(cfg, row),
+            };
+            last = Some((row, team));
+            self.fill_lane(l, row, s, &team);
+        }
+        for l in lanes.len()..W {
+            self.alive.0[l] = 0;
+            self.bits[l] = 0;
+        }
+        let mates = self.mates.get_or_insert([[[0.0f32; W]; 3]; 4]);
+        for (l, &(row, _)) in lanes.iter().enumerate() {
+            for (j, m) in row.monsters.iter().enumerate() {
+                (mates[j][0][l], mates[j][1][l], mates[j][2][l]) = (m.pos.x, m.pos.y, m.heading);
+            }
+        }
+    }
+
+    /// A block of dead monsters at the origin, to be filled by [`Block::refill_slots`].
+    #[inline(always)]
+    pub fn dead(cfg: &'a BattleConfig, rays: &'a [Vec2; 5]) -> Self {
+        Self::empty(cfg, rays, &[], 0)
+    }
+
     /// A block of dead monsters at the origin.
     #[inline(always)]
     fn empty(
@@ -1050,10 +1089,20 @@ mod tests {
         if refs.len() > W {
             return (0, 0);
         }
-        for &path in crate::wide::available_paths() {
+        // The same monsters refilled into a block that held W others first (in reverse, with
+        // every input read), whose lanes past these keep those monsters' values.
+        let before: Vec<(&EpisodeRow, usize)> =
+            refs.iter().rev().cycle().take(W).copied().collect();
+        let mut refilled = Block::<W>::dead(cfg, rays);
+        refilled.refill_slots(&before, ALL_INPUTS);
+        refilled.refill_slots(refs, reads);
+        let fresh = Block::<W>::reading_slots(cfg, rays, refs, reads);
+        for (&path, b) in crate::wide::available_paths()
+            .iter()
+            .flat_map(|p| [(p, &fresh), (p, &refilled)])
+        {
             let mut out = [[f32::NAN; W]; crate::N_INPUTS];
-            let b = Block::<W>::reading_slots(cfg, rays, refs, reads);
-            battle_block_on(path, &b, &mut out);
+            battle_block_on(path, b, &mut out);
             for (l, &(row, slot)) in refs.iter().enumerate() {
                 if !row.monsters[slot].alive {
                     continue;
