@@ -387,7 +387,11 @@ pub fn sense_think(
     let mut out = [[0.0f32; BLOCK]; crate::N_INPUTS];
     let mut half = [[0.0f32; HALF_BLOCK]; crate::N_INPUTS];
     let mut quarter = [[0.0f32; QUARTER_BLOCK]; crate::N_INPUTS];
-    // The blocks of monsters from any teams, filled again for each block in place.
+    // The blocks, of whole teams and of monsters from any teams, filled again for each block
+    // in place.
+    let mut teams = Block::<BLOCK>::dead(cfg, rays);
+    let mut half_teams = Block::<HALF_BLOCK>::dead(cfg, rays);
+    let mut quarter_teams = Block::<QUARTER_BLOCK>::dead(cfg, rays);
     let mut slots = Block::<BLOCK>::dead(cfg, rays);
     let mut half_slots = Block::<HALF_BLOCK>::dead(cfg, rays);
     let mut quarter_slots = Block::<QUARTER_BLOCK>::dead(cfg, rays);
@@ -451,17 +455,17 @@ pub fn sense_think(
                 let rows = &team_rows[..n];
                 if n * LANES <= QUARTER_BLOCK {
                     // One team left: a block of a quarter of the lanes.
-                    let b = Block::reading(cfg, rays, rows, reads);
-                    battle_block_on(path, &b, &mut quarter);
+                    quarter_teams.refill_teams(rows, reads);
+                    battle_block_on(path, &quarter_teams, &mut quarter);
                     put_team_block(&mut scratch, TEAMS * k, &quarter, net_reads, block);
                 } else if n * LANES <= HALF_BLOCK {
                     // One or two teams left: a block of half the lanes.
-                    let b = Block::reading(cfg, rays, rows, reads);
-                    battle_block_on(path, &b, &mut half);
+                    half_teams.refill_teams(rows, reads);
+                    battle_block_on(path, &half_teams, &mut half);
                     put_team_block(&mut scratch, TEAMS * k, &half, net_reads, block);
                 } else {
-                    let b = Block::reading(cfg, rays, rows, reads);
-                    battle_block_on(path, &b, &mut out);
+                    teams.refill_teams(rows, reads);
+                    battle_block_on(path, &teams, &mut out);
                     put_team_block(&mut scratch, TEAMS * k, &out, net_reads, block);
                 }
             }
@@ -528,8 +532,8 @@ pub fn sense_think(
         let n = block.len();
         let team_rows: [&EpisodeRow; TEAMS] = std::array::from_fn(|g| block[g.min(n - 1)].1);
         let reads = block.iter().fold(0, |r, m| r | m.0);
-        let b = Block::reading(cfg, rays, &team_rows[..n], reads);
-        battle_block_on(path, &b, &mut out);
+        teams.refill_teams(&team_rows[..n], reads);
+        battle_block_on(path, &teams, &mut out);
         for (g, (_, row, senses, brain)) in block.iter_mut().enumerate() {
             put_lanes(&out, g, senses);
             choose_actions(nets, row, senses, brain);

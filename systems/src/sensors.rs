@@ -344,7 +344,34 @@ impl<'a, const W: usize> Block<'a, W> {
         }
     }
 
-    /// A block of dead monsters at the origin, to be filled by [`Block::refill_slots`].
+    /// [`Block::reading`] again, in place, for the next teams (a block made by
+    /// [`Block::dead`] and only ever refilled by this): the lanes of `rows` get the same values,
+    /// and the lanes past them are made dead but keep earlier finite values, as in
+    /// [`Block::refill_slots`]. A lane's teammates are lanes of its own team, so no lane of
+    /// `rows` reads a lane past them.
+    #[inline(always)]
+    pub fn refill_teams(&mut self, rows: &[&EpisodeRow], reads: u64) {
+        assert!(
+            W.is_multiple_of(4) && !rows.is_empty() && rows.len() * 4 <= W,
+            "1 to W/4 teams"
+        );
+        debug_assert!(self.mates.is_none(), "a block of whole teams");
+        self.reads = reads & ALL_INPUTS;
+        let cfg = self.cfg;
+        for (g, row) in rows.iter().enumerate() {
+            let team = TeamFlags::of(cfg, row);
+            for s in 0..4 {
+                self.fill_lane(4 * g + s, row, s, &team);
+            }
+        }
+        for l in 4 * rows.len()..W {
+            self.alive.0[l] = 0;
+            self.bits[l] = 0;
+        }
+    }
+
+    /// A block of dead monsters at the origin, to be filled by [`Block::refill_slots`] or
+    /// [`Block::refill_teams`].
     #[inline(always)]
     pub fn dead(cfg: &'a BattleConfig, rays: &'a [Vec2; 5]) -> Self {
         Self::empty(cfg, rays, &[], 0)
@@ -861,6 +888,8 @@ pub fn sense(
     const TEAMS: usize = BLOCK / 4;
     let path = vectors.0;
     let mut out = [[0.0f32; BLOCK]; crate::N_INPUTS];
+    // Filled again for each block, in place.
+    let mut b = Block::<BLOCK>::dead(cfg, rays);
     let mut it = q.iter_mut();
     loop {
         let mut block: [Option<(&EpisodeRow, Mut<TeamSenses>)>; TEAMS] = Default::default();
@@ -879,7 +908,7 @@ pub fn sense(
         }
         let team_rows: [&EpisodeRow; TEAMS] =
             std::array::from_fn(|g| block[g.min(n - 1)].as_ref().expect("filled").0);
-        let b = Block::reading(cfg, rays, &team_rows[..n], block_reads);
+        b.refill_teams(&team_rows[..n], block_reads);
         battle_block_on(path, &b, &mut out);
         for (g, entry) in block.iter_mut().take(n).enumerate() {
             put_lanes(&out, g, &mut entry.as_mut().expect("filled").1);
@@ -1046,14 +1075,23 @@ mod tests {
         if 4 * rows.len() > W {
             return (0, 0);
         }
-        for &path in crate::wide::available_paths() {
+        let fresh = if reads == ALL_INPUTS {
+            Block::<W>::new(cfg, rays, rows)
+        } else {
+            Block::<W>::reading(cfg, rays, rows, reads)
+        };
+        // The same teams refilled into a block that held W / 4 others first (in reverse, every
+        // input read), whose lanes past these keep those teams' values.
+        let before: Vec<&EpisodeRow> = rows.iter().rev().cycle().take(W / 4).copied().collect();
+        let mut refilled = Block::<W>::dead(cfg, rays);
+        refilled.refill_teams(&before, ALL_INPUTS);
+        refilled.refill_teams(rows, reads);
+        for (&path, b) in crate::wide::available_paths()
+            .iter()
+            .flat_map(|p| [(p, &fresh), (p, &refilled)])
+        {
             let mut out = [[f32::NAN; W]; crate::N_INPUTS];
-            let b = if reads == ALL_INPUTS {
-                Block::<W>::new(cfg, rays, rows)
-            } else {
-                Block::<W>::reading(cfg, rays, rows, reads)
-            };
-            battle_block_on(path, &b, &mut out);
+            battle_block_on(path, b, &mut out);
             for (g, row) in rows.iter().enumerate() {
                 for slot in (0..4).filter(|&s| row.monsters[s].alive) {
                     let me = Body {
