@@ -267,17 +267,8 @@ impl<'a, const W: usize> Block<'a, W> {
         rows: &'a [&'a EpisodeRow],
         reads: u64,
     ) -> Self {
-        assert!(
-            W.is_multiple_of(4) && !rows.is_empty() && rows.len() * 4 <= W,
-            "1 to W/4 teams"
-        );
         let mut b = Block::empty(cfg, rays, rows, reads);
-        for (g, row) in rows.iter().enumerate() {
-            let team = TeamFlags::of(cfg, row);
-            for s in 0..4 {
-                b.fill_lane(4 * g + s, row, s, &team);
-            }
-        }
+        b.refill_teams(rows, reads);
         b
     }
 
@@ -292,22 +283,8 @@ impl<'a, const W: usize> Block<'a, W> {
         lanes: &[(&EpisodeRow, usize)],
         reads: u64,
     ) -> Self {
-        assert!(!lanes.is_empty() && lanes.len() <= W, "1 to W monsters");
-        let mut b = Block::empty(cfg, rays, &[], reads);
-        let mut mates = [[[0.0f32; W]; 3]; 4];
-        let mut last: Option<(&EpisodeRow, TeamFlags)> = None;
-        for (l, &(row, s)) in lanes.iter().enumerate() {
-            let team = match last {
-                Some((r, t)) if std::ptr::eq(r, row) => t,
-                _ => TeamFlags::of(cfg, row),
-            };
-            last = Some((row, team));
-            b.fill_lane(l, row, s, &team);
-            for (j, m) in row.monsters.iter().enumerate() {
-                (mates[j][0][l], mates[j][1][l], mates[j][2][l]) = (m.pos.x, m.pos.y, m.heading);
-            }
-        }
-        b.mates = Some(mates);
+        let mut b = Block::dead(cfg, rays);
+        b.refill_slots(lanes, reads);
         b
     }
 
