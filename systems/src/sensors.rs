@@ -321,10 +321,10 @@ impl<'a, const W: usize> Block<'a, W> {
         }
     }
 
-    /// [`Block::reading`] again, in place, for the next teams (a block made by
-    /// [`Block::dead`] and only ever refilled by this): the lanes of `rows` get the same values,
-    /// and the lanes past them are made dead but keep earlier finite values, as in
-    /// [`Block::refill_slots`]. A lane's teammates are lanes of its own team, so no lane of
+    /// [`Block::reading`] again, in place, for the next teams (in a block of whole teams, never
+    /// refilled with monsters from any teams by [`Block::refill_slots`]): the lanes of `rows` get
+    /// the same values, and the lanes past them are made dead but keep earlier finite values, as
+    /// in [`Block::refill_slots`]. A lane's teammates are lanes of its own team, so no lane of
     /// `rows` reads a lane past them.
     #[inline(always)]
     pub fn refill_teams(&mut self, rows: &[&EpisodeRow], reads: u64) {
