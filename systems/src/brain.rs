@@ -508,9 +508,12 @@ pub fn sense_think(
                     scratch.put_block(TEAMS * c, &out, net_reads);
                 }
             }
-            for (k, &(g, s)) in lanes.iter().enumerate() {
-                scratch.put_slot(k, n_inputs, &lane_state(group[g].1.3)[n_inputs..], s);
-            }
+            let group_ref = &*group;
+            let states = lanes.iter().map(|&(g, s)| match &group_ref[g].1.3.state {
+                TeamState::Lanes(v) => (&v[n_inputs..], s),
+                TeamState::Slots(_) => unreachable!("only shared-network teams are grouped"),
+            });
+            scratch.put_slots(n_inputs, states);
             scratch.activate(path, code);
             for (k, &(g, s)) in lanes.iter().enumerate() {
                 scratch.take_slot(k, n_inputs, &mut lane_state(group[g].1.3)[n_inputs..], s);

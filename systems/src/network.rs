@@ -508,6 +508,23 @@ impl GroupScratch {
         })
     }
 
+    /// [`GroupScratch::put_slot`] for lanes `0, 1, ...` in turn, each from its slot of its
+    /// team's rows, with the width of the rows settled once.
+    #[inline]
+    pub fn put_slots<'r>(
+        &mut self,
+        from: usize,
+        lanes: impl Iterator<Item = (&'r [[f32; LANES]], usize)>,
+    ) {
+        with_rows!(self, |dst| {
+            for (lane, (rows, slot)) in lanes.enumerate() {
+                for (d, s) in dst[from..].iter_mut().zip(rows) {
+                    d[lane] = s[slot];
+                }
+            }
+        })
+    }
+
     /// [`GroupScratch::put_team`] for teams `0, 1, ...` in turn, one set of rows each.
     #[inline]
     pub fn put_teams<'r>(&mut self, from: usize, teams: impl Iterator<Item = &'r [[f32; LANES]]>) {
@@ -1557,8 +1574,14 @@ mod tests {
                 }
                 scratch.put_block(LANES * c, &rows, u64::MAX);
             }
-            for (k, &(t, s)) in lanes.iter().enumerate() {
-                scratch.put_slot(k, n_in, &teams[t].1[n_in..], s);
+            // Lane by lane, or all lanes at once (as the fused stage does), in turn.
+            if case % 2 == 0 {
+                for (k, &(t, s)) in lanes.iter().enumerate() {
+                    scratch.put_slot(k, n_in, &teams[t].1[n_in..], s);
+                }
+            } else {
+                let states = lanes.iter().map(|&(t, s)| (&teams[t].1[n_in..], s));
+                scratch.put_slots(n_in, states);
             }
             scratch.activate(crate::wide::path(), code);
             for (k, &(t, s)) in lanes.iter().enumerate() {
