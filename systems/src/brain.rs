@@ -415,7 +415,8 @@ pub fn sense_think(
     list.sort_unstable_by_key(|m| m.2);
     let mut choices = Choices::default();
     let mut lanes: Vec<(usize, usize)> = Vec::with_capacity(crate::wide::WIDE);
-    let mut block_lanes: Vec<(&EpisodeRow, usize)> = Vec::with_capacity(BLOCK);
+    // A group's living monsters, as (team in the group, slot) and as (row, slot).
+    let mut lane_rows: Vec<(&EpisodeRow, usize)> = Vec::with_capacity(crate::wide::WIDE);
     let living = |m: &Member<'_>| m.0.monsters.iter().filter(|m| m.alive).count();
     let mut i = 0;
     while i < list.len() {
@@ -483,27 +484,27 @@ pub fn sense_think(
         } else {
             // The living monsters only, one a lane: the dead cost nothing.
             lanes.clear();
+            lane_rows.clear();
             for (g, m) in group.iter().enumerate() {
                 for s in (0..4).filter(|&s| m.1.0.monsters[s].alive) {
                     lanes.push((g, s));
+                    lane_rows.push((m.1.0, s));
                 }
             }
             scratch.prepare_lanes(lanes.len(), n_nodes);
-            for (c, chunk) in lanes.chunks(BLOCK).enumerate() {
-                block_lanes.clear();
-                block_lanes.extend(chunk.iter().map(|&(g, s)| (group[g].1.0, s)));
+            for (c, chunk) in lane_rows.chunks(BLOCK).enumerate() {
                 if chunk.len() <= QUARTER_BLOCK {
                     // The last one to four monsters: a block of a quarter of the lanes.
-                    quarter_slots.refill_slots(&block_lanes, net_reads);
+                    quarter_slots.refill_slots(chunk, net_reads);
                     battle_block_on(path, &quarter_slots, &mut quarter);
                     scratch.put_block(TEAMS * c, &quarter, net_reads);
                 } else if chunk.len() <= HALF_BLOCK {
                     // The last few monsters: a block of half the lanes.
-                    half_slots.refill_slots(&block_lanes, net_reads);
+                    half_slots.refill_slots(chunk, net_reads);
                     battle_block_on(path, &half_slots, &mut half);
                     scratch.put_block(TEAMS * c, &half, net_reads);
                 } else {
-                    slots.refill_slots(&block_lanes, net_reads);
+                    slots.refill_slots(chunk, net_reads);
                     battle_block_on(path, &slots, &mut out);
                     scratch.put_block(TEAMS * c, &out, net_reads);
                 }
