@@ -376,9 +376,7 @@ pub fn sense_think(
     input_reads: Res<crate::sensors::InputReads>,
     mut scratch: Local<GroupScratch>,
 ) {
-    use crate::sensors::{
-        BLOCK, Block, HALF_BLOCK, QUARTER_BLOCK, battle_block_on, put_lanes, ray_rotations,
-    };
+    use crate::sensors::{BLOCK, Block, HALF_BLOCK, QUARTER_BLOCK, battle_block_on, ray_rotations};
     const TEAMS: usize = BLOCK / 4;
     let cfg = &cfg.0;
     let rays = &ray_rotations(cfg);
@@ -414,9 +412,13 @@ pub fn sense_think(
     // In group order (the table's order but where despawns moved rows, so nearly sorted).
     list.sort_unstable_by_key(|m| m.2);
     let mut choices = Choices::default();
-    let mut lanes: Vec<(usize, usize)> = Vec::with_capacity(crate::wide::WIDE);
-    // A group's living monsters, as (team in the group, slot) and as (row, slot).
-    let mut lane_rows: Vec<(&EpisodeRow, usize)> = Vec::with_capacity(crate::wide::WIDE);
+    // A group's living monsters, as (team in the group, slot) and as (row, slot), with room
+    // for the slots of the last team written past them.
+    let Some(filler) = list.first().map(|m| m.1.0) else {
+        return sense_mixed(cfg, rays, path, nets, &mut mixed);
+    };
+    let mut lane_at = [(0usize, 0usize); crate::wide::WIDE + 3];
+    let mut row_at = [(filler, 0usize); crate::wide::WIDE + 3];
     let living = |m: &Member<'_>| m.0.monsters.iter().filter(|m| m.alive).count();
     let mut i = 0;
     while i < list.len() {
@@ -483,14 +485,16 @@ pub fn sense_think(
             }
         } else {
             // The living monsters only, one a lane: the dead cost nothing.
-            lanes.clear();
-            lane_rows.clear();
+            // Every slot written, the living kept (no branch on which are).
+            let mut n = 0;
             for (g, m) in group.iter().enumerate() {
-                for s in (0..4).filter(|&s| m.1.0.monsters[s].alive) {
-                    lanes.push((g, s));
-                    lane_rows.push((m.1.0, s));
+                for s in 0..4 {
+                    lane_at[n] = (g, s);
+                    row_at[n] = (m.1.0, s);
+                    n += usize::from(m.1.0.monsters[s].alive);
                 }
             }
+            let (lanes, lane_rows) = (&lane_at[..n], &row_at[..n]);
             scratch.prepare_lanes(lanes.len(), n_nodes);
             for (c, chunk) in lane_rows.chunks(BLOCK).enumerate() {
                 if chunk.len() <= QUARTER_BLOCK {
@@ -531,7 +535,22 @@ pub fn sense_think(
             choose_actions(nets, m.1.0, m.1.2, m.1.3);
         }
     }
-    // Teams of mixed networks: sensed in blocks into their senses, then slot by slot.
+    sense_mixed(cfg, rays, path, nets, &mut mixed);
+}
+
+/// The fused stage's teams of mixed networks ([`sense_think`]): sensed in blocks into their
+/// senses, then slot by slot.
+fn sense_mixed(
+    cfg: &crate::config::BattleConfig,
+    rays: &[glam::Vec2; 5],
+    path: crate::wide::Path,
+    nets: &Networks,
+    mixed: &mut [(u64, &EpisodeRow, &mut TeamSenses, &mut TeamBrain)],
+) {
+    use crate::sensors::{BLOCK, Block, battle_block_on, put_lanes};
+    const TEAMS: usize = BLOCK / 4;
+    let mut teams = Block::<BLOCK>::dead(cfg, rays);
+    let mut out = [[0.0f32; BLOCK]; crate::N_INPUTS];
     for block in mixed.chunks_mut(TEAMS) {
         let n = block.len();
         let team_rows: [&EpisodeRow; TEAMS] = std::array::from_fn(|g| block[g.min(n - 1)].1);
