@@ -221,29 +221,33 @@ pub struct MoveBlock {
     pub pushed: [[u32; ROWS]; AGENTS],
 }
 
-impl Default for MoveBlock {
-    fn default() -> Self {
+impl MoveBlock {
+    /// An empty block for `cfg`: the monsters' speed, the same in every lane and every step,
+    /// is filled in here once, not by [`MoveBlock::put`] (four stores an episode fewer); the
+    /// kernels never write it.
+    pub fn new(cfg: &BattleConfig) -> Self {
+        let mut speed = [[cfg.monster_speed; ROWS]; AGENTS];
+        speed[OPPONENT] = [0.0; ROWS];
         MoveBlock {
             x: [[0.0; ROWS]; AGENTS],
             y: [[0.0; ROWS]; AGENTS],
             heading: [[0.0; ROWS]; AGENTS],
             turn: [[0.0; ROWS]; AGENTS],
             thrust: [[0.0; ROWS]; AGENTS],
-            speed: [[0.0; ROWS]; AGENTS],
+            speed,
             pushed: [[0; ROWS]; AGENTS],
         }
     }
-}
 
-impl MoveBlock {
-    /// Lane `l` from `row` and its team's actions.
+    /// Lane `l` from `row` and its team's actions, into a block made by [`MoveBlock::new`]
+    /// for `cfg`.
     #[inline(always)]
     fn put(&mut self, l: usize, cfg: &BattleConfig, row: &EpisodeRow, brain: &TeamBrain) {
+        debug_assert_eq!(self.speed[0][l], cfg.monster_speed, "a block made for cfg");
         for (a, m) in row.monsters.iter().enumerate() {
             (self.x[a][l], self.y[a][l], self.heading[a][l]) = (m.pos.x, m.pos.y, m.heading);
             let act = &brain.actions[a];
             (self.turn[a][l], self.thrust[a][l]) = (act.turn, act.thrust);
-            self.speed[a][l] = cfg.monster_speed;
             self.pushed[a][l] = if m.knockback > 0 { u32::MAX } else { 0 };
         }
         let o = &row.opponent;
@@ -337,7 +341,7 @@ pub(crate) fn move_rows<'w>(
     rows: impl Iterator<Item = (Mut<'w, EpisodeRow>, &'w TeamBrain)>,
 ) {
     in_blocks(
-        &mut MoveBlock::default(),
+        &mut MoveBlock::new(cfg),
         rows,
         |b, l, (row, brain)| b.put(l, cfg, row, brain),
         |b| move_block(path, cfg, b),
@@ -477,7 +481,7 @@ pub(crate) fn strike_rows<'w>(
 /// `world.rs`, `act`): the decide, move and strike filter blocks of the same lanes. Each
 /// episode's fields are copied in once ([`ActBlock::put`]); the kernel ([`act_block`]) passes
 /// the decisions to the move and the moved agents to the filter in vector registers.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug)]
 pub struct ActBlock {
     pub decide: DecideBlock,
     pub moves: MoveBlock,
@@ -488,6 +492,16 @@ pub struct ActBlock {
 }
 
 impl ActBlock {
+    /// An empty block for `cfg` (see [`MoveBlock::new`]).
+    pub fn new(cfg: &BattleConfig) -> Self {
+        ActBlock {
+            decide: DecideBlock::default(),
+            moves: MoveBlock::new(cfg),
+            strike: StrikeBlock::default(),
+            swing: [Swing::default(); ROWS],
+        }
+    }
+
     /// Lane `l` from `row`'s start-of-step state and its team's actions.
     #[inline(always)]
     pub fn put(&mut self, l: usize, cfg: &BattleConfig, row: &EpisodeRow, brain: &TeamBrain) {
@@ -495,15 +509,10 @@ impl ActBlock {
         let o = &row.opponent;
         self.decide.prey[l] = if o.has_bat { 0 } else { u32::MAX };
         let s = &mut self.strike;
-        s.opp_pushed[l] = self.moves.pushed[OPPONENT][l];
+        // The filter's `opp_pushed` and `open` (alive and not knocked back at the start of
+        // the step) are worked out in the kernel from `alive` and `pushed`, in whole vectors.
         for (j, m) in row.monsters.iter().enumerate() {
             self.decide.alive[j][l] = if m.alive { u32::MAX } else { 0 };
-            // Open to hits this step: alive and not knocked back at its start.
-            s.open[j][l] = if m.alive && m.knockback == 0 {
-                u32::MAX
-            } else {
-                0
-            };
         }
         // The swing as the move will advance it.
         self.swing[l] = crate::opponents::swing_after_move(cfg, o, o.knockback > 0);
@@ -537,6 +546,13 @@ impl ActBlock {
 #[inline(always)]
 fn act_lanes(cfg: &BattleConfig, b: &mut ActBlock) {
     let (d, m, s) = (&mut b.decide, &mut b.moves, &mut b.strike);
+    // What `StrikeBlock::put` would take from the row: the opponent knocked back, and each
+    // monster open to hits (alive, and not knocked back: `pushed` is a knockback counter above
+    // zero).
+    s.opp_pushed = m.pushed[OPPONENT];
+    for j in 0..4 {
+        s.open[j] = Wm(d.alive[j]).and(not(Wm(m.pushed[j]))).0;
+    }
     (d.ox, d.oy, d.oh) = (m.x[OPPONENT], m.y[OPPONENT], m.heading[OPPONENT]);
     for j in 0..4 {
         (d.mx[j], d.my[j]) = (m.x[j], m.y[j]);
@@ -688,7 +704,7 @@ mod tests {
                 })
                 .collect();
             for &path in available_paths() {
-                let mut b = MoveBlock::default();
+                let mut b = MoveBlock::new(&cfg);
                 for (l, (row, brain)) in rows.iter().enumerate() {
                     b.put(l, &cfg, row, brain);
                 }

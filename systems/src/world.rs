@@ -298,7 +298,7 @@ fn act(
     };
     let mut monster_steps = 0u64;
     in_blocks(
-        &mut ActBlock::default(),
+        &mut ActBlock::new(cfg),
         q.iter_mut(),
         |b, l, (_, _, row, team)| b.put(l, cfg, row, team),
         |b| act_block(path, cfg, b),
