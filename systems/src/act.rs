@@ -243,6 +243,21 @@ impl MoveBlock {
     /// for `cfg`.
     #[inline(always)]
     fn put(&mut self, l: usize, cfg: &BattleConfig, row: &EpisodeRow, brain: &TeamBrain) {
+        self.put_but_opponent_wish(l, cfg, row, brain);
+        let act = &row.opponent_action;
+        (self.turn[OPPONENT][l], self.thrust[OPPONENT][l]) = (act.turn, act.thrust);
+    }
+
+    /// [`MoveBlock::put`] but the opponent's turn and thrust, for a kernel that decides them
+    /// first ([`act_block`]).
+    #[inline(always)]
+    fn put_but_opponent_wish(
+        &mut self,
+        l: usize,
+        cfg: &BattleConfig,
+        row: &EpisodeRow,
+        brain: &TeamBrain,
+    ) {
         debug_assert_eq!(self.speed[0][l], cfg.monster_speed, "a block made for cfg");
         for (a, m) in row.monsters.iter().enumerate() {
             (self.x[a][l], self.y[a][l], self.heading[a][l]) = (m.pos.x, m.pos.y, m.heading);
@@ -253,8 +268,6 @@ impl MoveBlock {
         let o = &row.opponent;
         let a = OPPONENT;
         (self.x[a][l], self.y[a][l], self.heading[a][l]) = (o.pos.x, o.pos.y, o.heading);
-        let act = &row.opponent_action;
-        (self.turn[a][l], self.thrust[a][l]) = (act.turn, act.thrust);
         self.speed[a][l] = row.opponent_speed;
         self.pushed[a][l] = if o.knockback > 0 { u32::MAX } else { 0 };
     }
@@ -505,7 +518,8 @@ impl ActBlock {
     /// Lane `l` from `row`'s start-of-step state and its team's actions.
     #[inline(always)]
     pub fn put(&mut self, l: usize, cfg: &BattleConfig, row: &EpisodeRow, brain: &TeamBrain) {
-        self.moves.put(l, cfg, row, brain);
+        // The kernel decides the opponent's wish before it moves.
+        self.moves.put_but_opponent_wish(l, cfg, row, brain);
         let o = &row.opponent;
         self.decide.prey[l] = if o.has_bat { 0 } else { u32::MAX };
         let s = &mut self.strike;
