@@ -238,7 +238,10 @@ fn settle_row(
     };
     row.running = row.end.is_none();
     let traces = &mut *ended.traces;
-    if let Some(tr) = traces.traces[i].as_mut() {
+    // Most batches trace nothing: the traces are not looked at then.
+    if traces.active > 0
+        && let Some(tr) = traces.traces[i].as_mut()
+    {
         let frame = tr.frames.last_mut().expect("trace frame of this step");
         frame.events = step_events(&row.events);
         if !row.running {
