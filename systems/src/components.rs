@@ -104,23 +104,36 @@ pub struct TeamBrain {
     pub non_finite_outputs: [u32; 4],
 }
 
-/// Steps in control per mode for the four slots of a team, kept in one allocation (slot by
-/// slot) so the think stage's counting touches one small block of memory per team.
+/// Steps in control per mode for the four slots of a team, slot by slot in one block of
+/// memory: inside the team's brain when the slots have at most [`ModeUsage::INLINE`] modes
+/// among them (one-mode networks need four), so the think stage's counting touches no other
+/// memory; otherwise in one allocation.
 #[derive(Clone, Debug, Default)]
 pub struct ModeUsage {
-    counts: Vec<u32>,
+    inline: [u32; ModeUsage::INLINE],
+    /// The counts when there are more than [`ModeUsage::INLINE`] of them; empty otherwise.
+    heap: Vec<u32>,
     starts: [u32; 5],
 }
 
 impl ModeUsage {
+    /// Most counts kept inside the team's brain.
+    pub const INLINE: usize = 8;
+
     /// Zero counts for slots with these numbers of modes.
     pub fn new(modes: [usize; 4]) -> Self {
         let mut starts = [0u32; 5];
         for s in 0..4 {
             starts[s + 1] = starts[s] + modes[s] as u32;
         }
+        let total = starts[4] as usize;
         ModeUsage {
-            counts: vec![0; starts[4] as usize],
+            inline: [0; Self::INLINE],
+            heap: if total > Self::INLINE {
+                vec![0; total]
+            } else {
+                Vec::new()
+            },
             starts,
         }
     }
@@ -133,12 +146,21 @@ impl ModeUsage {
             at < self.starts[slot + 1] as usize,
             "mode {mode} of slot {slot}"
         );
-        self.counts[at] += 1;
+        if self.heap.is_empty() {
+            self.inline[at] += 1;
+        } else {
+            self.heap[at] += 1;
+        }
     }
 
     /// The counts of `slot`, one per mode of its network.
     pub fn slot(&self, slot: usize) -> &[u32] {
-        &self.counts[self.starts[slot] as usize..self.starts[slot + 1] as usize]
+        let counts = if self.heap.is_empty() {
+            &self.inline[..]
+        } else {
+            &self.heap[..]
+        };
+        &counts[self.starts[slot] as usize..self.starts[slot + 1] as usize]
     }
 }
 
@@ -203,3 +225,38 @@ pub fn monster_seed(episode_seed: u64, slot: usize) -> u64 {
 /// Marks an episode whose trace is recorded.
 #[derive(Component, Clone, Copy, Debug, Default)]
 pub struct Traced;
+
+#[cfg(test)]
+mod tests {
+    use super::ModeUsage;
+
+    /// Counts by slot and mode, kept inside the brain (few modes) or in an allocation (many),
+    /// against a plain table of counts.
+    #[test]
+    fn mode_usage_counts_every_slot_and_mode_inline_or_not() {
+        for modes in [
+            [1, 1, 1, 1],
+            [2, 2, 2, 2],
+            [1, 3, 2, 2],
+            [3, 3, 3, 3],
+            [1, 1, 1, 9],
+        ] {
+            let mut usage = ModeUsage::new(modes);
+            let mut want: Vec<Vec<u32>> = modes.iter().map(|&m| vec![0; m]).collect();
+            for step in 0..100usize {
+                let slot = step * 7 % 4;
+                let mode = step * 5 % modes[slot];
+                usage.count(slot, mode);
+                want[slot][mode] += 1;
+            }
+            for (slot, want) in want.iter().enumerate() {
+                assert_eq!(usage.slot(slot), &want[..], "{modes:?} slot {slot}");
+            }
+            let total: usize = modes.iter().sum();
+            assert_eq!(
+                usage.heap.len(),
+                if total > ModeUsage::INLINE { total } else { 0 }
+            );
+        }
+    }
+}
