@@ -717,8 +717,16 @@ impl Batch {
         let mean_state = if nets.is_empty() {
             0
         } else {
+            // A slot's node values, and its mode counts unless they fit in its brain.
+            let counts = |modes: usize| {
+                if 4 * modes > crate::components::ModeUsage::INLINE {
+                    modes * 4
+                } else {
+                    0
+                }
+            };
             nets.iter()
-                .map(|n| n.n_nodes() * 4 + n.modes().len() * 4)
+                .map(|n| n.n_nodes() * 4 + counts(n.modes().len()))
                 .sum::<usize>()
                 / nets.len()
         };
