@@ -278,8 +278,9 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 104, value_parser = at_most::<1_000_000>)]
     pub networks: usize,
     /// Most episodes in one world (1 to 256); a batch is cut into equal worlds, a multiple of
-    /// the threads, then each cut moves by up to a quarter of this to where the networks
-    /// change, so a world may hold up to a quarter more.
+    /// the threads (with two or more a thread, the last of them cut in halves), then each cut
+    /// moves by up to a quarter of this to where the networks change, so a world may hold up
+    /// to a quarter more.
     #[arg(long, default_value_t = mmevo_systems::MAX_WORLD_EPISODES, value_parser = between::<1, { mmevo_systems::MAX_WORLD_EPISODES }>)]
     pub world_episodes: usize,
     /// Seed of the random networks and episodes.

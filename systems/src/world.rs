@@ -774,7 +774,13 @@ pub fn batch_threads() -> usize {
 
 /// The world sizes a batch of `n` episodes is cut into: at most `world_episodes` each; on
 /// `threads > 1` threads, a multiple of `threads` worlds of equal size (within one episode), so
-/// every thread gets the same share.
+/// every thread gets the same share. When that makes at least two worlds a thread, the last
+/// `threads` of them are each cut in two halves (of at least one episode): the threads take the
+/// largest worlds first ([`run_batch_on`]), so each ends on a half-size world and they finish
+/// nearer together. Worlds of equal size do not take equal time (their episodes end at other
+/// steps): at 1,000 episodes in four worlds on two threads, one thread was left alone for about
+/// 9% of the batch; with the halves, the bench's seed 2 played 3% faster there, seeds 1 and 3
+/// 0.1% to 0.5% slower, and 10,000 and 100,000 episodes within the noise.
 pub fn world_sizes(n: usize, world_episodes: usize, threads: usize) -> Vec<usize> {
     let w = world_episodes.max(1);
     if n == 0 {
@@ -786,7 +792,19 @@ pub fn world_sizes(n: usize, world_episodes: usize, threads: usize) -> Vec<usize
         k = k.min(n);
     }
     let (base, extra) = (n / k, n % k);
-    (0..k).map(|i| base + usize::from(i < extra)).collect()
+    let equal = (0..k).map(|i| base + usize::from(i < extra));
+    if threads < 2 || k < 2 * threads {
+        return equal.collect();
+    }
+    let mut sizes = Vec::with_capacity(k + threads);
+    for (i, s) in equal.enumerate() {
+        if i < k - threads || s < 2 {
+            sizes.push(s);
+        } else {
+            sizes.extend([s - s / 2, s / 2]);
+        }
+    }
+    sizes
 }
 
 /// World sizes like `sizes` (which sum to the batch), but each cut between two worlds moved to

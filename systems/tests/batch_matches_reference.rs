@@ -228,19 +228,53 @@ fn one_world_stepping_its_stages_on_the_pool_matches_one_thread_and_the_referenc
 }
 
 #[test]
-fn batches_are_cut_into_equal_worlds_a_multiple_of_the_threads() {
+fn batches_are_cut_into_equal_worlds_a_multiple_of_the_threads_the_last_ones_halved() {
     use mmevo_systems::world_sizes;
     assert_eq!(world_sizes(10_000, 4096, 1), vec![3334, 3333, 3333]);
-    assert_eq!(world_sizes(10_000, 4096, 2), vec![2500; 4]);
+    // Two worlds a thread or more: the last `threads` worlds in halves.
+    assert_eq!(
+        world_sizes(10_000, 4096, 2),
+        vec![2500, 2500, 1250, 1250, 1250, 1250]
+    );
+    assert_eq!(
+        world_sizes(1000, 256, 2),
+        vec![250, 250, 125, 125, 125, 125]
+    );
+    assert_eq!(
+        world_sizes(1001, 256, 2),
+        vec![251, 250, 125, 125, 125, 125]
+    );
+    // Fewer than two worlds a thread: equal worlds.
     assert_eq!(world_sizes(156, 4096, 2), vec![78, 78]);
     assert_eq!(world_sizes(3, 4096, 4), vec![1, 1, 1]);
     assert_eq!(world_sizes(0, 4096, 2), Vec::<usize>::new());
     assert_eq!(world_sizes(5, 1, 1), vec![1; 5]);
-    for (n, w, t) in [(1, 1, 1), (999, 64, 3), (4097, 4096, 2), (12, 5, 8)] {
+    // A world of one episode is not halved.
+    assert_eq!(world_sizes(5, 1, 2), vec![1; 5]);
+    for (n, w, t) in [
+        (1, 1, 1),
+        (999, 64, 3),
+        (4097, 4096, 2),
+        (12, 5, 8),
+        (100_000, 256, 2),
+        (37, 3, 4),
+    ] {
         let s = world_sizes(n, w, t);
-        assert_eq!(s.iter().sum::<usize>(), n);
-        assert!(s.iter().all(|&x| x >= 1 && x <= w));
-        assert!(s.iter().max().unwrap() - s.iter().min().unwrap() <= 1);
+        assert_eq!(s.iter().sum::<usize>(), n, "{n} {w} {t}");
+        assert!(s.iter().all(|&x| x >= 1 && x <= w), "{n} {w} {t}");
+        // Equal worlds (within one episode), a multiple of the threads, then the halves.
+        let k = if t > 1 {
+            (n.div_ceil(w).div_ceil(t) * t).min(n)
+        } else {
+            n.div_ceil(w)
+        };
+        let full = if t > 1 && k >= 2 * t { k - t } else { k };
+        let (first, rest) = s.split_at(full);
+        assert!(first.iter().max().unwrap() - first.iter().min().unwrap() <= 1);
+        for (pair, whole) in rest.chunks(2).zip(&first[..rest.len() / 2]) {
+            let half: usize = pair.iter().sum();
+            assert!(half.abs_diff(*whole) <= 1, "{n} {w} {t}: {s:?}");
+        }
     }
 }
 
