@@ -223,8 +223,8 @@ pub struct MoveBlock {
 
 impl MoveBlock {
     /// An empty block for `cfg`: the monsters' speed, the same in every lane and every step,
-    /// is filled in here once, not by [`MoveBlock::put`] (four stores an episode fewer); the
-    /// kernels never write it.
+    /// is filled in here once, not by `put` for each episode (four stores an episode fewer);
+    /// the kernels never write it.
     pub fn new(cfg: &BattleConfig) -> Self {
         let mut speed = [[cfg.monster_speed; ROWS]; AGENTS];
         speed[OPPONENT] = [0.0; ROWS];
