@@ -345,6 +345,113 @@ fn put_team_block<const W: usize>(
     }
 }
 
+/// Node values of grouped teams kept in their group's rows from one step to the next
+/// ([`sense_think`]): a group whose teams and living monsters are those of a group of the step
+/// before is activated in the rows it was activated in, and its node values are neither put in
+/// from its teams' [`TeamState`] nor taken back out. A team's [`TeamState`] is then behind its
+/// group's rows; it is brought up to date (written back) as soon as its group changes (a death,
+/// an episode ended, the opponent's respawn, other teams in the group), before any group reads
+/// it, and by [`flush_held`] before a stage-by-stage step. Only the fused stage reads node values
+/// of these teams (traced teams, whose outputs the trace reads, and networks whose mode needs a
+/// draw are never held), so the values every step computes are the same (tested on whole
+/// batches against the stages and the reference).
+#[derive(Resource, Default)]
+pub struct HeldGroups {
+    /// The step's held groups, in group order.
+    groups: Vec<Held>,
+    /// Rows and keys of groups that ended, to be used again.
+    spare: Vec<Held>,
+    /// Each group of the step in turn: how its rows are had.
+    plans: Vec<Plan>,
+    /// Each group of the step: its range of the list and its living monsters.
+    ranges: Vec<(usize, usize, usize)>,
+    key: Vec<(u32, u8)>,
+}
+
+/// One held group: its key, its network's layout and its rows.
+#[derive(Default)]
+struct Held {
+    /// The group's teams (their places in [`GroupOrder`]) with the bits of their living slots.
+    key: Vec<(u32, u8)>,
+    /// Rows before the node values: the network's inputs.
+    n_inputs: usize,
+    /// Lanes of whole teams, four a team (else the living monsters, one a lane).
+    whole: bool,
+    rows: GroupScratch,
+}
+
+/// How a group of the step gets its rows ([`HeldGroups`]).
+enum Plan {
+    /// The stage's one scratch: node values put in from the teams and taken back out.
+    Scratch,
+    /// The rows the same group had the step before, node values and all.
+    Held(Held),
+    /// New held rows: node values put in from the teams, then kept.
+    New(Held),
+}
+
+impl Held {
+    /// Team `t` of the group's node values (rows `n_inputs..`) into `state`.
+    fn write_team(&mut self, t: usize, state: &mut [[f32; LANES]]) {
+        let from = self.n_inputs;
+        if self.whole {
+            self.rows.take_team(t, from, &mut state[from..]);
+            return;
+        }
+        let first: usize = self.key[..t]
+            .iter()
+            .map(|&(_, m)| m.count_ones() as usize)
+            .sum();
+        let mask = self.key[t].1;
+        let slots = (0..LANES).filter(|&s| mask >> s & 1 != 0);
+        for (lane, s) in (first..).zip(slots) {
+            self.rows.take_slot(lane, from, &mut state[from..], s);
+        }
+    }
+
+    /// Every team of the group that is still in `list` (sorted by place) brought up to date.
+    fn write_back(&mut self, list: &mut [(u32, Member<'_>, u32)]) {
+        for t in 0..self.key.len() {
+            let place = self.key[t].0;
+            if let Ok(i) = list.binary_search_by_key(&place, |m| m.2) {
+                self.write_team(t, lane_state(list[i].1.3));
+            }
+        }
+    }
+}
+
+/// Writes every held group's node values back into its teams' [`TeamState`] and holds none, so
+/// the stages one by one can step the world ([`HeldGroups`]).
+pub fn flush_held(world: &mut World) {
+    let Some(mut held) = world.get_resource_mut::<HeldGroups>() else {
+        return;
+    };
+    if held.groups.is_empty() {
+        return;
+    }
+    let mut groups = std::mem::take(&mut held.groups);
+    let mut at = std::collections::HashMap::new();
+    for (g, h) in groups.iter().enumerate() {
+        for (t, &(place, _)) in h.key.iter().enumerate() {
+            at.insert(place, (g, t));
+        }
+    }
+    let place = world.resource::<GroupOrder>().place.clone();
+    let mut q = world.query_filtered::<(&EpisodeId, &mut TeamBrain), With<Team>>();
+    for (ep, mut brain) in q.iter_mut(world) {
+        if let Some(&(g, t)) = at.get(&place[ep.0 as usize]) {
+            groups[g].write_team(t, lane_state(&mut brain));
+        }
+    }
+    world.resource_mut::<HeldGroups>().spare.extend(groups);
+}
+
+/// The living slots of a row, one bit each.
+#[inline(always)]
+fn living_bits(row: &EpisodeRow) -> u8 {
+    (0..4).fold(0, |b, s| b | u8::from(row.monsters[s].alive) << s)
+}
+
 /// The sense and think stages fused, group by group, for a world stepped on one thread whose
 /// sensors the blocks compute ([`crate::sensors::blocks_cover`]); the fused step runs it in
 /// place of [`crate::sensors::sense`] and [`think`], and the timed stages run those two (the
@@ -366,6 +473,9 @@ fn put_team_block<const W: usize>(
 /// outputs are never read, so leaving it out changes nothing (tested on whole batches against
 /// the stages and the reference), and in Fight about a third of the lanes were dead. Groups of
 /// whole teams, and traced teams, keep four lanes a team.
+///
+/// Held rows: a group that is the same as the step before keeps its rows, node values and all
+/// ([`HeldGroups`]), so its node values are not copied in and out.
 #[allow(clippy::too_many_arguments)] // a system's parameters
 pub fn sense_think(
     mut q: Query<(&EpisodeId, &mut TeamSenses, &mut TeamBrain, &EpisodeRow), With<Team>>,
@@ -374,25 +484,14 @@ pub fn sense_think(
     nets: Res<Networks>,
     order: Res<GroupOrder>,
     input_reads: Res<crate::sensors::InputReads>,
+    mut held: ResMut<HeldGroups>,
     mut scratch: Local<GroupScratch>,
 ) {
-    use crate::sensors::{BLOCK, Block, HALF_BLOCK, QUARTER_BLOCK, battle_block_on, ray_rotations};
-    const TEAMS: usize = BLOCK / 4;
+    use crate::sensors::ray_rotations;
     let cfg = &cfg.0;
     let rays = &ray_rotations(cfg);
     let path = vectors.0;
     let nets = &*nets;
-    let mut out = [[0.0f32; BLOCK]; crate::N_INPUTS];
-    let mut half = [[0.0f32; HALF_BLOCK]; crate::N_INPUTS];
-    let mut quarter = [[0.0f32; QUARTER_BLOCK]; crate::N_INPUTS];
-    // The blocks, of whole teams and of monsters from any teams, filled again for each block
-    // in place.
-    let mut teams = Block::<BLOCK>::dead(cfg, rays);
-    let mut half_teams = Block::<HALF_BLOCK>::dead(cfg, rays);
-    let mut quarter_teams = Block::<QUARTER_BLOCK>::dead(cfg, rays);
-    let mut slots = Block::<BLOCK>::dead(cfg, rays);
-    let mut half_slots = Block::<HALF_BLOCK>::dead(cfg, rays);
-    let mut quarter_slots = Block::<QUARTER_BLOCK>::dead(cfg, rays);
     // Each running team with its network and its place in the group order; teams of mixed
     // networks aside.
     let mut list: Vec<(u32, Member<'_>, u32)> = Vec::with_capacity(order.order.len());
@@ -400,7 +499,6 @@ pub fn sense_think(
     for (ep, senses, brain, row) in q.iter_mut() {
         let senses = senses.into_inner();
         let brain = brain.into_inner();
-        reset_on_respawn(row, brain);
         match order.place[ep.0 as usize] {
             u32::MAX => mixed.push((input_reads.row(ep.0), row, senses, brain)),
             at => {
@@ -411,19 +509,19 @@ pub fn sense_think(
     }
     // In group order (the table's order but where despawns moved rows, so nearly sorted).
     list.sort_unstable_by_key(|m| m.2);
-    let mut choices = Choices::default();
-    // A group's living monsters, as (team in the group, slot) and as (row, slot), with room
-    // for the slots of the last team written past them.
-    let Some(filler) = list.first().map(|m| m.1.0) else {
-        return sense_mixed(cfg, rays, path, nets, &mut mixed);
-    };
-    let mut lane_at = [(0usize, 0usize); crate::wide::WIDE + 3];
-    let mut row_at = [(filler, 0usize); crate::wide::WIDE + 3];
+    let HeldGroups {
+        groups: held,
+        spare,
+        plans,
+        ranges,
+        key,
+    } = &mut *held;
+    // The groups: running teams of one network, up to THINK_GROUP traced teams, or untraced
+    // teams with up to 64 living monsters among them.
     let living = |m: &Member<'_>| m.0.monsters.iter().filter(|m| m.alive).count();
+    ranges.clear();
     let mut i = 0;
     while i < list.len() {
-        // The next group: running teams of one network, up to THINK_GROUP traced teams, or
-        // untraced teams with up to 64 living monsters among them.
         let (net, traced) = (list[i].0, list[i].1.1);
         let mut j = i + 1;
         let mut n_living = living(&list[i].1);
@@ -435,17 +533,156 @@ pub fn sense_think(
             n_living += more;
             j += 1;
         }
-        let group = &mut list[i..j];
+        ranges.push((i, j, n_living));
         i = j;
+    }
+    // Each group's rows: those it held the step before if it is the same group and no team of
+    // it saw the opponent respawn; else new ones. Groups held the step before and not again
+    // are written back to their teams first, before any group reads a team's node values.
+    plans.clear();
+    let mut old = 0;
+    for &(i, j, _) in ranges.iter() {
+        let (net, traced) = (list[i].0, list[i].1.1);
+        if traced || !nets.code(net).group_chooses() {
+            plans.push(Plan::Scratch);
+            continue;
+        }
+        key.clear();
+        key.extend(list[i..j].iter().map(|m| (m.2, living_bits(m.1.0))));
+        let first = list[i].2;
+        while old < held.len() && held[old].key[0].0 < first {
+            held[old].write_back(&mut list);
+            old += 1;
+        }
+        let mut same = None;
+        if old < held.len() && held[old].key[0].0 == first {
+            let respawn = list[i..j].iter().any(|m| m.1.0.events.respawn);
+            if held[old].key == *key && !respawn {
+                same = Some(std::mem::take(&mut held[old]));
+            } else {
+                held[old].write_back(&mut list);
+            }
+            old += 1;
+        }
+        plans.push(match same {
+            Some(h) => Plan::Held(h),
+            None => {
+                let mut h = spare.pop().unwrap_or_default();
+                h.key.clone_from(key);
+                Plan::New(h)
+            }
+        });
+    }
+    for h in &mut held[old..] {
+        h.write_back(&mut list);
+    }
+    spare.extend(held.drain(..).filter(|h| !h.key.is_empty()));
+    // On the step after the opponent's respawn, node values go back to zero (groups with such
+    // a team were written back above and are not held).
+    for m in list.iter_mut() {
+        reset_on_respawn(m.1.0, m.1.3);
+    }
+    for m in mixed.iter_mut() {
+        reset_on_respawn(m.1, m.3);
+    }
+    let Some(filler) = list.first().map(|m| m.1.0) else {
+        return sense_mixed(cfg, rays, path, nets, &mut mixed);
+    };
+    let mut thinker = GroupThinker::new(cfg, rays, path, nets, filler);
+    for (&(i, j, n_living), plan) in ranges.iter().zip(plans.drain(..)) {
+        let group = &mut list[i..j];
+        match plan {
+            Plan::Scratch => {
+                thinker.think(&mut scratch, group, n_living, true, true);
+            }
+            Plan::Held(mut h) => {
+                thinker.think(&mut h.rows, group, n_living, false, false);
+                held.push(h);
+            }
+            Plan::New(mut h) => {
+                (h.n_inputs, h.whole) = thinker.think(&mut h.rows, group, n_living, true, false);
+                held.push(h);
+            }
+        }
+    }
+    sense_mixed(cfg, rays, path, nets, &mut mixed);
+}
+
+/// The blocks and buffers of [`sense_think`]'s groups, kept for the whole stage.
+struct GroupThinker<'a, 'r> {
+    path: crate::wide::Path,
+    nets: &'a Networks,
+    out: [[f32; crate::sensors::BLOCK]; crate::N_INPUTS],
+    half: [[f32; crate::sensors::HALF_BLOCK]; crate::N_INPUTS],
+    quarter: [[f32; crate::sensors::QUARTER_BLOCK]; crate::N_INPUTS],
+    // The blocks, of whole teams and of monsters from any teams, filled again for each block
+    // in place.
+    teams: crate::sensors::Block<'a, { crate::sensors::BLOCK }>,
+    half_teams: crate::sensors::Block<'a, { crate::sensors::HALF_BLOCK }>,
+    quarter_teams: crate::sensors::Block<'a, { crate::sensors::QUARTER_BLOCK }>,
+    slots: crate::sensors::Block<'a, { crate::sensors::BLOCK }>,
+    half_slots: crate::sensors::Block<'a, { crate::sensors::HALF_BLOCK }>,
+    quarter_slots: crate::sensors::Block<'a, { crate::sensors::QUARTER_BLOCK }>,
+    // A group's living monsters, as (team in the group, slot) and as (row, slot), with room
+    // for the slots of the last team written past them.
+    lane_at: [(usize, usize); crate::wide::WIDE + 3],
+    row_at: [(&'r EpisodeRow, usize); crate::wide::WIDE + 3],
+    choices: Choices,
+}
+
+impl<'a, 'r> GroupThinker<'a, 'r> {
+    fn new(
+        cfg: &'a crate::config::BattleConfig,
+        rays: &'a [glam::Vec2; 5],
+        path: crate::wide::Path,
+        nets: &'a Networks,
+        filler: &'r EpisodeRow,
+    ) -> Self {
+        use crate::sensors::{BLOCK, Block, HALF_BLOCK, QUARTER_BLOCK};
+        GroupThinker {
+            path,
+            nets,
+            out: [[0.0f32; BLOCK]; crate::N_INPUTS],
+            half: [[0.0f32; HALF_BLOCK]; crate::N_INPUTS],
+            quarter: [[0.0f32; QUARTER_BLOCK]; crate::N_INPUTS],
+            teams: Block::dead(cfg, rays),
+            half_teams: Block::dead(cfg, rays),
+            quarter_teams: Block::dead(cfg, rays),
+            slots: Block::dead(cfg, rays),
+            half_slots: Block::dead(cfg, rays),
+            quarter_slots: Block::dead(cfg, rays),
+            lane_at: [(0usize, 0usize); crate::wide::WIDE + 3],
+            row_at: [(filler, 0usize); crate::wide::WIDE + 3],
+            choices: Choices::default(),
+        }
+    }
+
+    /// One group's sense and think in `rows`: its node values put in from its teams if `put`,
+    /// taken back out if `take` (else they stay in `rows`, [`HeldGroups`]). Returns the
+    /// network's inputs and whether the lanes are whole teams.
+    #[inline(always)]
+    fn think(
+        &mut self,
+        rows: &mut GroupScratch,
+        group: &mut [(u32, Member<'r>, u32)],
+        n_living: usize,
+        put: bool,
+        take: bool,
+    ) -> (usize, bool) {
+        use crate::sensors::{BLOCK, HALF_BLOCK, QUARTER_BLOCK, battle_block_on};
+        const TEAMS: usize = BLOCK / 4;
+        let (path, nets) = (self.path, self.nets);
+        let (net, traced) = (group[0].0, group[0].1.1);
         let code = nets.code(net);
         let (n_inputs, n_nodes, _, _) = code.layout();
         // Only the inputs the network reads, unless a trace reports them all: the rule of
         // `InputReads`, for a group's one network. (Carrying each member's row mask here
         // instead measured 2% to 3% slower in the fastest one-thread runs.)
         let net_reads = nets.reads(net);
-        if traced || n_living == LANES * group.len() {
+        let whole = traced || n_living == LANES * group.len();
+        if whole {
             // Whole teams, four lanes each (a trace reports every slot's inputs).
-            scratch.prepare(group.len(), n_nodes);
+            rows.prepare(group.len(), n_nodes);
             let reads = if traced {
                 crate::sensors::ALL_INPUTS
             } else {
@@ -455,33 +692,37 @@ pub fn sense_think(
                 let n = block.len();
                 let team_rows: [&EpisodeRow; TEAMS] =
                     std::array::from_fn(|g| block[g.min(n - 1)].1.0);
-                let rows = &team_rows[..n];
+                let team_rows = &team_rows[..n];
                 if n * LANES <= QUARTER_BLOCK {
                     // One team left: a block of a quarter of the lanes.
-                    quarter_teams.refill_teams(rows, reads);
-                    battle_block_on(path, &quarter_teams, &mut quarter);
-                    put_team_block(&mut scratch, TEAMS * k, &quarter, net_reads, block);
+                    self.quarter_teams.refill_teams(team_rows, reads);
+                    battle_block_on(path, &self.quarter_teams, &mut self.quarter);
+                    put_team_block(rows, TEAMS * k, &self.quarter, net_reads, block);
                 } else if n * LANES <= HALF_BLOCK {
                     // One or two teams left: a block of half the lanes.
-                    half_teams.refill_teams(rows, reads);
-                    battle_block_on(path, &half_teams, &mut half);
-                    put_team_block(&mut scratch, TEAMS * k, &half, net_reads, block);
+                    self.half_teams.refill_teams(team_rows, reads);
+                    battle_block_on(path, &self.half_teams, &mut self.half);
+                    put_team_block(rows, TEAMS * k, &self.half, net_reads, block);
                 } else {
-                    teams.refill_teams(rows, reads);
-                    battle_block_on(path, &teams, &mut out);
-                    put_team_block(&mut scratch, TEAMS * k, &out, net_reads, block);
+                    self.teams.refill_teams(team_rows, reads);
+                    battle_block_on(path, &self.teams, &mut self.out);
+                    put_team_block(rows, TEAMS * k, &self.out, net_reads, block);
                 }
             }
-            let states = group.iter_mut().map(|m| &lane_state(m.1.3)[n_inputs..]);
-            scratch.put_teams(n_inputs, states);
-            scratch.activate(path, code);
-            let states = group.iter_mut().map(|m| &mut lane_state(m.1.3)[n_inputs..]);
-            scratch.take_teams(n_inputs, states);
-            if scratch.choose(code, &mut choices) {
+            if put {
+                let states = group.iter_mut().map(|m| &lane_state(m.1.3)[n_inputs..]);
+                rows.put_teams(n_inputs, states);
+            }
+            rows.activate(path, code);
+            if take {
+                let states = group.iter_mut().map(|m| &mut lane_state(m.1.3)[n_inputs..]);
+                rows.take_teams(n_inputs, states);
+            }
+            if rows.choose(code, &mut self.choices) {
                 for (g, m) in group.iter_mut().enumerate() {
-                    take_choices(m.1.0, m.1.3, &choices, LANES * g);
+                    take_choices(m.1.0, m.1.3, &self.choices, LANES * g);
                 }
-                continue;
+                return (n_inputs, whole);
             }
         } else {
             // The living monsters only, one a lane: the dead cost nothing.
@@ -489,53 +730,57 @@ pub fn sense_think(
             let mut n = 0;
             for (g, m) in group.iter().enumerate() {
                 for s in 0..4 {
-                    lane_at[n] = (g, s);
-                    row_at[n] = (m.1.0, s);
+                    self.lane_at[n] = (g, s);
+                    self.row_at[n] = (m.1.0, s);
                     n += usize::from(m.1.0.monsters[s].alive);
                 }
             }
-            let (lanes, lane_rows) = (&lane_at[..n], &row_at[..n]);
-            scratch.prepare_lanes(lanes.len(), n_nodes);
+            let (lanes, lane_rows) = (&self.lane_at[..n], &self.row_at[..n]);
+            rows.prepare_lanes(lanes.len(), n_nodes);
             for (c, chunk) in lane_rows.chunks(BLOCK).enumerate() {
                 if chunk.len() <= QUARTER_BLOCK {
                     // The last one to four monsters: a block of a quarter of the lanes.
-                    quarter_slots.refill_slots(chunk, net_reads);
-                    battle_block_on(path, &quarter_slots, &mut quarter);
-                    scratch.put_block(TEAMS * c, &quarter, net_reads);
+                    self.quarter_slots.refill_slots(chunk, net_reads);
+                    battle_block_on(path, &self.quarter_slots, &mut self.quarter);
+                    rows.put_block(TEAMS * c, &self.quarter, net_reads);
                 } else if chunk.len() <= HALF_BLOCK {
                     // The last few monsters: a block of half the lanes.
-                    half_slots.refill_slots(chunk, net_reads);
-                    battle_block_on(path, &half_slots, &mut half);
-                    scratch.put_block(TEAMS * c, &half, net_reads);
+                    self.half_slots.refill_slots(chunk, net_reads);
+                    battle_block_on(path, &self.half_slots, &mut self.half);
+                    rows.put_block(TEAMS * c, &self.half, net_reads);
                 } else {
-                    slots.refill_slots(chunk, net_reads);
-                    battle_block_on(path, &slots, &mut out);
-                    scratch.put_block(TEAMS * c, &out, net_reads);
+                    self.slots.refill_slots(chunk, net_reads);
+                    battle_block_on(path, &self.slots, &mut self.out);
+                    rows.put_block(TEAMS * c, &self.out, net_reads);
                 }
             }
-            let group_ref = &*group;
-            let states = lanes.iter().map(|&(g, s)| match &group_ref[g].1.3.state {
-                TeamState::Lanes(v) => (&v[n_inputs..], s),
-                TeamState::Slots(_) => unreachable!("only shared-network teams are grouped"),
-            });
-            scratch.put_slots(n_inputs, states);
-            scratch.activate(path, code);
-            for (k, &(g, s)) in lanes.iter().enumerate() {
-                scratch.take_slot(k, n_inputs, &mut lane_state(group[g].1.3)[n_inputs..], s);
+            if put {
+                let group_ref = &*group;
+                let states = lanes.iter().map(|&(g, s)| match &group_ref[g].1.3.state {
+                    TeamState::Lanes(v) => (&v[n_inputs..], s),
+                    TeamState::Slots(_) => unreachable!("only shared-network teams are grouped"),
+                });
+                rows.put_slots(n_inputs, states);
             }
-            if scratch.choose(code, &mut choices) {
+            rows.activate(path, code);
+            if take {
+                for (k, &(g, s)) in lanes.iter().enumerate() {
+                    rows.take_slot(k, n_inputs, &mut lane_state(group[g].1.3)[n_inputs..], s);
+                }
+            }
+            if rows.choose(code, &mut self.choices) {
                 for (k, &(g, s)) in lanes.iter().enumerate() {
                     let m = &mut group[g].1;
-                    take_choice(m.0, m.3, &choices, k, s);
+                    take_choice(m.0, m.3, &self.choices, k, s);
                 }
-                continue;
+                return (n_inputs, whole);
             }
         }
         for m in group.iter_mut() {
             choose_actions(nets, m.1.0, m.1.2, m.1.3);
         }
+        (n_inputs, whole)
     }
-    sense_mixed(cfg, rays, path, nets, &mut mixed);
 }
 
 /// The fused stage's teams of mixed networks ([`sense_think`]): sensed in blocks into their

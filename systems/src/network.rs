@@ -575,6 +575,15 @@ impl Default for Choices {
     }
 }
 
+impl NetCode<'_> {
+    /// Whether `GroupScratch::choose` makes this network's choices (one mode, or preference
+    /// arbitration): the mode needs no draw and no task.
+    #[inline]
+    pub fn group_chooses(self) -> bool {
+        self.0[2] <= 1 || self.0[3] == ARB_PREFERENCE
+    }
+}
+
 impl GroupScratch {
     /// Every lane's choice after [`GroupScratch::activate`], as the think stage makes it one
     /// monster at a time ([`NetCode::draw_mode`], [`NetCode::mode_outputs`], sanitised), for a
@@ -582,8 +591,7 @@ impl GroupScratch {
     /// Returns false (and leaves `out` as it was) for the others: softmax or multitask
     /// arbitration with several modes.
     pub fn choose(&self, net: NetCode<'_>, out: &mut Choices) -> bool {
-        let n_modes = net.0[2] as usize;
-        if n_modes > 1 && net.0[3] != ARB_PREFERENCE {
+        if !net.group_chooses() {
             return false;
         }
         match self.width {

@@ -625,6 +625,7 @@ impl Batch {
         // 2 threads than on 1), so small worlds step on one thread. Results are the same.
         let on_pool = parallel && episodes.len() >= MIN_PARALLEL_EPISODES;
         world.insert_resource(Parallel(on_pool));
+        world.insert_resource(crate::brain::HeldGroups::default());
         world.insert_resource(crate::brain::GroupOrder::new(
             episodes.iter().map(|e| (e.networks, e.trace)),
         ));
@@ -670,6 +671,8 @@ impl Batch {
             self.fused.run(&mut self.world);
             return;
         }
+        // The stages read every team's node values from its brain.
+        crate::brain::flush_held(&mut self.world);
         for st in &mut self.stages {
             let t = Instant::now();
             st.schedule.run(&mut self.world);

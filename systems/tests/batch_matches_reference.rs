@@ -345,6 +345,45 @@ fn teams_of_one_network_activated_in_groups_match_the_reference() {
     assert_eq!(small, outs);
 }
 
+#[test]
+fn held_group_rows_are_written_back_when_a_batch_turns_to_its_stages() {
+    // The fused step keeps the node values of unchanged groups in their rows (`HeldGroups`);
+    // a batch that turns to stage-by-stage steps part way, and back, must give the outcomes
+    // of a batch played one way throughout.
+    init_threads(2);
+    let cfg = BattleConfig {
+        steps: 300,
+        ..BattleConfig::default()
+    };
+    let (descs, nets) = setup(6, 43);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(44);
+    let specs = shared_network_specs(&mut rng, descs.len(), 200, 1000, 9);
+    let whole = |timed: bool| {
+        let b = Batch::new(&cfg, nets.clone(), &specs, false).unwrap();
+        b.timed(timed).run().0
+    };
+    let (fused, staged) = (whole(false), whole(true));
+    assert_eq!(fused, staged);
+    for (spec, out) in specs.iter().zip(&fused) {
+        check(&cfg, &descs, spec, out);
+    }
+    for turn in [1, 7, 40] {
+        let mut b = Batch::new(&cfg, nets.clone(), &specs, false).unwrap();
+        let mut timed = false;
+        let mut steps = 0;
+        while b.running() > 0 {
+            if steps % turn == 0 {
+                timed = !timed;
+                b = b.timed(timed);
+            }
+            b.step();
+            steps += 1;
+        }
+        let (outs, _) = b.run();
+        assert_eq!(outs, fused, "turning every {turn} steps");
+    }
+}
+
 /// `specs` played on every vector path the processor runs give `want`: in worlds stepped on one
 /// thread (stage by stage with timers when `timed`) and on the pool in small worlds.
 fn same_on_every_path(
