@@ -410,11 +410,16 @@ impl Held {
     }
 
     /// Every team of the group that is still in `list` (sorted by place) brought up to date.
-    fn write_back(&mut self, list: &mut [(u32, Member<'_>, u32)]) {
+    /// `at` is a place in `list` at or before the group's first team, moved on past it: the
+    /// groups are written back in group order, so the search goes through `list` once a step.
+    fn write_back(&mut self, list: &mut [(u32, Member<'_>, u32)], at: &mut usize) {
         for t in 0..self.key.len() {
             let place = self.key[t].0;
-            if let Ok(i) = list.binary_search_by_key(&place, |m| m.2) {
-                self.write_team(t, lane_state(list[i].1.3));
+            while *at < list.len() && list[*at].2 < place {
+                *at += 1;
+            }
+            if *at < list.len() && list[*at].2 == place {
+                self.write_team(t, lane_state(list[*at].1.3));
             }
         }
     }
@@ -540,7 +545,7 @@ pub fn sense_think(
     // it saw the opponent respawn; else new ones. Groups held the step before and not again
     // are written back to their teams first, before any group reads a team's node values.
     plans.clear();
-    let mut old = 0;
+    let (mut old, mut at) = (0, 0);
     for &(i, j, _) in ranges.iter() {
         let (net, traced) = (list[i].0, list[i].1.1);
         if traced || !nets.code(net).group_chooses() {
@@ -551,7 +556,7 @@ pub fn sense_think(
         key.extend(list[i..j].iter().map(|m| (m.2, living_bits(m.1.0))));
         let first = list[i].2;
         while old < held.len() && held[old].key[0].0 < first {
-            held[old].write_back(&mut list);
+            held[old].write_back(&mut list, &mut at);
             old += 1;
         }
         let mut same = None;
@@ -560,7 +565,7 @@ pub fn sense_think(
             if held[old].key == *key && !respawn {
                 same = Some(std::mem::take(&mut held[old]));
             } else {
-                held[old].write_back(&mut list);
+                held[old].write_back(&mut list, &mut at);
             }
             old += 1;
         }
@@ -574,7 +579,7 @@ pub fn sense_think(
         });
     }
     for h in &mut held[old..] {
-        h.write_back(&mut list);
+        h.write_back(&mut list, &mut at);
     }
     spare.extend(held.drain(..).filter(|h| !h.key.is_empty()));
     // On the step after the opponent's respawn, node values go back to zero (groups with such
