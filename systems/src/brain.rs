@@ -366,6 +366,8 @@ pub struct HeldGroups {
     /// Each group of the step: its range of the list and its living monsters.
     ranges: Vec<(usize, usize, usize)>,
     key: Vec<(u32, u8)>,
+    /// The most bytes the rows of held and spare groups took after a step.
+    pub peak_bytes: usize,
 }
 
 /// One held group: its key, its network's layout and its rows.
@@ -520,6 +522,7 @@ pub fn sense_think(
         plans,
         ranges,
         key,
+        peak_bytes,
     } = &mut *held;
     // The groups: running teams of one network, up to THINK_GROUP traced teams, or untraced
     // teams with up to 64 living monsters among them.
@@ -546,7 +549,7 @@ pub fn sense_think(
     // are written back to their teams first, before any group reads a team's node values.
     plans.clear();
     let (mut old, mut at) = (0, 0);
-    for &(i, j, _) in ranges.iter() {
+    for &(i, j, n_living) in ranges.iter() {
         let (net, traced) = (list[i].0, list[i].1.1);
         if traced || !nets.code(net).group_chooses() {
             plans.push(Plan::Scratch);
@@ -572,7 +575,13 @@ pub fn sense_think(
         plans.push(match same {
             Some(h) => Plan::Held(h),
             None => {
-                let mut h = spare.pop().unwrap_or_default();
+                // Spare rows of the width the group needs, if there are any.
+                let whole = n_living == LANES * (j - i);
+                let width = GroupScratch::width_for(if whole { LANES * (j - i) } else { n_living });
+                let mut h = match spare.iter().rposition(|h| h.rows.width() == width) {
+                    Some(k) => spare.swap_remove(k),
+                    None => spare.pop().unwrap_or_default(),
+                };
                 h.key.clone_from(key);
                 Plan::New(h)
             }
@@ -611,6 +620,12 @@ pub fn sense_think(
         }
     }
     sense_mixed(cfg, rays, path, nets, &mut mixed);
+    let bytes = held
+        .iter()
+        .chain(spare.iter())
+        .map(|h| h.rows.bytes())
+        .sum();
+    *peak_bytes = (*peak_bytes).max(bytes);
 }
 
 /// The blocks and buffers of [`sense_think`]'s groups, kept for the whole stage.

@@ -441,14 +441,10 @@ impl GroupScratch {
         self.prepare_lanes(teams * LANES, n_nodes);
     }
 
-    /// Makes room for `lanes` lanes (1 to 64) of a network of `n_nodes` values, for monsters
-    /// one a lane, whatever their teams ([`GroupScratch::put_slots`]).
-    pub fn prepare_lanes(&mut self, lanes: usize, n_nodes: usize) {
-        assert!(
-            (1..=crate::wide::WIDE).contains(&lanes),
-            "1 to 64 lanes, not {lanes}"
-        );
-        self.width = if lanes <= crate::wide::NARROW {
+    /// The width of the rows that hold `lanes` lanes (1 to 64): the fewest of 16, 24, 32, 48
+    /// and 64.
+    pub fn width_for(lanes: usize) -> usize {
+        if lanes <= crate::wide::NARROW {
             crate::wide::NARROW
         } else if lanes <= 24 {
             24
@@ -458,7 +454,31 @@ impl GroupScratch {
             3 * crate::wide::NARROW
         } else {
             crate::wide::WIDE
-        };
+        }
+    }
+
+    /// The width of the rows in use (0 before [`GroupScratch::prepare_lanes`]).
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// The bytes its rows take, all widths.
+    pub fn bytes(&self) -> usize {
+        4 * (self.narrow.capacity() * crate::wide::NARROW
+            + self.middle.capacity() * 2 * crate::wide::NARROW
+            + self.three.capacity() * 3 * crate::wide::NARROW
+            + self.two_halves.capacity() * 24
+            + self.wide.capacity() * crate::wide::WIDE)
+    }
+
+    /// Makes room for `lanes` lanes (1 to 64) of a network of `n_nodes` values, for monsters
+    /// one a lane, whatever their teams ([`GroupScratch::put_slots`]).
+    pub fn prepare_lanes(&mut self, lanes: usize, n_nodes: usize) {
+        assert!(
+            (1..=crate::wide::WIDE).contains(&lanes),
+            "1 to 64 lanes, not {lanes}"
+        );
+        self.width = Self::width_for(lanes);
         with_rows!(self, |rows| if rows.len() < n_nodes {
             rows.resize(n_nodes, [0.0; _]);
         })

@@ -708,7 +708,9 @@ impl Batch {
         (outcomes, stats)
     }
 
-    /// Component and table bytes per episode, networks' shared arrays aside (brain state included).
+    /// Component and table bytes per episode, networks' shared arrays aside (brain state included,
+    /// and the most the fused stage's held rows took, `brain::HeldGroups`, spread over the
+    /// episodes).
     fn bytes_per_episode(&self) -> usize {
         use std::mem::size_of;
         let episode = size_of::<EpisodeId>()
@@ -739,6 +741,7 @@ impl Batch {
             // Its place in the sense-and-think groups' order (`brain::GroupOrder`).
             + size_of::<(u32, u32, bool)>()
             + size_of::<u32>()
+            + self.world.resource::<crate::brain::HeldGroups>().peak_bytes / self.episodes.max(1)
     }
 }
 
