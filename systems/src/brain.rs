@@ -357,10 +357,14 @@ fn put_team_block<const W: usize>(
 /// batches against the stages and the reference).
 #[derive(Resource, Default)]
 pub struct HeldGroups {
-    /// The step's held groups, in group order.
-    groups: Vec<Held>,
+    /// The step's held groups, in group order. Boxed: groups move between these lists and
+    /// the plans every step, and moving their bookkeeping by value (memmove) cost the source's
+    /// homogeneous configuration (three teams a network) 2.5% of its simulation.
+    #[allow(clippy::vec_box)]
+    groups: Vec<Box<Held>>,
     /// Rows and keys of groups that ended, to be used again.
-    spare: Vec<Held>,
+    #[allow(clippy::vec_box)]
+    spare: Vec<Box<Held>>,
     /// Each group of the step in turn: how its rows are had.
     plans: Vec<Plan>,
     /// Each group of the step: its range of the list and its living monsters.
@@ -382,14 +386,15 @@ struct Held {
     rows: GroupScratch,
 }
 
-/// How a group of the step gets its rows ([`HeldGroups`]).
+/// How a group of the step gets its rows ([`HeldGroups`]). Held rows are boxed, so a plan
+/// moves a pointer, not the rows' bookkeeping.
 enum Plan {
     /// The stage's one scratch: node values put in from the teams and taken back out.
     Scratch,
     /// The rows the same group had the step before, node values and all.
-    Held(Held),
+    Held(Box<Held>),
     /// New held rows: node values put in from the teams, then kept.
-    New(Held),
+    New(Box<Held>),
 }
 
 impl Held {
@@ -411,10 +416,15 @@ impl Held {
         }
     }
 
-    /// Every team of the group that is still in `list` (sorted by place) brought up to date.
+    /// Every team of the group that is still in `list` (sorted by place) brought up to date;
+    /// returns the group, now spare.
     /// `at` is a place in `list` at or before the group's first team, moved on past it: the
     /// groups are written back in group order, so the search goes through `list` once a step.
-    fn write_back(&mut self, list: &mut [(u32, Member<'_>, u32)], at: &mut usize) {
+    fn written_back(
+        mut self: Box<Self>,
+        list: &mut [(u32, Member<'_>, u32)],
+        at: &mut usize,
+    ) -> Box<Self> {
         for t in 0..self.key.len() {
             let place = self.key[t].0;
             while *at < list.len() && list[*at].2 < place {
@@ -424,6 +434,7 @@ impl Held {
                 self.write_team(t, lane_state(list[*at].1.3));
             }
         }
+        self
     }
 }
 
@@ -548,7 +559,8 @@ pub fn sense_think(
     // it saw the opponent respawn; else new ones. Groups held the step before and not again
     // are written back to their teams first, before any group reads a team's node values.
     plans.clear();
-    let (mut old, mut at) = (0, 0);
+    let mut at = 0;
+    let mut last = std::mem::take(held).into_iter().peekable();
     for &(i, j, n_living) in ranges.iter() {
         let (net, traced) = (list[i].0, list[i].1.1);
         if traced || !nets.code(net).group_chooses() {
@@ -558,19 +570,17 @@ pub fn sense_think(
         key.clear();
         key.extend(list[i..j].iter().map(|m| (m.2, living_bits(m.1.0))));
         let first = list[i].2;
-        while old < held.len() && held[old].key[0].0 < first {
-            held[old].write_back(&mut list, &mut at);
-            old += 1;
+        while let Some(h) = last.next_if(|h| h.key[0].0 < first) {
+            spare.push(h.written_back(&mut list, &mut at));
         }
         let mut same = None;
-        if old < held.len() && held[old].key[0].0 == first {
+        if let Some(h) = last.next_if(|h| h.key[0].0 == first) {
             let respawn = list[i..j].iter().any(|m| m.1.0.events.respawn);
-            if held[old].key == *key && !respawn {
-                same = Some(std::mem::take(&mut held[old]));
+            if h.key == *key && !respawn {
+                same = Some(h);
             } else {
-                held[old].write_back(&mut list, &mut at);
+                spare.push(h.written_back(&mut list, &mut at));
             }
-            old += 1;
         }
         plans.push(match same {
             Some(h) => Plan::Held(h),
@@ -587,10 +597,9 @@ pub fn sense_think(
             }
         });
     }
-    for h in &mut held[old..] {
-        h.write_back(&mut list, &mut at);
+    for h in last {
+        spare.push(h.written_back(&mut list, &mut at));
     }
-    spare.extend(held.drain(..).filter(|h| !h.key.is_empty()));
     // On the step after the opponent's respawn, node values go back to zero (groups with such
     // a team were written back above and are not held).
     for m in list.iter_mut() {
@@ -651,6 +660,8 @@ struct GroupThinker<'a, 'r> {
 }
 
 impl<'a, 'r> GroupThinker<'a, 'r> {
+    // Inlined, so the blocks are made where they stay, not copied there.
+    #[inline(always)]
     fn new(
         cfg: &'a crate::config::BattleConfig,
         rays: &'a [glam::Vec2; 5],
