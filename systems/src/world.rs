@@ -56,7 +56,8 @@ pub struct BatchStats {
     /// Seconds spent in each stage, in step order; empty unless the batch was timed
     /// ([`Batch::timed`]).
     pub stage_seconds: Vec<(&'static str, f64)>,
-    /// Bytes of component data per episode (networks aside).
+    /// Bytes of component data per episode (networks aside), with the fused stage's held rows;
+    /// for a batch of several worlds, the most any world took.
     pub bytes_per_episode: usize,
 }
 
@@ -975,7 +976,8 @@ pub fn run_batch_on(
         total.monster_steps += stats.monster_steps;
         total.build_seconds += stats.build_seconds;
         total.run_seconds += stats.run_seconds;
-        total.bytes_per_episode = stats.bytes_per_episode;
+        // The most any world took per episode (worlds differ only in their held rows).
+        total.bytes_per_episode = total.bytes_per_episode.max(stats.bytes_per_episode);
         if total.stage_seconds.is_empty() {
             total.stage_seconds = stats.stage_seconds;
         } else {
