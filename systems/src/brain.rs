@@ -464,6 +464,13 @@ pub fn flush_held(world: &mut World) {
     world.resource_mut::<HeldGroups>().spare.extend(groups);
 }
 
+/// Fewest living monsters with which a group held the step before keeps its teams
+/// ([`sense_think`]), rather than taking in the next team when a death leaves room for it:
+/// at 10,000 episodes most new groups came from such shifts of the groups' bounds, each
+/// changing every later group of the network. Below it, groups are formed afresh (fewer,
+/// fuller groups). 40 measured best of 40 and 48: 1k +1.0%, 10k +0.4% to +0.5% (one thread).
+const KEEP_LIVING: usize = 40;
+
 /// The living slots of a row, one bit each.
 #[inline(always)]
 fn living_bits(row: &EpisodeRow) -> u8 {
@@ -540,10 +547,30 @@ pub fn sense_think(
     let living = |m: &Member<'_>| m.0.monsters.iter().filter(|m| m.alive).count();
     ranges.clear();
     let mut i = 0;
+    let mut old = 0;
     while i < list.len() {
         let (net, traced) = (list[i].0, list[i].1.1);
+        // A group held the step before that started here ends where it ended, as long as it
+        // keeps at least KEEP_LIVING living monsters: groups then stay the same when a death
+        // elsewhere leaves room for one more team.
+        while old < held.len() && held[old].key[0].0 < list[i].2 {
+            old += 1;
+        }
+        let end = (old < held.len() && held[old].key[0].0 == list[i].2)
+            .then(|| held[old].key[held[old].key.len() - 1].0);
         let mut j = i + 1;
         let mut n_living = living(&list[i].1);
+        if let Some(end) = end {
+            while j < list.len() && list[j].0 == net && list[j].1.1 == traced && list[j].2 <= end {
+                n_living += living(&list[j].1);
+                j += 1;
+            }
+            if n_living >= KEEP_LIVING {
+                ranges.push((i, j, n_living));
+                i = j;
+                continue;
+            }
+        }
         while j < list.len() && list[j].0 == net && list[j].1.1 == traced {
             let more = living(&list[j].1);
             if (traced && j - i == THINK_GROUP) || n_living + more > crate::wide::WIDE {
