@@ -371,6 +371,8 @@ pub fn run_experiment(
         lock = Some(run::lock_folder(dir, "experiment")?);
     }
     let _lock = lock;
+    // An experiment killed while it wrote its index left the index's temporary file.
+    run::remove_stale_temporaries_of(dir, EXPERIMENT_FILE);
     let experiment = merge(dir, conditions.clone(), opts.generations)?;
     experiment.write(dir)?;
 

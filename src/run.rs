@@ -429,16 +429,33 @@ fn remove_stale_temporaries(dir: &Path) {
     }
 }
 
+/// The file whose temporary `name` is, if `name` is one of [`write_atomic`]'s temporary files
+/// (`.<file>.tmp<pid>`).
+fn temporary_of(name: &str) -> Option<&str> {
+    let (file, pid) = name.strip_prefix('.')?.rsplit_once(".tmp")?;
+    (!pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit())).then_some(file)
+}
+
+/// Removes the temporary files of `file` in `dir` that an interrupted atomic write left
+/// behind (an experiment's folder: its index, `experiment.ron`); nothing else is removed.
+pub(crate) fn remove_stale_temporaries_of(dir: &Path, file: &str) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        if temporary_of(&e.file_name().to_string_lossy()) == Some(file) {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
+
 /// Whether `name` is a temporary file of [`write_atomic`] (`.<file>.tmp<pid>`) for one of the
 /// files a run writes; nothing else in a run folder is ever removed.
 fn is_own_temporary(name: &str) -> bool {
-    let Some(rest) = name.strip_prefix('.') else {
+    let Some(file) = temporary_of(name) else {
         return false;
     };
-    let Some((file, pid)) = rest.rsplit_once(".tmp") else {
-        return false;
-    };
-    let ours = [
+    [
         CONFIG_FILE,
         GENERATIONS_FILE,
         GOALS_FILE,
@@ -448,8 +465,7 @@ fn is_own_temporary(name: &str) -> bool {
         "scores.csv",
     ]
     .contains(&file)
-        || (file.ends_with(".ron") && (file.starts_with("best_") || file.starts_with("parent_")));
-    ours && !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit())
+        || (file.ends_with(".ron") && (file.starts_with("best_") || file.starts_with("parent_")))
 }
 
 /// The lock file of a run folder (or an experiment's folder): held for as long as a process

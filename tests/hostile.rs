@@ -259,6 +259,22 @@ fn tiny_experiment(dir: &Path, generations: u32, runs: u32) -> PathBuf {
     out
 }
 
+#[test]
+fn an_experiment_index_left_half_written_by_a_kill_is_cleaned_up_on_the_next_start() {
+    // A kill between writing `experiment.ron`'s temporary file and renaming it leaves the
+    // temporary behind; the next `mmevo experiment` in that folder removes it, and nothing else.
+    let dir = fresh_dir("experiment-temporary");
+    let out = tiny_experiment(&dir, 2, 1);
+    std::fs::write(out.join(".experiment.ron.tmp4242"), "half").unwrap();
+    std::fs::write(out.join(".experiment.ron.tmp.txt"), "mine").unwrap();
+    let (code, err) = experiment(&dir.join("tiny.ron"), "1", &out);
+    assert_eq!(code, 0, "{err}");
+    assert!(!out.join(".experiment.ron.tmp4242").exists());
+    assert!(out.join(".experiment.ron.tmp.txt").exists());
+    assert!(out.join("experiment.ron").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// A stopped run of a tiny configuration, ready to resume.
 fn stopped_run(name: &str) -> PathBuf {
     stopped_run_of_seed(name, 1)
