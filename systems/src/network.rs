@@ -595,15 +595,6 @@ impl Default for Choices {
     }
 }
 
-impl NetCode<'_> {
-    /// Whether `GroupScratch::choose` makes this network's choices (one mode, or preference
-    /// arbitration): the mode needs no draw and no task.
-    #[inline]
-    pub fn group_chooses(self) -> bool {
-        self.0[2] <= 1 || self.0[3] == ARB_PREFERENCE
-    }
-}
-
 impl GroupScratch {
     /// Every lane's choice after [`GroupScratch::activate`], as the think stage makes it one
     /// monster at a time ([`NetCode::draw_mode`], [`NetCode::mode_outputs`], sanitised), for a
@@ -791,6 +782,13 @@ const ARB_SOFTMAX: u32 = 2;
 pub struct NetCode<'a>(pub &'a [u32]);
 
 impl<'a> NetCode<'a> {
+    /// Whether `GroupScratch::choose` makes this network's choices (one mode, or preference
+    /// arbitration): the mode needs no draw and no task.
+    #[inline]
+    pub fn group_chooses(self) -> bool {
+        self.0[2] <= 1 || self.0[3] == ARB_PREFERENCE
+    }
+
     fn encode(
         n_inputs: usize,
         n_nodes: usize,
