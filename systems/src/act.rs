@@ -445,16 +445,25 @@ fn strike_filter_lanes(cfg: &BattleConfig, b: &mut StrikeBlock) {
         let open = Wm(b.open[j]);
         let d2 = lanes::dist2(ox, oy, mx, my);
         maybe = maybe.or(open.and(can_contact).and(d2.lt(contact2)));
+        // A bat hit needs the bat to sweep with this monster open to it and in its reach;
+        // where no lane has that, the bearing is not worked out (it could change no lane).
+        let swept = open.and(sweeping);
+        if !swept.any() {
+            continue;
+        }
         let mut d = d2;
         for x in &mut d.0 {
             *x = x.sqrt();
         }
-        let near = not(d.gt(reach));
+        let near = swept.and(not(d.gt(reach)));
+        if !near.any() {
+            continue;
+        }
         let close = d.le(Wv::splat(r));
         let widen = Wv::splat(r * FRAC_PI_2 * 1.001) / d + Wv::splat(1e-4);
         let bearing = lanes::bearing(ox, oy, oh, mx, my);
         let within = bearing.ge(from - widen).and(bearing.le(to + widen));
-        maybe = maybe.or(open.and(sweeping).and(near).and(close.or(within)));
+        maybe = maybe.or(near.and(close.or(within)));
     }
     b.maybe = maybe.0;
 }
@@ -502,6 +511,8 @@ pub struct ActBlock {
     /// Each lane's swing as the move advances it, worked out once (`put`) for the filter and
     /// the row.
     pub swing: [Swing; ROWS],
+    /// The configuration's bat angles, for the sweep.
+    angles: crate::config::BatAngles,
 }
 
 impl ActBlock {
@@ -512,6 +523,7 @@ impl ActBlock {
             moves: MoveBlock::new(cfg),
             strike: StrikeBlock::default(),
             swing: [Swing::default(); ROWS],
+            angles: cfg.bat_angles(),
         }
     }
 
@@ -530,8 +542,9 @@ impl ActBlock {
         }
         // The swing as the move will advance it.
         self.swing[l] = crate::opponents::swing_after_move(cfg, o, o.knockback > 0);
+        let angles = self.angles;
         (s.sweeping[l], s.from[l], s.to[l]) = match self.swing[l].sweep {
-            Some((f, t)) => (u32::MAX, cfg.bat_angle(f), cfg.bat_angle(t)),
+            Some((f, t)) => (u32::MAX, angles.angle(f), angles.angle(t)),
             None => (0, 0.0, 0.0),
         };
     }

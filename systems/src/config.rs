@@ -246,7 +246,16 @@ impl BattleConfig {
     /// Bat angle of swing phase `k` relative to the fighter's heading.
     #[inline]
     pub fn bat_angle(&self, k: u8) -> f32 {
-        -PI / 2.0 + k as f32 * (PI / (self.swing_phases - 1) as f32)
+        self.bat_angles().angle(k)
+    }
+
+    /// [`BattleConfig::bat_angle`] with the angle between two phases worked out once: the
+    /// per-step kernels' form, with no division for each use (the same bits, by construction).
+    #[inline]
+    pub fn bat_angles(&self) -> BatAngles {
+        BatAngles {
+            step: PI / (self.swing_phases - 1) as f32,
+        }
     }
 
     /// Ray angles from the heading, in input order: 0, +a, -a, +2a, -2a.
@@ -257,7 +266,57 @@ impl BattleConfig {
     }
 }
 
+/// The bat's angles of a configuration's swing phases ([`BattleConfig::bat_angles`]).
+#[derive(Clone, Copy, Debug)]
+pub struct BatAngles {
+    /// The angle between two successive phases, `pi / (swing_phases - 1)`.
+    step: f32,
+}
+
+impl BatAngles {
+    /// Bat angle of swing phase `k` relative to the fighter's heading.
+    #[inline(always)]
+    pub fn angle(self, k: u8) -> f32 {
+        -PI / 2.0 + k as f32 * self.step
+    }
+}
+
 /// Checks an opponent level speed (fraction of the monster speed).
 pub fn check_level_speed(v: f32) -> Result<(), FieldError> {
     check_range("level_speed", v, 0.0, 1.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The rule's bat angle, written out: `-pi/2 + k * pi / (swing_phases - 1)`.
+    fn rule_bat_angle(swing_phases: u32, k: u8) -> f32 {
+        -PI / 2.0 + k as f32 * (PI / (swing_phases - 1) as f32)
+    }
+
+    #[test]
+    fn bat_angles_give_the_bits_of_the_bat_angle_rule_for_every_phase_count_and_phase() {
+        for swing_phases in 2..=256u32 {
+            let cfg = BattleConfig {
+                swing_phases,
+                ..BattleConfig::default()
+            };
+            let angles = cfg.bat_angles();
+            for k in 0..swing_phases {
+                let k = k as u8;
+                let want = rule_bat_angle(swing_phases, k).to_bits();
+                assert_eq!(
+                    angles.angle(k).to_bits(),
+                    want,
+                    "{swing_phases} phases, phase {k}"
+                );
+                assert_eq!(
+                    cfg.bat_angle(k).to_bits(),
+                    want,
+                    "{swing_phases} phases, phase {k}"
+                );
+            }
+        }
+    }
 }

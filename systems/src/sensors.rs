@@ -176,6 +176,8 @@ pub struct Block<'a, const W: usize> {
     /// Bit `i`: input `i` is read ([`Block::reading`]); the inputs of the other bits may be left
     /// with any value.
     reads: u64,
+    /// `cfg`'s bat angles, for the bat's direction.
+    angles: crate::config::BatAngles,
 }
 
 /// Every input of the Battle sensors read: what [`Block::new`] computes.
@@ -215,7 +217,7 @@ struct TeamFlags {
 
 impl TeamFlags {
     #[inline(always)]
-    fn of(cfg: &BattleConfig, row: &EpisodeRow) -> TeamFlags {
+    fn of(angles: crate::config::BatAngles, row: &EpisodeRow) -> TeamFlags {
         let opp = &row.opponent;
         let ev = &row.events;
         let mut team = 0;
@@ -243,7 +245,7 @@ impl TeamFlags {
         TeamFlags {
             team,
             mates,
-            bat: opp.heading + cfg.bat_angle(opp.swing_phase),
+            bat: opp.heading + angles.angle(opp.swing_phase),
         }
     }
 }
@@ -299,12 +301,11 @@ impl<'a, const W: usize> Block<'a, W> {
     pub fn refill_slots(&mut self, lanes: &[(&EpisodeRow, usize)], reads: u64) {
         assert!(!lanes.is_empty() && lanes.len() <= W, "1 to W monsters");
         self.reads = reads & ALL_INPUTS;
-        let cfg = self.cfg;
         let mut last: Option<(&EpisodeRow, TeamFlags)> = None;
         for (l, &(row, s)) in lanes.iter().enumerate() {
             let team = match last {
                 Some((r, t)) if std::ptr::eq(r, row) => t,
-                _ => TeamFlags::of(cfg, row),
+                _ => TeamFlags::of(self.angles, row),
             };
             last = Some((row, team));
             self.fill_lane(l, row, s, &team);
@@ -334,9 +335,8 @@ impl<'a, const W: usize> Block<'a, W> {
         );
         debug_assert!(self.mates.is_none(), "a block of whole teams");
         self.reads = reads & ALL_INPUTS;
-        let cfg = self.cfg;
         for (g, row) in rows.iter().enumerate() {
-            let team = TeamFlags::of(cfg, row);
+            let team = TeamFlags::of(self.angles, row);
             for s in 0..4 {
                 self.fill_lane(4 * g + s, row, s, &team);
             }
@@ -377,6 +377,7 @@ impl<'a, const W: usize> Block<'a, W> {
             mates: None,
             bits: [0; W],
             reads: reads & ALL_INPUTS,
+            angles: cfg.bat_angles(),
         }
     }
 
