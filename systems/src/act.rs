@@ -515,6 +515,15 @@ pub struct ActBlock {
     angles: crate::config::BatAngles,
 }
 
+/// The act stage's block, made once for the world's configuration and kept from one step to
+/// the next (lanes past a step's last episode are never read back, as in a step's later
+/// blocks), so a step does not clear about 5 KB again.
+impl bevy_ecs::world::FromWorld for ActBlock {
+    fn from_world(world: &mut bevy_ecs::world::World) -> Self {
+        ActBlock::new(&world.resource::<crate::Config>().0)
+    }
+}
+
 impl ActBlock {
     /// An empty block for `cfg` (see [`MoveBlock::new`]).
     pub fn new(cfg: &BattleConfig) -> Self {

@@ -505,6 +505,7 @@ fn living_bits(row: &EpisodeRow) -> u8 {
 pub fn sense_think(
     mut q: Query<(&EpisodeId, &mut TeamSenses, &mut TeamBrain, &EpisodeRow), With<Team>>,
     cfg: Res<crate::Config>,
+    rays: Res<crate::sensors::Rays>,
     vectors: Res<crate::Vectors>,
     nets: Res<Networks>,
     order: Res<GroupOrder>,
@@ -512,9 +513,8 @@ pub fn sense_think(
     mut held: ResMut<HeldGroups>,
     mut scratch: Local<GroupScratch>,
 ) {
-    use crate::sensors::ray_rotations;
     let cfg = &cfg.0;
-    let rays = &ray_rotations(cfg);
+    let rays = &rays.0;
     let path = vectors.0;
     let nets = &*nets;
     // Each running team with its network and its place in the group order; teams of mixed
@@ -852,6 +852,10 @@ fn sense_mixed(
 ) {
     use crate::sensors::{BLOCK, Block, battle_block_on, put_lanes};
     const TEAMS: usize = BLOCK / 4;
+    if mixed.is_empty() {
+        // Most worlds have none: their block is not even cleared.
+        return;
+    }
     let mut teams = Block::<BLOCK>::dead(cfg, rays);
     let mut out = [[0.0f32; BLOCK]; crate::N_INPUTS];
     for block in mixed.chunks_mut(TEAMS) {

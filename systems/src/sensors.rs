@@ -791,6 +791,12 @@ pub fn ray_rotations(cfg: &BattleConfig) -> [Vec2; 5] {
     cfg.ray_angles().map(rotation)
 }
 
+/// [`ray_rotations`] of the world's configuration, worked out once with the world: the sense
+/// stages then take no sines and cosines each step (a fixed cost of every world-step, which
+/// the small worlds of a small batch feel most).
+#[derive(Resource, Clone, Copy)]
+pub struct Rays(pub [Vec2; 5]);
+
 /// All 38 inputs of one monster at once.
 pub fn all_inputs(
     cfg: &BattleConfig,
@@ -943,12 +949,13 @@ pub fn blocks_cover(sensors: &[SensorDecl]) -> bool {
 pub fn sense(
     mut q: Query<(&EpisodeId, &mut TeamSenses, &EpisodeRow), With<Team>>,
     cfg: Res<crate::Config>,
+    rays: Res<Rays>,
     par: Res<Parallel>,
     vectors: Res<crate::Vectors>,
     reads: Res<InputReads>,
 ) {
     let cfg = &cfg.0;
-    let rays = &ray_rotations(cfg);
+    let rays = &rays.0;
     if par.0 {
         each_mut!(q, par, |(_, mut senses, row)| {
             sense_team(cfg, rays, row, &mut senses);

@@ -291,8 +291,9 @@ fn act(
     mut traces: ResMut<Traces>,
     cfg: Res<Config>,
     vectors: Res<crate::Vectors>,
+    mut block: Local<crate::act::ActBlock>,
 ) {
-    use crate::act::{ActBlock, act_block, in_blocks};
+    use crate::act::{act_block, in_blocks};
     let cfg = &cfg.0;
     let path = vectors.0;
     let mut ended = Ended {
@@ -302,7 +303,7 @@ fn act(
     };
     let mut monster_steps = 0u64;
     in_blocks(
-        &mut ActBlock::new(cfg),
+        &mut *block,
         q.iter_mut(),
         |b, l, (_, _, row, team)| b.put(l, cfg, row, team),
         |b| act_block(path, cfg, b),
@@ -614,6 +615,7 @@ impl Batch {
             monster_steps: 0,
         });
         world.insert_resource(Config(cfg.clone()));
+        world.insert_resource(crate::sensors::Rays(crate::sensors::ray_rotations(cfg)));
         let networks = Networks::new(networks);
         world.insert_resource(crate::sensors::InputReads::new(
             episodes.iter().map(|e| (e.networks, e.trace)),
