@@ -372,6 +372,55 @@ pub struct HeldGroups {
     key: Vec<(u32, u8)>,
     /// The most bytes the rows of held and spare groups took after a step.
     pub peak_bytes: usize,
+    /// Buffers of [`in_place_order`].
+    order_buffers: (Vec<u32>, Vec<u32>),
+}
+
+/// `items` sorted by `place` (distinct, each below `places`): the order a sort by place gives,
+/// found by counting (each item's rank among the places), and the items moved there in place
+/// by swaps. It costs one pass over the places and one over the items, where a comparison
+/// sort of the fused stage's list cost 1.5% of a step in worlds of a small batch (despawns
+/// keep moving rows out of order, so the list is seldom sorted already). `buffers` are kept
+/// between calls.
+fn in_place_order<T>(
+    items: &mut [T],
+    place: impl Fn(&T) -> u32,
+    places: usize,
+    buffers: &mut (Vec<u32>, Vec<u32>),
+) {
+    if items.is_sorted_by_key(&place) {
+        return;
+    }
+    let (at, dest) = buffers;
+    // `at[p]`: the index of the item with place `p` (`u32::MAX`: none).
+    at.clear();
+    at.resize(places, u32::MAX);
+    for (i, item) in items.iter().enumerate() {
+        let p = place(item) as usize;
+        assert!(
+            p < places && at[p] == u32::MAX,
+            "distinct places below {places}"
+        );
+        at[p] = i as u32;
+    }
+    // `dest[i]`: where item `i` goes.
+    dest.clear();
+    dest.resize(items.len(), 0);
+    let mut rank = 0;
+    for &i in at.iter() {
+        if i != u32::MAX {
+            dest[i as usize] = rank;
+            rank += 1;
+        }
+    }
+    // Each swap puts one item where it belongs.
+    for i in 0..items.len() {
+        while dest[i] as usize != i {
+            let d = dest[i] as usize;
+            items.swap(i, d);
+            dest.swap(i, d);
+        }
+    }
 }
 
 /// One held group: its key, its network's layout and its rows.
@@ -532,8 +581,13 @@ pub fn sense_think(
             }
         }
     }
-    // In group order (the table's order but where despawns moved rows, so nearly sorted).
-    list.sort_unstable_by_key(|m| m.2);
+    // In group order (the table's order but where despawns moved rows).
+    in_place_order(
+        &mut list,
+        |m| m.2,
+        order.order.len(),
+        &mut held.order_buffers,
+    );
     let HeldGroups {
         groups: held,
         spare,
@@ -541,6 +595,7 @@ pub fn sense_think(
         ranges,
         key,
         peak_bytes,
+        order_buffers: _,
     } = &mut *held;
     // The groups: running teams of one network, up to THINK_GROUP traced teams, or untraced
     // teams with up to 64 living monsters among them.
@@ -867,6 +922,45 @@ fn sense_mixed(
         for (g, (_, row, senses, brain)) in block.iter_mut().enumerate() {
             put_lanes(&out, g, senses);
             choose_actions(nets, row, senses, brain);
+        }
+    }
+}
+
+#[cfg(test)]
+mod order_tests {
+    use super::in_place_order;
+    use rand::seq::SliceRandom;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn in_place_order_gives_the_order_of_a_sort_by_place() {
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(5);
+        let mut buffers = (Vec::new(), Vec::new());
+        for case in 0..2_000 {
+            let places = rng.random_range(0..300usize);
+            // Some of the places, in an order that is nearly sorted, shuffled, or sorted.
+            let mut items: Vec<(u32, u64)> = Vec::new();
+            for p in 0..places as u32 {
+                if rng.random_bool(0.7) {
+                    items.push((p, rng.random()));
+                }
+            }
+            match case % 3 {
+                0 => items.shuffle(&mut rng),
+                1 => {
+                    for _ in 0..rng.random_range(0..4) {
+                        if items.len() > 1 {
+                            let (a, b) = (rng.random_range(0..items.len()), items.len() - 1);
+                            items.swap(a, b);
+                        }
+                    }
+                }
+                _ => {}
+            }
+            let mut want = items.clone();
+            want.sort_by_key(|m| m.0);
+            in_place_order(&mut items, |m| m.0, places, &mut buffers);
+            assert_eq!(items, want, "case {case}");
         }
     }
 }
