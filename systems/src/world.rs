@@ -139,10 +139,14 @@ struct StageSet(usize);
 /// within this machine's noise, +1% in the median of 8 bench runs), and keeps timers out of the measured throughput. In a
 /// world stepped on one thread whose sensors the blocks compute, the sense and think stages run
 /// fused, group by group ([`crate::brain::sense_think`]). The outcomes are the same as stage by
-/// stage (tested).
-fn fused_step(fuse_sense_think: bool, fuse_act: bool) -> Schedule {
+/// stage (tested). A world that traces no episode leaves out the stage that records the
+/// traces' inputs (one system run a step fewer).
+fn fused_step(fuse_sense_think: bool, fuse_act: bool, traced: bool) -> Schedule {
     let mut schedule = one_thread_schedule("step");
     let mut systems = step_systems();
+    if !traced {
+        systems.retain(|(name, _)| *name != "trace_inputs");
+    }
     if fuse_act {
         let at = systems.len() - 4;
         let names: Vec<_> = systems.drain(at..).map(|(name, _)| name).collect();
@@ -636,7 +640,7 @@ impl Batch {
         Batch {
             world,
             stages: Vec::new(),
-            fused: fused_step(fuse, !on_pool),
+            fused: fused_step(fuse, !on_pool, active > 0),
             build_seconds: t0.elapsed().as_secs_f64(),
             episodes: episodes.len(),
         }
