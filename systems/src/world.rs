@@ -169,6 +169,34 @@ fn fused_step(fuse_sense_think: bool, fuse_act: bool, traced: bool) -> Schedule 
     schedule
 }
 
+/// The untimed step of a world.
+enum FusedStep {
+    /// The stages in one schedule ([`fused_step`]).
+    Schedule(Box<Schedule>),
+    /// A world stepped on one thread whose sensors the blocks compute: the fused sense and
+    /// think ([`crate::brain::sense_think`]), the trace inputs if the world traces episodes,
+    /// and the fused act ([`act`]), run one after the other without a schedule (each applies
+    /// its commands as it ends). The same systems in the same order as [`fused_step`]'s
+    /// schedule; a schedule's executor cost about 1% of a step in worlds of a small batch.
+    Systems(Vec<Box<dyn System<In = (), Out = ()>>>),
+}
+
+impl FusedStep {
+    /// The fused systems for `world`, initialized.
+    fn systems(world: &mut World, traced: bool) -> FusedStep {
+        let mut systems: Vec<Box<dyn System<In = (), Out = ()>>> =
+            vec![Box::new(IntoSystem::into_system(crate::brain::sense_think))];
+        if traced {
+            systems.push(Box::new(IntoSystem::into_system(trace_inputs)));
+        }
+        systems.push(Box::new(IntoSystem::into_system(act)));
+        for system in &mut systems {
+            system.initialize(world);
+        }
+        FusedStep::Systems(systems)
+    }
+}
+
 /// Deaths, damage accounting, end checks, traces; leaves each row holding the next step's start
 /// state. Ended episodes give their results and are despawned, so they stop costing time.
 fn settle(
@@ -505,8 +533,8 @@ pub struct Batch {
     world: World,
     /// The step stage by stage, timed; empty unless the batch is timed ([`Batch::timed`]).
     stages: Vec<Stage>,
-    /// The step as one schedule, untimed.
-    fused: Schedule,
+    /// The step, untimed.
+    fused: FusedStep,
     build_seconds: f64,
     episodes: usize,
 }
@@ -637,10 +665,15 @@ impl Batch {
             episodes.iter().map(|e| (e.networks, e.trace)),
         ));
         let fuse = !on_pool && crate::sensors::blocks_cover(&crate::sensors::BATTLE_SENSORS);
+        let fused = if fuse {
+            FusedStep::systems(&mut world, active > 0)
+        } else {
+            FusedStep::Schedule(Box::new(fused_step(fuse, !on_pool, active > 0)))
+        };
         Batch {
             world,
             stages: Vec::new(),
-            fused: fused_step(fuse, !on_pool, active > 0),
+            fused,
             build_seconds: t0.elapsed().as_secs_f64(),
             episodes: episodes.len(),
         }
@@ -675,7 +708,19 @@ impl Batch {
     /// Plays one step of every running episode.
     pub fn step(&mut self) {
         if self.stages.is_empty() {
-            self.fused.run(&mut self.world);
+            match &mut self.fused {
+                FusedStep::Schedule(schedule) => schedule.run(&mut self.world),
+                FusedStep::Systems(systems) => {
+                    for system in systems.iter_mut() {
+                        system
+                            .run((), &mut self.world)
+                            .expect("the step's resources are in the world");
+                    }
+                    // What a schedule's run does: keep old change ticks from wrapping (a
+                    // no-op until enough ticks have passed).
+                    self.world.check_change_ticks();
+                }
+            }
             return;
         }
         // The stages read every team's node values from its brain.
