@@ -136,12 +136,12 @@ struct StageSet(usize);
 
 /// The whole step as one schedule: the stages in order, with no timer between them. It saves a
 /// schedule run and two clock readings per stage and world-step (with eleven stages, a gain
-/// within this machine's noise, +1% in the median of 8 bench runs), and keeps timers out of the measured throughput. In a
-/// world stepped on one thread whose sensors the blocks compute, the sense and think stages run
-/// fused, group by group ([`crate::brain::sense_think`]). The outcomes are the same as stage by
-/// stage (tested). A world that traces no episode leaves out the stage that records the
-/// traces' inputs (one system run a step fewer).
-fn fused_step(fuse_sense_think: bool, fuse_act: bool, traced: bool) -> Schedule {
+/// within this machine's noise, +1% in the median of 8 bench runs), and keeps timers out of the
+/// measured throughput. A world stepped on one thread whose sensors the blocks compute does not
+/// use it: it runs its fused systems directly ([`FusedStep::Systems`]). The outcomes are the same
+/// as stage by stage (tested). A world that traces no episode leaves out the stage that records
+/// the traces' inputs (one system run a step fewer).
+fn fused_step(fuse_act: bool, traced: bool) -> Schedule {
     let mut schedule = one_thread_schedule("step");
     let mut systems = step_systems();
     if !traced {
@@ -152,11 +152,6 @@ fn fused_step(fuse_sense_think: bool, fuse_act: bool, traced: bool) -> Schedule 
         let names: Vec<_> = systems.drain(at..).map(|(name, _)| name).collect();
         debug_assert_eq!(names, ["decide", "move", "strike", "settle"]);
         systems.push(("act", act.into_configs()));
-    }
-    if fuse_sense_think {
-        let (name, _) = systems.remove(0);
-        debug_assert_eq!((name, systems[0].0), ("sense", "think"));
-        systems[0] = ("sense_think", crate::brain::sense_think.into_configs());
     }
     for (i, (_, systems)) in systems.into_iter().enumerate() {
         let systems = systems.in_set(StageSet(i));
@@ -176,8 +171,8 @@ enum FusedStep {
     /// A world stepped on one thread whose sensors the blocks compute: the fused sense and
     /// think ([`crate::brain::sense_think`]), the trace inputs if the world traces episodes,
     /// and the fused act ([`act`]), run one after the other without a schedule (each applies
-    /// its commands as it ends). The same systems in the same order as [`fused_step`]'s
-    /// schedule; a schedule's executor cost about 1% of a step in worlds of a small batch.
+    /// its commands as it ends), in the stages' order; a schedule's executor cost about 1% of a
+    /// step in worlds of a small batch.
     Systems(Vec<Box<dyn System<In = (), Out = ()>>>),
 }
 
@@ -668,7 +663,7 @@ impl Batch {
         let fused = if fuse {
             FusedStep::systems(&mut world, active > 0)
         } else {
-            FusedStep::Schedule(Box::new(fused_step(fuse, !on_pool, active > 0)))
+            FusedStep::Schedule(Box::new(fused_step(!on_pool, active > 0)))
         };
         Batch {
             world,
