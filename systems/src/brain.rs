@@ -373,7 +373,7 @@ pub struct HeldGroups {
     /// The most bytes the rows of held and spare groups took after a step.
     pub peak_bytes: usize,
     /// Buffers of [`in_place_order`].
-    order_buffers: (Vec<u32>, Vec<u32>),
+    order_buffers: (Vec<u32>, Vec<usize>),
 }
 
 /// `items` sorted by `place` (distinct, each below `places`): the order a sort by place gives,
@@ -386,7 +386,7 @@ fn in_place_order<T>(
     items: &mut [T],
     place: impl Fn(&T) -> u32,
     places: usize,
-    buffers: &mut (Vec<u32>, Vec<u32>),
+    buffers: &mut (Vec<u32>, Vec<usize>),
 ) {
     if items.is_sorted_by_key(&place) {
         return;
@@ -413,14 +413,7 @@ fn in_place_order<T>(
             rank += 1;
         }
     }
-    // Each swap puts one item where it belongs.
-    for i in 0..items.len() {
-        while dest[i] as usize != i {
-            let d = dest[i] as usize;
-            items.swap(i, d);
-            dest.swap(i, d);
-        }
-    }
+    crate::move_to(items, dest);
 }
 
 /// One held group: its key, its network's layout and its rows.

@@ -1036,15 +1036,9 @@ pub fn run_batch_on(
         // Wall time of the whole batch; the worlds were built on the threads, in it.
         total.run_seconds = wall;
     }
-    // Back to the batch's order, in place: `played[k]` belongs at `order[k]`. Each swap puts
-    // one outcome where it belongs, so the batch's outcomes are never held twice.
+    // Back to the batch's order, in place: `played[k]` belongs at `order[k]`, so the batch's
+    // outcomes are never held twice.
     let mut dest = order;
-    for k in 0..played.len() {
-        while dest[k] != k {
-            let d = dest[k];
-            played.swap(k, d);
-            dest.swap(k, d);
-        }
-    }
+    crate::move_to(&mut played, &mut dest);
     Ok((played, total))
 }
