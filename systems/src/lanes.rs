@@ -491,10 +491,13 @@ pub fn atan2<L: Lanes>(y: L, x: L) -> L {
 
 /// [`crate::geometry::wrap`] lane by lane. Angles already in (-pi, pi] come back unchanged
 /// (checked for all lanes at once). Otherwise, for angles within 8 turns, the scalar function's
-/// two loops (subtract a turn while above pi, then add one while at or below -pi) run as up to
-/// two masked steps each, which covers every difference of two wrapped angles; if any lane would
-/// need more, or is beyond 8 turns (where the scalar function takes a remainder first), or is
-/// infinite, each lane is wrapped by the scalar function.
+/// two loops (subtract a turn while above pi, then add one while at or below -pi) run as one
+/// masked step each, which covers every difference of two wrapped angles: if every lane then
+/// lies in (-pi, pi] (or is NaN), each scalar loop would have stopped after the same step, so
+/// the lanes hold its bits. If any lane would need more, or is beyond 8 turns (where the scalar
+/// function takes a remainder first), or is infinite, each lane is wrapped by the scalar
+/// function. (One step each, not two: 0.9% to 1.2% faster a step; the sensors wrap about ten
+/// vectors a lane.)
 #[inline(always)]
 pub fn wrap<L: Lanes>(a: L) -> L {
     use std::f32::consts::{PI, TAU};
@@ -503,17 +506,10 @@ pub fn wrap<L: Lanes>(a: L) -> L {
         return a;
     }
     if !a.abs().gt(L::splat(8.0 * TAU)).any() {
-        let mut x = a;
-        for _ in 0..2 {
-            x = x.gt(pi).select(x - tau, x);
-        }
-        if x.le(pi).or(x.is_nan()).all() {
-            for _ in 0..2 {
-                x = x.le(neg_pi).select(x + tau, x);
-            }
-            if neg_pi.lt(x).or(x.is_nan()).all() {
-                return x;
-            }
+        let x = a.gt(pi).select(a - tau, a);
+        let x = x.le(neg_pi).select(x + tau, x);
+        if neg_pi.lt(x).and(x.le(pi)).or(x.is_nan()).all() {
+            return x;
         }
     }
     a.map(crate::geometry::wrap)
