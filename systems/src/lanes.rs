@@ -468,6 +468,19 @@ impl<const W: usize> Wm<W> {
 /// of each choice and selecting after.
 #[inline(always)]
 pub fn atan2<L: Lanes>(y: L, x: L) -> L {
+    atan2_both(y, x).0
+}
+
+/// [`atan2`] of `(y, x)`, and of the opposite differences: where `y = fl(b - a)` and
+/// `x = fl(d - c)`, the second is `atan2(fl(a - b), fl(c - d))` (the angle of the way back),
+/// from the same division and polynomial. Why it is the same bits: rounding to nearest is
+/// symmetric, so the opposite difference is `-y` (or `+0` where `y` is `+0`); [`atan2`] reads
+/// its arguments only as `|y|`, `|x|` and the tests `y < 0`, `x < 0`; and `-y < 0` is `y > 0`,
+/// with `+0` and NaN neither. (The one difference: where both points' coordinates are NaN the
+/// two differences may carry different NaN payloads; the angles are NaN either way.) Tested
+/// against two [`atan2`]s of the two differences.
+#[inline(always)]
+pub fn atan2_both<L: Lanes>(y: L, x: L) -> (L, L) {
     use std::f32::consts::{FRAC_PI_2, PI};
     let zero = L::splat(0.0);
     let ax = x.abs();
@@ -484,9 +497,11 @@ pub fn atan2<L: Lanes>(y: L, x: L) -> L {
                     + z2 * (c(0.079_622_58) + z2 * (c(-0.033_603_34) + z2 * c(0.006_811_521))))));
     let mut a = z * p;
     a = swap.select(c(FRAC_PI_2) - a, a);
-    a = x.lt(zero).select(c(PI) - a, a);
-    a = y.lt(zero).select(-a, a);
-    origin.select(zero, a)
+    let there = x.lt(zero).select(c(PI) - a, a);
+    let there = y.lt(zero).select(-there, there);
+    let back = x.gt(zero).select(c(PI) - a, a);
+    let back = y.gt(zero).select(-back, back);
+    (origin.select(zero, there), origin.select(zero, back))
 }
 
 /// [`crate::geometry::wrap`] lane by lane. Angles already in (-pi, pi] come back unchanged
@@ -519,6 +534,14 @@ pub fn wrap<L: Lanes>(a: L) -> L {
 #[inline(always)]
 pub fn bearing<L: Lanes>(x: L, y: L, heading: L, qx: L, qy: L) -> L {
     wrap(atan2(qy - y, qx - x) - heading)
+}
+
+/// [`bearing`] of `(qx, qy)` from agents at `(x, y)` facing `heading`, and of `(x, y)` from
+/// agents at `(qx, qy)` facing `q_heading`: one [`atan2_both`] for the two.
+#[inline(always)]
+pub fn bearings_between<L: Lanes>(x: L, y: L, heading: L, qx: L, qy: L, q_heading: L) -> (L, L) {
+    let (there, back) = atan2_both(qy - y, qx - x);
+    (wrap(there - heading), wrap(back - q_heading))
 }
 
 /// [`crate::geometry::dist2`] from agents at `(x, y)` to `(qx, qy)`.
@@ -744,6 +767,57 @@ mod tests {
             let w = wrap(v).to_array();
             for (l, x) in v.to_array().into_iter().enumerate() {
                 assert!(same(w[l], geometry::wrap(x)), "wrap({x})");
+            }
+        }
+    }
+
+    #[test]
+    fn atan2_both_gives_the_bits_of_two_atan2s_of_the_opposite_differences() {
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(9);
+        let sp = specials();
+        for i in 0..200_000 {
+            // Coordinates often equal (a zero difference), special, or small whole numbers.
+            let mut pick = |i: usize| -> f32 {
+                match (i + rng.random_range(0..8)) % 8 {
+                    0 => sp[rng.random_range(0..sp.len())],
+                    1 | 2 => rng.random_range(-3..4) as f32,
+                    _ => rng.random_range(-300.0..300.0),
+                }
+            };
+            let (a, b, c, d): ([f32; 4], [f32; 4], [f32; 4], [f32; 4]) = (
+                std::array::from_fn(|_| pick(i)),
+                std::array::from_fn(|_| pick(i)),
+                std::array::from_fn(|_| pick(i)),
+                std::array::from_fn(|_| pick(i)),
+            );
+            let (y, x) = (F4::new(b) - F4::new(a), F4::new(d) - F4::new(c));
+            let (there, back) = atan2_both(y, x);
+            let (there, back) = (there.to_array(), back.to_array());
+            // Headings, special ones too.
+            let (h, qh) = (F4::splat(pick(i)), F4::splat(pick(i)));
+            let (to_q, from_q) =
+                bearings_between(F4::new(c), F4::new(a), h, F4::new(d), F4::new(b), qh);
+            let (to_q, from_q) = (to_q.to_array(), from_q.to_array());
+            for l in 0..4 {
+                let there_scalar = crate::math::atan2(b[l] - a[l], d[l] - c[l]);
+                let back_scalar = crate::math::atan2(a[l] - b[l], c[l] - d[l]);
+                assert!(
+                    same(there[l], there_scalar),
+                    "atan2 there, lane {l}: {a:?} {b:?} {c:?} {d:?}"
+                );
+                assert!(
+                    same(back[l], back_scalar),
+                    "atan2 back, lane {l}: {a:?} {b:?} {c:?} {d:?}"
+                );
+                let (p, q) = (Vec2::new(c[l], a[l]), Vec2::new(d[l], b[l]));
+                assert!(
+                    same(to_q[l], geometry::bearing(p, h.lane(0), q)),
+                    "bearing there"
+                );
+                assert!(
+                    same(from_q[l], geometry::bearing(q, qh.lane(0), p)),
+                    "bearing back"
+                );
             }
         }
     }

@@ -442,14 +442,22 @@ pub fn opponent_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::
     if b.reads(1) {
         out[1] = (lanes::wrap(b.oh - b.heading) / pi).0;
     }
-    if b.reads(2) {
-        out[2] = (lanes::bearing(b.x, b.y, b.heading, b.ox, b.oy) / pi).0;
+    // The opponent's bearing and the lane's bearing from the opponent: one angle between them
+    // for the two.
+    match (b.reads(2), b.reads(8)) {
+        (true, true) => {
+            let (to_opp, from_opp) = lanes::bearings_between(b.x, b.y, b.heading, b.ox, b.oy, b.oh);
+            out[2] = (to_opp / pi).0;
+            out[8] = from_opp.abs().lt(Wv::splat(FRAC_PI_2)).flag();
+        }
+        (true, false) => out[2] = (lanes::bearing(b.x, b.y, b.heading, b.ox, b.oy) / pi).0,
+        (false, true) => {
+            let facing = lanes::bearing(b.ox, b.oy, b.oh, b.x, b.y).abs();
+            out[8] = facing.lt(Wv::splat(FRAC_PI_2)).flag();
+        }
+        (false, false) => {}
     }
     out[7] = b.has(BIT_KNOCKBACK).flag();
-    if b.reads(8) {
-        let facing = lanes::bearing(b.ox, b.oy, b.oh, b.x, b.y).abs();
-        out[8] = facing.lt(Wv::splat(FRAC_PI_2)).flag();
-    }
     let reach = b.cfg.bat_length + b.cfg.radius;
     let d2 = lanes::dist2(b.x, b.y, b.ox, b.oy);
     let bat = b.has(BIT_HAS_BAT);
