@@ -589,7 +589,7 @@ pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INP
                     y: part(&mate_at[j].y, at),
                 };
             }
-            let rays = rays_of(
+            rays_of(
                 b,
                 P {
                     x: part(&me.x, at),
@@ -608,23 +608,15 @@ pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INP
                 part_mask(&bat_near, at),
                 &mates_h,
                 &mate_h,
+                out,
+                at,
             );
-            for (k, r) in rays.iter().enumerate() {
-                if let Some(r) = r {
-                    out[23 + k][at..at + HALF_BLOCK].copy_from_slice(r);
-                }
-            }
         }
         return;
     }
-    let rays = rays_of(
-        b, me, b.heading, opp, tip, opp_near, bat_near, &mates, &mate_at,
+    rays_of(
+        b, me, b.heading, opp, tip, opp_near, bat_near, &mates, &mate_at, out, 0,
     );
-    for (k, r) in rays.iter().enumerate() {
-        if let Some(r) = r {
-            out[23 + k].copy_from_slice(r);
-        }
-    }
 }
 
 /// Lanes `at..at + H` of `v`.
@@ -643,9 +635,9 @@ fn part_mask<const W: usize, const H: usize>(m: &Wm<W>, at: usize) -> Wm<H> {
     Wm(r)
 }
 
-/// The ray inputs (23-37) of `H` lanes of a block: for each of the five rays, the flags of
-/// the opponent, a teammate and the bat met (`None` for a kind no lane looks for, or that the
-/// block does not read: left as zeros).
+/// The ray inputs (23-37) of lanes `at..at + H` of a block, into `out`: for each of the five
+/// rays, the flags of the opponent, a teammate and the bat met (a kind no lane looks for, or
+/// that the block does not read, is left as `out` holds it: zeros).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn rays_of<const W: usize, const H: usize>(
@@ -658,10 +650,11 @@ fn rays_of<const W: usize, const H: usize>(
     bat_near: Wm<H>,
     mates: &[Wm<H>; 4],
     mate_at: &[crate::lanes::P<Wv<H>>; 4],
-) -> [Option<[f32; H]>; 15] {
+    out: &mut [[f32; W]; crate::N_INPUTS],
+    at: usize,
+) {
     use crate::lanes::{P, segment_meets_disc, segments_meet};
     let cfg = b.cfg;
-    let mut out = [None; 15];
     // Every lane's facing, `unit(heading)`; lanes that see nothing drop theirs.
     let (fy, fx) = crate::math::sin_cos_lanes(heading.0);
     let (fx, fy) = (Wv(fx), Wv(fy));
@@ -684,8 +677,8 @@ fn rays_of<const W: usize, const H: usize>(
             y: me.y + (fy * rx + fx * ry) * len,
         };
         if opp_k {
-            out[k] = Some(
-                opp_near
+            out[23 + k][at..at + H].copy_from_slice(
+                &opp_near
                     .and(segment_meets_disc(me, end, opp, cfg.radius))
                     .flag(),
             );
@@ -698,13 +691,13 @@ fn rays_of<const W: usize, const H: usize>(
                         mate.or(mates[j].and(segment_meets_disc(me, end, mate_at[j], cfg.radius)));
                 }
             }
-            out[5 + k] = Some(mate.flag());
+            out[28 + k][at..at + H].copy_from_slice(&mate.flag());
         }
         if bat_k {
-            out[10 + k] = Some(bat_near.and(segments_meet(me, end, opp, tip)).flag());
+            out[33 + k][at..at + H]
+                .copy_from_slice(&bat_near.and(segments_meet(me, end, opp, tip)).flag());
         }
     }
-    out
 }
 
 /// [`crate::math::sin_cos`] of a value that is the same in the four lanes of each team (as the
