@@ -221,8 +221,9 @@ struct Ended<'a, 'w, 's> {
 }
 
 /// [`settle`] for the episode in row `i`, entity `e`; returns its monster-steps of this step
-/// (its monsters alive at the start of the settle).
-#[inline]
+/// (its monsters alive at the start of the settle). Inlined into its two callers, the settle
+/// stage and the fused act stage (a call a row measured 0.7% of a step, one thread, 10k).
+#[inline(always)]
 fn settle_row(
     cfg: &BattleConfig,
     e: Entity,
