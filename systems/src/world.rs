@@ -986,17 +986,21 @@ pub fn run_batch_on(
         let queue = &queue;
         let slots: Vec<std::sync::Mutex<Option<_>>> =
             chunks.iter().map(|_| std::sync::Mutex::new(None)).collect();
-        std::thread::scope(|scope| {
+        // On the compute pool's threads, which live from batch to batch: a thread of its own
+        // for each batch took up to 0.2 ms to start, 0.4% of a 1,000-episode batch.
+        let work = || {
+            loop {
+                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some(&i) = queue.get(k) else { break };
+                let chunk = chunks[i];
+                let r = play(chunk);
+                *slots[i].lock().expect("no world panicked") = Some(r);
+            }
+        };
+        let work = &work;
+        bevy_tasks::ComputeTaskPool::get().scope(|scope| {
             for _ in 0..threads.min(chunks.len()) {
-                scope.spawn(|| {
-                    loop {
-                        let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        let Some(&i) = queue.get(k) else { break };
-                        let chunk = chunks[i];
-                        let r = play(chunk);
-                        *slots[i].lock().expect("no world panicked") = Some(r);
-                    }
-                });
+                scope.spawn(async move { work() });
             }
         });
         slots
