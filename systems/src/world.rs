@@ -932,9 +932,10 @@ pub fn run_batch_in_worlds(
 ///
 /// Sequentially, the worlds are played one after another. With `parallel` and more than one
 /// thread, each of the compute pool's threads (kept from batch to batch) takes the next world
-/// not yet played and steps it alone, with no hand-over inside a step; this is how two threads approach twice the speed of one (handing
-/// each stage of a step to the pool cost more than the lighter stages themselves). Episodes are
-/// independent, so the outcomes are the same bits however the batch is cut and shared (tested).
+/// not yet played and steps it alone, with no hand-over inside a step; this is how two threads
+/// approach twice the speed of one (handing each stage of a step to the pool cost more than the
+/// lighter stages themselves). Episodes are independent, so the outcomes are the same bits
+/// however the batch is cut and shared (tested).
 /// On threads, `BatchStats::run_seconds` is the wall time of the whole batch (worlds built
 /// included); build and stage seconds are summed over worlds, so they are thread-seconds.
 pub fn run_batch_on(
