@@ -1,5 +1,5 @@
 //! Fast, deterministic replacements for libm functions on the hot path, and a seed mixer. Pure
-//! IEEE arithmetic in f32 (`tanh`, `atan2`) or f64 (`sin_cos`, `exp`), with no lookup tables,
+//! IEEE arithmetic in f32 (`tanh`, `atan2`, `sin_cos`) or f64 (`exp`), with no lookup tables,
 //! so results are the same on every thread and every platform. The SSE2 `tanh_lanes` and the
 //! lane versions do the same operations, so they give the same bits.
 
@@ -185,16 +185,22 @@ pub fn exp(x: f64) -> f64 {
     }
 }
 
-/// `(sin x, cos x)` in f32, computed in f64 and rounded once: Cody-Waite reduction by pi/2
-/// (fdlibm's two-part constant), Taylor polynomials to degree 11 (sin) and 10 (cos) on
-/// [-pi/4, pi/4], and the quadrant's swap and signs. Pure arithmetic, so the same bits on every
-/// platform (libm's `sinf`/`cosf` differ between libraries and between a library's FMA and
-/// SSE2 builds); [`sin_cos_lanes`] gives the same bits lane by lane. Maximum absolute error
-/// against the exact values: [`SIN_COS_MAX_ERROR`] (tested), which is half an f32 ulp of 1 plus
-/// the polynomials' 1e-10. Beyond `|x| = 1e5`, where headings never go, it falls back to the
-/// f64 library functions; NaN and infinities give NaN. `sin(-0.0)` is `+0.0`.
+/// `(sin x, cos x)` in f32. For `|x| <= 256` (headings, which are wrapped to (-pi, pi], and
+/// the bat's direction) in f32 ([`sin_cos_near`]): Cody-Waite reduction by pi/2 in three
+/// parts, Cephes' minimax polynomials of degree 7 (sin) and 8 (cos) on [-pi/4, pi/4], and the
+/// quadrant's swap and signs. Beyond, up to `|x| = 1e5`, the same in f64 with Taylor
+/// polynomials to degree 11 and 10, rounded once; beyond that the f64 library functions. Pure
+/// arithmetic, so the same bits on every platform (libm's `sinf`/`cosf` differ between
+/// libraries and between a library's FMA and SSE2 builds); [`sin_cos_lanes`] gives the same
+/// bits lane by lane. Maximum absolute error against the exact values: [`SIN_COS_MAX_ERROR`]
+/// (tested; the worst seen is 9.3e-8, under one f32 ulp of 1). Until session 20 every `|x| <=
+/// 1e5` took the f64 path (error 3e-8); the f32 path is 1.5 times as fast in lanes and made a
+/// step 4% to 5% faster. NaN and infinities give NaN.
 #[inline]
 pub fn sin_cos(x: f32) -> (f32, f32) {
+    if x.abs() <= SIN_COS_NEAR_MAX {
+        return sin_cos_near(x);
+    }
     if x.abs() > SIN_COS_REDUCED_MAX {
         let (s, c) = (x as f64).sin_cos();
         return (s as f32, c as f32);
@@ -206,9 +212,9 @@ pub fn sin_cos(x: f32) -> (f32, f32) {
 const SIN_COS_REDUCED_MAX: f32 = 1e5;
 
 /// Maximum absolute error of [`sin_cos`] promised above.
-pub const SIN_COS_MAX_ERROR: f64 = 3.0e-8;
+pub const SIN_COS_MAX_ERROR: f64 = 1.2e-7;
 
-/// The polynomial path of [`sin_cos`], with no branch (so a loop over lanes vectorises).
+/// The f64 polynomial path of [`sin_cos`], for `256 < |x| <= 1e5`, with no branch.
 #[inline(always)]
 fn sin_cos_reduced(x: f32) -> (f32, f32) {
     // Adding 1.5 * 2^52 rounds to an integer k (to nearest, ties to even) and leaves k's low
@@ -241,6 +247,33 @@ fn sin_cos_reduced(x: f32) -> (f32, f32) {
     (s as f32, c as f32)
 }
 
+/// Largest `|x|` that [`sin_cos`] computes in f32 ([`sin_cos_near`]).
+const SIN_COS_NEAR_MAX: f32 = 256.0;
+
+/// The f32 path of [`sin_cos`], for `|x| <= 256`, with no branch.
+#[inline(always)]
+fn sin_cos_near(x: f32) -> (f32, f32) {
+    // Adding 1.5 * 2^23 rounds to an integer k and leaves k's low bits at the bottom.
+    const ROUND: f32 = 12_582_912.0;
+    // pi/2 in three parts; k times each of the first two is exact for |k| < 2^12.
+    const PIO2_1: f32 = 1.570_312_5;
+    const PIO2_2: f32 = 0.000_483_870_5;
+    const PIO2_3: f32 = -4.371_139e-8;
+    let t = x * std::f32::consts::FRAC_2_PI + ROUND;
+    let q = t.to_bits();
+    let k = t - ROUND;
+    let r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_3;
+    let r2 = r * r;
+    let sin = r + r * r2 * (-0.166_666_55 + r2 * (0.008_332_161 + r2 * -0.000_195_152_96));
+    let cos = (1.0 - 0.5 * r2)
+        + r2 * r2 * (0.041_666_646 + r2 * (-0.001_388_731_6 + r2 * 2.443_315_7e-5));
+    let odd = q & 1 != 0;
+    let (s, c) = if odd { (cos, sin) } else { (sin, cos) };
+    let s = if q & 2 != 0 { -s } else { s };
+    let c = if q.wrapping_add(1) & 2 != 0 { -c } else { c };
+    (s, c)
+}
+
 /// [`sin_cos`] of every lane, bit for bit (tested): the same operations, written so the loop
 /// vectorises; a block with a lane beyond the reduced range takes [`sin_cos`] lane by lane.
 #[inline(always)]
@@ -249,8 +282,8 @@ pub fn sin_cos_lanes<const W: usize>(x: [f32; W]) -> ([f32; W], [f32; W]) {
     let (mut s, mut c) = ([0.0f32; W], [0.0f32; W]);
     let mut far = false;
     for l in 0..W {
-        (s[l], c[l]) = sin_cos_reduced(x[l]);
-        far |= x[l].abs() > SIN_COS_REDUCED_MAX;
+        (s[l], c[l]) = sin_cos_near(x[l]);
+        far |= x[l].abs() > SIN_COS_NEAR_MAX;
     }
     if far {
         for l in 0..W {
@@ -379,6 +412,14 @@ pub(crate) mod tests {
         };
         for i in -2_000_000..=2_000_000 {
             check(i as f32 * (4.0 * std::f32::consts::PI / 2_000_000.0));
+        }
+        // The whole f32 path, and its edge at 256 (both sides).
+        for i in -2_000_000..=2_000_000 {
+            check(i as f32 * (SIN_COS_NEAR_MAX / 2_000_000.0));
+        }
+        for k in -1000..=1000 {
+            check(SIN_COS_NEAR_MAX + k as f32 * 1e-4);
+            check(-SIN_COS_NEAR_MAX + k as f32 * 1e-4);
         }
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(5);
         for _ in 0..1_000_000 {
