@@ -186,7 +186,7 @@ pub fn exp(x: f64) -> f64 {
 }
 
 /// `(sin x, cos x)` in f32. For `|x| <= 256` (headings, which are wrapped to (-pi, pi], and
-/// the bat's direction) in f32 ([`sin_cos_near`]): Cody-Waite reduction by pi/2 in three
+/// the bat's direction) in f32: Cody-Waite reduction by pi/2 in three
 /// parts, Cephes' minimax polynomials of degree 7 (sin) and 8 (cos) on [-pi/4, pi/4], and the
 /// quadrant's swap and signs. Beyond, up to `|x| = 1e5`, the same in f64 with Taylor
 /// polynomials to degree 11 and 10, rounded once; beyond that the f64 library functions. Pure
