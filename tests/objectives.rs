@@ -335,7 +335,8 @@ fn behavioural_diversity_of_hand_made_networks_matches_a_computation_by_hand() {
     for v in &syl {
         ba.extend([tanh(0.5) as f64, tanh(-0.5) as f64]);
         bb.extend([tanh(v[3]) as f64, 0.0]);
-        c_turn = tanh(0.4 + 0.8 * c_turn);
+        // The engine adds each link with one rounding (`mul_add`).
+        c_turn = tanh(0.8f32.mul_add(c_turn, 0.4));
         bc.extend([c_turn as f64, tanh(-v[1]) as f64]);
     }
     let dist = |x: &[f64], y: &[f64]| {

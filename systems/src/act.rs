@@ -326,7 +326,7 @@ fn move_lanes(cfg: &BattleConfig, b: &mut MoveBlock) {
         let mut turned = [0.0f32; ROWS];
         let mut length = [0.0f32; ROWS];
         for l in 0..ROWS {
-            turned[l] = b.heading[a][l] + clamped(b.turn[a][l]) * cfg.turn_rate;
+            turned[l] = clamped(b.turn[a][l]).mul_add(cfg.turn_rate, b.heading[a][l]);
             length[l] = clamped(b.thrust[a][l]) * b.speed[a][l];
         }
         let pushed = Wm(b.pushed[a]);
@@ -336,14 +336,9 @@ fn move_lanes(cfg: &BattleConfig, b: &mut MoveBlock) {
         for l in 0..ROWS {
             let back = b.pushed[a][l] != 0;
             let len = if back { cfg.knockback_speed } else { length[l] };
-            let (dx, dy) = (cos[l] * len, sin[l] * len);
-            if back {
-                b.x[a][l] -= dx;
-                b.y[a][l] -= dy;
-            } else {
-                b.x[a][l] += dx;
-                b.y[a][l] += dy;
-            }
+            let len = if back { -len } else { len };
+            b.x[a][l] = cos[l].mul_add(len, b.x[a][l]);
+            b.y[a][l] = sin[l].mul_add(len, b.y[a][l]);
         }
     }
 }

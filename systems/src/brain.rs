@@ -69,7 +69,7 @@ pub fn think_one(
     task_index: usize,
     rng: &mut impl rand::Rng,
 ) -> (Action, u32) {
-    net.activate(state, inputs);
+    crate::wide::activate_one_on(crate::wide::path(), net, state, inputs);
     act(net, &*state, task_index, rng)
 }
 
@@ -102,7 +102,8 @@ fn act(
 pub fn think_team(nets: &Networks, row: &EpisodeRow, senses: &TeamSenses, brain: &mut TeamBrain) {
     reset_on_respawn(row, brain);
     if let TeamState::Lanes(s) = &mut brain.state {
-        nets.code(brain.nets[0]).activate_lanes(s, &senses.0);
+        let net = nets.code(brain.nets[0]);
+        crate::wide::activate_team_on(crate::wide::path(), net, s, &senses.0);
     }
     choose_actions(nets, row, senses, brain);
 }

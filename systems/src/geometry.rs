@@ -32,6 +32,16 @@ pub fn rotate(d: Vec2, r: Vec2) -> Vec2 {
     Vec2::new(d.x * r.x - d.y * r.y, d.y * r.x + d.x * r.y)
 }
 
+/// The end of a ray of length `len` from `pos`, for an agent facing `facing` (a unit vector)
+/// and a ray turned from it by the rotation `r` (from [`rotation`]): [`rotate`], scaled and
+/// added, with the sums of products fused (`mul_add`, as the sense blocks compute it).
+#[inline]
+pub fn ray_end(pos: Vec2, facing: Vec2, r: Vec2, len: f32) -> Vec2 {
+    let x = facing.x.mul_add(r.x, -(facing.y * r.y));
+    let y = facing.y.mul_add(r.x, facing.x * r.y);
+    Vec2::new(x.mul_add(len, pos.x), y.mul_add(len, pos.y))
+}
+
 /// Direction of travel for a heading.
 #[inline]
 pub fn unit(heading: f32) -> Vec2 {
@@ -55,7 +65,7 @@ pub fn bearing(pos: Vec2, heading: f32, q: Vec2) -> f32 {
 #[inline]
 pub fn dist2(a: Vec2, b: Vec2) -> f32 {
     let d = b - a;
-    d.x * d.x + d.y * d.y
+    d.x.mul_add(d.x, d.y * d.y)
 }
 
 /// Whether the segment from `a` to `b` meets the closed disc of radius `r` at `c`.
@@ -63,19 +73,19 @@ pub fn dist2(a: Vec2, b: Vec2) -> f32 {
 pub fn segment_meets_disc(a: Vec2, b: Vec2, c: Vec2, r: f32) -> bool {
     let ab = b - a;
     let ac = c - a;
-    let len2 = ab.x * ab.x + ab.y * ab.y;
+    let len2 = ab.x.mul_add(ab.x, ab.y * ab.y);
     let t = if len2 > 0.0 {
-        ((ac.x * ab.x + ac.y * ab.y) / len2).clamp(0.0, 1.0)
+        (ac.x.mul_add(ab.x, ac.y * ab.y) / len2).clamp(0.0, 1.0)
     } else {
         0.0
     };
-    let closest = Vec2::new(a.x + ab.x * t, a.y + ab.y * t);
+    let closest = Vec2::new(ab.x.mul_add(t, a.x), ab.y.mul_add(t, a.y));
     dist2(closest, c) <= r * r
 }
 
 #[inline]
 fn cross(a: Vec2, b: Vec2) -> f32 {
-    a.x * b.y - a.y * b.x
+    a.x.mul_add(b.y, -(a.y * b.x))
 }
 
 #[inline]

@@ -250,6 +250,8 @@ pub trait Lanes:
     fn is_nan(self) -> Self::Mask;
     /// `f` applied to every lane (the scalar fallback).
     fn map(self, f: impl Fn(f32) -> f32) -> Self;
+    /// `self * a + b` rounded once, lane by lane.
+    fn mul_add(self, a: Self, b: Self) -> Self;
 }
 
 /// A per-lane condition of a [`Lanes`] type.
@@ -293,6 +295,16 @@ impl Lanes for F4 {
     #[inline(always)]
     fn map(self, f: impl Fn(f32) -> f32) -> F4 {
         F4::new(self.to_array().map(f))
+    }
+    #[inline(always)]
+    fn mul_add(self, a: F4, b: F4) -> F4 {
+        let (x, a, b) = (self.to_array(), a.to_array(), b.to_array());
+        F4::new([
+            x[0].mul_add(a[0], b[0]),
+            x[1].mul_add(a[1], b[1]),
+            x[2].mul_add(a[2], b[2]),
+            x[3].mul_add(a[3], b[3]),
+        ])
     }
 }
 
@@ -400,6 +412,14 @@ impl<const W: usize> Lanes for Wv<W> {
         }
         Wv(r)
     }
+    #[inline(always)]
+    fn mul_add(self, a: Wv<W>, b: Wv<W>) -> Wv<W> {
+        let mut r = self.0;
+        for l in 0..W {
+            r[l] = self.0[l].mul_add(a.0[l], b.0[l]);
+        }
+        Wv(r)
+    }
 }
 
 impl<const W: usize> Wv<W> {
@@ -490,11 +510,11 @@ pub fn atan2_both<L: Lanes>(y: L, x: L) -> (L, L) {
     let z = swap.select(ax, ay) / swap.select(ay, ax);
     let z2 = z * z;
     let c = L::splat;
-    let p = c(0.999_996_1)
-        + z2 * (c(-0.333_173_66)
-            + z2 * (c(0.198_077_97)
-                + z2 * (c(-0.132_332_77)
-                    + z2 * (c(0.079_622_58) + z2 * (c(-0.033_603_34) + z2 * c(0.006_811_521))))));
+    // Horner's rule with one rounding a step, as the scalar `atan2` does.
+    let mut p = c(crate::math::ATAN_POLY[0]);
+    for &k in &crate::math::ATAN_POLY[1..] {
+        p = z2.mul_add(p, c(k));
+    }
     let mut a = z * p;
     a = swap.select(c(FRAC_PI_2) - a, a);
     let there = x.lt(zero).select(c(PI) - a, a);
@@ -549,7 +569,7 @@ pub fn bearings_between<L: Lanes>(x: L, y: L, heading: L, qx: L, qy: L, q_headin
 pub fn dist2<L: Lanes>(x: L, y: L, qx: L, qy: L) -> L {
     let dx = qx - x;
     let dy = qy - y;
-    dx * dx + dy * dy
+    dx.mul_add(dx, dy * dy)
 }
 
 /// `f32::min` lane by lane (NaN ignored, as `f32::min` does).
@@ -601,7 +621,7 @@ impl<L: Lanes> P<L> {
 
 #[inline(always)]
 fn cross<L: Lanes>(a: P<L>, b: P<L>) -> L {
-    a.x * b.y - a.y * b.x
+    a.x.mul_add(b.y, -(a.y * b.x))
 }
 
 /// [`crate::geometry::segment_meets_disc`] lane by lane.
@@ -609,14 +629,15 @@ fn cross<L: Lanes>(a: P<L>, b: P<L>) -> L {
 pub fn segment_meets_disc<L: Lanes>(a: P<L>, b: P<L>, c: P<L>, r: f32) -> L::Mask {
     let ab = b.sub(a);
     let ac = c.sub(a);
-    let len2 = ab.x * ab.x + ab.y * ab.y;
+    let len2 = ab.x.mul_add(ab.x, ab.y * ab.y);
     let zero = L::splat(0.0);
-    let t = len2
-        .gt(zero)
-        .select(clamp((ac.x * ab.x + ac.y * ab.y) / len2, 0.0, 1.0), zero);
+    let t = len2.gt(zero).select(
+        clamp(ac.x.mul_add(ab.x, ac.y * ab.y) / len2, 0.0, 1.0),
+        zero,
+    );
     let closest = P {
-        x: a.x + ab.x * t,
-        y: a.y + ab.y * t,
+        x: ab.x.mul_add(t, a.x),
+        y: ab.y.mul_add(t, a.y),
     };
     dist2(closest.x, closest.y, c.x, c.y).le(L::splat(r * r))
 }

@@ -1,7 +1,15 @@
 //! Fast, deterministic replacements for libm functions on the hot path, and a seed mixer. Pure
 //! IEEE arithmetic in f32 (`tanh`, `atan2`, `sin_cos`) or f64 (`exp`), with no lookup tables,
-//! so results are the same on every thread and every platform. The SSE2 `tanh_lanes` and the
-//! lane versions do the same operations, so they give the same bits.
+//! so results are the same on every thread and every platform. The lane versions do the same
+//! operations, so they give the same bits.
+//!
+//! The f32 polynomials' Horner steps are fused multiply-adds (`mul_add`: the product and the
+//! sum rounded once), as are the network's weighted sums and a few sums of products in the
+//! geometry (session 20). A fused multiply-add is exactly defined by IEEE 754, so it gives the
+//! same bits everywhere: the vector kernels run it as the processor's FMA instruction (their
+//! AVX2 and AVX-512 paths require FMA, [`crate::wide`]); code compiled without FMA calls the C
+//! library's correctly rounded `fmaf`, which is slower but gives the same bits. It made a step
+//! about 6% faster on the AVX2 path (fewer instructions, one rounding instead of two).
 
 /// `tanh` by the [9/8] Padé approximant of Lambert's continued fraction, saturated to ±1 for
 /// |x| >= 7. Maximum absolute error against the exact tanh: below 7e-6 (tested on a dense grid);
@@ -19,14 +27,22 @@ pub fn tanh(x: f32) -> f32 {
 
 /// The Padé approximant itself, in f32 with its coefficients divided by the constant term (so
 /// every product stays small). Odd by construction: `-x` gives exactly `-tanh_pade(x)`.
-/// [`tanh`] and [`tanh_lanes`] both call it, so they agree bit for bit.
+/// [`tanh`] and [`tanh_lanes`] both call it, so they agree bit for bit. Horner's rule in
+/// `mul_add` steps.
 #[inline(always)]
 pub(crate) fn tanh_pade(x: f32) -> f32 {
     let [p1, p2, p3, p4] = TANH_P;
     let [q1, q2, q3, q4] = TANH_Q;
     let x2 = x * x;
-    let p = x * (1.0 + x2 * (p1 + x2 * (p2 + x2 * (p3 + x2 * p4))));
-    let q = 1.0 + x2 * (q1 + x2 * (q2 + x2 * (q3 + x2 * q4)));
+    // (Written out, not a closure: one left out of line loses a kernel's vector features.)
+    let p = x2.mul_add(p4, p3);
+    let p = x2.mul_add(p, p2);
+    let p = x2.mul_add(p, p1);
+    let p = x * x2.mul_add(p, 1.0);
+    let q = x2.mul_add(q4, q3);
+    let q = x2.mul_add(q, q2);
+    let q = x2.mul_add(q, q1);
+    let q = x2.mul_add(q, 1.0);
     (p / q).clamp(-1.0, 1.0)
 }
 
@@ -44,60 +60,12 @@ const TANH_Q: [f32; 4] = [
     (45.0 / TANH_D) as f32,
 ];
 
-/// [`tanh`] of four values at once, bit for bit the same as four calls (tested): the Padé
-/// approximant is computed for every lane, on the argument clamped to [-7, 7] (which leaves the
-/// lanes that use it unchanged), and the saturated and NaN lanes are selected after, with no
-/// branch. On x86-64 it is written with SSE2, which every x86-64 processor has; elsewhere it is
-/// four calls.
+/// [`tanh`] of four values at once, bit for bit the same as four calls (tested): four calls.
+/// (Until session 20 it was written with SSE2; the approximant's steps are now `mul_add`s,
+/// which SSE2 lacks, and the vector kernels of [`crate::wide`] do the many-lane work.)
 #[inline]
 pub fn tanh_lanes(x: [f32; 4]) -> [f32; 4] {
-    #[cfg(target_arch = "x86_64")]
-    {
-        tanh_lanes_sse2(x)
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        x.map(tanh)
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[inline]
-fn tanh_lanes_sse2(x: [f32; 4]) -> [f32; 4] {
-    use std::arch::x86_64::*;
-    // SAFETY: the intrinsics below are SSE and SSE2 instructions, part of the x86-64 baseline
-    // that every x86-64 processor executes (this function is compiled for x86-64 only); none of
-    // them reads or writes memory. `[f32; 4]` and `__m128` have the same size (16 bytes) and
-    // every bit pattern is a valid value of both, so the two transmutes are sound.
-    unsafe {
-        let v = std::mem::transmute::<[f32; 4], __m128>(x);
-        let k = |a: f32| _mm_set1_ps(a);
-        // For a lane that is not NaN, min(max(v, -7), 7) is v.clamp(-7, 7); NaN lanes are
-        // replaced below.
-        let c = _mm_min_ps(_mm_max_ps(v, k(-7.0)), k(7.0));
-        // The same operations, in the same order, as `tanh_pade`, so every lane rounds alike.
-        let x2 = _mm_mul_ps(c, c);
-        let horner = |coef: [f32; 4]| {
-            let mut t = _mm_mul_ps(x2, k(coef[3]));
-            t = _mm_mul_ps(x2, _mm_add_ps(k(coef[2]), t));
-            t = _mm_mul_ps(x2, _mm_add_ps(k(coef[1]), t));
-            t = _mm_mul_ps(x2, _mm_add_ps(k(coef[0]), t));
-            _mm_add_ps(k(1.0), t)
-        };
-        let p = _mm_mul_ps(c, horner(TANH_P));
-        let q = horner(TANH_Q);
-        // q >= 1 and p is finite, so the quotient is never NaN and min/max is the scalar clamp.
-        let r = _mm_min_ps(_mm_max_ps(_mm_div_ps(p, q), k(-1.0)), k(1.0));
-        let sign = _mm_and_ps(v, k(-0.0));
-        let saturated = _mm_or_ps(sign, k(1.0));
-        let abs = _mm_andnot_ps(k(-0.0), v);
-        let is_sat = _mm_cmpge_ps(abs, k(7.0));
-        let is_nan = _mm_cmpunord_ps(v, v);
-        let select =
-            |m: __m128, a: __m128, b: __m128| _mm_or_ps(_mm_and_ps(m, a), _mm_andnot_ps(m, b));
-        let out = select(is_nan, v, select(is_sat, saturated, r));
-        std::mem::transmute::<__m128, [f32; 4]>(out)
-    }
+    [tanh(x[0]), tanh(x[1]), tanh(x[2]), tanh(x[3])]
 }
 
 /// Maximum absolute error of [`tanh`] promised above.
@@ -117,11 +85,10 @@ pub fn atan2(y: f32, x: f32) -> f32 {
     let swap = ay > ax;
     let z = if swap { ax / ay } else { ay / ax };
     let z2 = z * z;
-    let p = 0.999_996_1
-        + z2 * (-0.333_173_66
-            + z2 * (0.198_077_97
-                + z2 * (-0.132_332_77
-                    + z2 * (0.079_622_58 + z2 * (-0.033_603_34 + z2 * 0.006_811_521)))));
+    let mut p = ATAN_POLY[0];
+    for &k in &ATAN_POLY[1..] {
+        p = z2.mul_add(p, k);
+    }
     let mut a = z * p;
     if swap {
         a = FRAC_PI_2 - a;
@@ -131,6 +98,18 @@ pub fn atan2(y: f32, x: f32) -> f32 {
     }
     if y < 0.0 { -a } else { a }
 }
+
+/// The coefficients of [`atan2`]'s polynomial `p(z^2)` (`atan z = z p(z^2)`), highest power
+/// first, for Horner's rule with one rounding a step (`mul_add`).
+pub(crate) const ATAN_POLY: [f32; 7] = [
+    0.006_811_521,
+    -0.033_603_34,
+    0.079_622_58,
+    -0.132_332_77,
+    0.198_077_97,
+    -0.333_173_66,
+    0.999_996_1,
+];
 
 /// Maximum absolute error of [`atan2`] promised above.
 pub const ATAN2_MAX_ERROR: f64 = 1e-6;
@@ -186,9 +165,9 @@ pub fn exp(x: f64) -> f64 {
 }
 
 /// `(sin x, cos x)` in f32. For `|x| <= 256` (headings, which are wrapped to (-pi, pi], and
-/// the bat's direction) in f32: Cody-Waite reduction by pi/2 in three
-/// parts, Cephes' minimax polynomials of degree 7 (sin) and 8 (cos) on [-pi/4, pi/4], and the
-/// quadrant's swap and signs. Beyond, up to `|x| = 1e5`, the same in f64 with Taylor
+/// the bat's direction) in f32: Cody-Waite reduction by pi/2 in three parts, Cephes' minimax
+/// polynomials of degree 7 (sin) and 8 (cos) on [-pi/4, pi/4] (reduction and Horner steps as
+/// `mul_add`s), and the quadrant's swap and signs. Beyond, up to `|x| = 1e5`, the same in f64 with Taylor
 /// polynomials to degree 11 and 10, rounded once; beyond that the f64 library functions. Pure
 /// arithmetic, so the same bits on every platform (libm's `sinf`/`cosf` differ between
 /// libraries and between a library's FMA and SSE2 builds); [`sin_cos_lanes`] gives the same
@@ -262,11 +241,16 @@ fn sin_cos_near(x: f32) -> (f32, f32) {
     let t = x * std::f32::consts::FRAC_2_PI + ROUND;
     let q = t.to_bits();
     let k = t - ROUND;
-    let r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_3;
+    let r = (-k).mul_add(PIO2_1, x);
+    let r = (-k).mul_add(PIO2_2, r);
+    let r = (-k).mul_add(PIO2_3, r);
     let r2 = r * r;
-    let sin = r + r * r2 * (-0.166_666_55 + r2 * (0.008_332_161 + r2 * -0.000_195_152_96));
-    let cos = (1.0 - 0.5 * r2)
-        + r2 * r2 * (0.041_666_646 + r2 * (-0.001_388_731_6 + r2 * 2.443_315_7e-5));
+    let s = r2.mul_add(-0.000_195_152_96, 0.008_332_161);
+    let s = r2.mul_add(s, -0.166_666_55);
+    let sin = (r * r2).mul_add(s, r);
+    let c = r2.mul_add(2.443_315_7e-5, -0.001_388_731_6);
+    let c = r2.mul_add(c, 0.041_666_646);
+    let cos = (r2 * r2).mul_add(c, (-0.5f32).mul_add(r2, 1.0));
     let odd = q & 1 != 0;
     let (s, c) = if odd { (cos, sin) } else { (sin, cos) };
     let s = if q & 2 != 0 { -s } else { s };

@@ -32,11 +32,16 @@ impl Stride {
     /// Moves `body` by this stride along `dir`, `unit(body.heading)`.
     #[inline(always)]
     pub fn apply(self, body: &mut Body, dir: glam::Vec2) {
-        if self.backwards {
-            body.pos -= dir * self.length;
+        // One rounding a coordinate (`mul_add`), as the move blocks compute it.
+        let len = if self.backwards {
+            -self.length
         } else {
-            body.pos += dir * self.length;
-        }
+            self.length
+        };
+        body.pos = glam::Vec2::new(
+            dir.x.mul_add(len, body.pos.x),
+            dir.y.mul_add(len, body.pos.y),
+        );
     }
 }
 
@@ -69,7 +74,7 @@ pub fn steer(
         } else {
             0.0
         };
-        body.heading = wrap(body.heading + turn * cfg.turn_rate);
+        body.heading = wrap(turn.mul_add(cfg.turn_rate, body.heading));
         Stride {
             length: thrust * speed,
             backwards: false,

@@ -841,16 +841,24 @@ impl<'a> NetCode<'a> {
     }
 
     /// One pass: inputs are copied into the state, then every other node in order computes
-    /// `tanh(sum of weight * source value)`, links summed in description order.
+    /// `tanh(sum of weight * source value)`, links summed in description order, each product
+    /// added with one rounding (`mul_add`). (The think stage runs it through
+    /// [`crate::wide::activate_one_on`], compiled with the processor's FMA.)
     #[inline]
     pub fn activate(self, state: &mut [f32], inputs: &[f32]) {
+        self.activate_inline(state, inputs)
+    }
+
+    /// [`NetCode::activate`], always inlined (so a caller compiled with FMA gets FMA).
+    #[inline(always)]
+    pub(crate) fn activate_inline(self, state: &mut [f32], inputs: &[f32]) {
         let (n_inputs, n_nodes, starts, links) = self.layout();
         debug_assert_eq!(state.len(), n_nodes);
         state[..n_inputs].copy_from_slice(&inputs[..n_inputs]);
         for (j, range) in starts.windows(2).enumerate() {
             let mut sum = 0.0f32;
             for pair in links[2 * range[0] as usize..2 * range[1] as usize].chunks_exact(2) {
-                sum += f32::from_bits(pair[1]) * state[pair[0] as usize];
+                sum = f32::from_bits(pair[1]).mul_add(state[pair[0] as usize], sum);
             }
             state[n_inputs + j] = crate::math::tanh(sum);
         }
@@ -863,6 +871,12 @@ impl<'a> NetCode<'a> {
     /// `tanh` behind the other lanes' work.
     #[inline]
     pub fn activate_lanes(self, state: &mut [[f32; LANES]], inputs: &[[f32; LANES]]) {
+        self.activate_lanes_inline(state, inputs)
+    }
+
+    /// [`NetCode::activate_lanes`], always inlined (so a caller compiled with FMA gets FMA).
+    #[inline(always)]
+    pub(crate) fn activate_lanes_inline(self, state: &mut [[f32; LANES]], inputs: &[[f32; LANES]]) {
         let (n_inputs, n_nodes, starts, links) = self.layout();
         debug_assert_eq!(state.len(), n_nodes);
         state[..n_inputs].copy_from_slice(&inputs[..n_inputs]);
@@ -872,7 +886,7 @@ impl<'a> NetCode<'a> {
                 let w = f32::from_bits(pair[1]);
                 let src = state[pair[0] as usize];
                 for l in 0..LANES {
-                    sum[l] += w * src[l];
+                    sum[l] = w.mul_add(src[l], sum[l]);
                 }
             }
             state[n_inputs + j] = crate::math::tanh_lanes(sum);

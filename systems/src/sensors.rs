@@ -9,7 +9,7 @@
 use crate::components::{Body, EpisodeId, Team, TeamSenses};
 use crate::config::BattleConfig;
 use crate::geometry::{
-    bearing, dist2, rotate, rotation, segment_meets_disc, segments_meet, unit, wrap,
+    bearing, dist2, ray_end, rotation, segment_meets_disc, segments_meet, unit, wrap,
 };
 use crate::lanes::{self, F4, Lanes, Mask, Wm, Wv};
 use crate::table::EpisodeRow;
@@ -126,25 +126,64 @@ pub fn teammate_inputs(row: &EpisodeRow, slot: usize, me: &Body, out: &mut [f32]
     }
 }
 
+// The four sensors' blocks of one team, each compiled for the vector paths (so their
+// `mul_add`s are FMA instructions where the processor has them; the same bits on every path).
+crate::wide::multiversion! {
+    fn opponent_team_on(b: &Block<4>, out: &mut [[f32; 4]; crate::N_INPUTS]) {
+        opponent_block(b, out)
+    }
+}
+crate::wide::multiversion! {
+    fn teammate_team_on(b: &Block<4>, out: &mut [[f32; 4]; crate::N_INPUTS]) {
+        teammate_block(b, out)
+    }
+}
+crate::wide::multiversion! {
+    fn flag_team_on(b: &Block<4>, out: &mut [[f32; 4]; crate::N_INPUTS]) {
+        flag_block(b, out)
+    }
+}
+crate::wide::multiversion! {
+    fn ray_team_on(b: &Block<4>, out: &mut [[f32; 4]; crate::N_INPUTS]) {
+        ray_block(b, out)
+    }
+}
+
 /// [`opponent_inputs`] for the four slots of a team.
 pub fn opponent_lanes(c: &TeamContext, out: &mut [[f32; 4]; crate::N_INPUTS]) {
-    opponent_block(&Block::new(c.cfg, c.rays, &[c.row]), out)
+    opponent_team_on(
+        crate::wide::path(),
+        &Block::new(c.cfg, c.rays, &[c.row]),
+        out,
+    )
 }
 
 /// [`teammate_inputs`] for the four slots of a team.
 pub fn teammate_lanes(c: &TeamContext, out: &mut [[f32; 4]; crate::N_INPUTS]) {
-    teammate_block(&Block::new(c.cfg, c.rays, &[c.row]), out)
+    teammate_team_on(
+        crate::wide::path(),
+        &Block::new(c.cfg, c.rays, &[c.row]),
+        out,
+    )
 }
 
 /// [`flag_inputs`] for the four slots of a team.
 pub fn flag_lanes(c: &TeamContext, out: &mut [[f32; 4]; crate::N_INPUTS]) {
-    flag_block(&Block::new(c.cfg, c.rays, &[c.row]), out)
+    flag_team_on(
+        crate::wide::path(),
+        &Block::new(c.cfg, c.rays, &[c.row]),
+        out,
+    )
 }
 
 /// [`ray_inputs`] for the four slots of a team. Lanes whose monster is dead are skipped like
 /// lanes with nothing in reach.
 pub fn ray_lanes(c: &TeamContext, out: &mut [[f32; 4]; crate::N_INPUTS]) {
-    ray_block(&Block::new(c.cfg, c.rays, &[c.row]), out)
+    ray_team_on(
+        crate::wide::path(),
+        &Block::new(c.cfg, c.rays, &[c.row]),
+        out,
+    )
 }
 
 /// Up to `W / 4` teams seen by the sense stage at once: lane `4 * g + s` is slot `s` of team
@@ -670,11 +709,12 @@ fn rays_of<const W: usize, const H: usize>(
         if !(opp_k || mate_k || bat_k) {
             continue;
         }
-        // `rotate(facing, r) * ray_length`, added to the position, lane by lane.
+        // `rotate(facing, r) * ray_length`, added to the position, lane by lane, with the sums
+        // of products fused as [`crate::geometry::ray_end`] does.
         let (rx, ry) = (Wv::splat(r.x), Wv::splat(r.y));
         let end = P {
-            x: me.x + (fx * rx - fy * ry) * len,
-            y: me.y + (fy * rx + fx * ry) * len,
+            x: fx.mul_add(rx, -(fy * ry)).mul_add(len, me.x),
+            y: fy.mul_add(rx, fx * ry).mul_add(len, me.y),
         };
         if opp_k {
             out[23 + k][at..at + H].copy_from_slice(
@@ -776,7 +816,7 @@ pub fn ray_inputs(
     let bat_tip = opp.pos + unit(opp.heading + cfg.bat_angle(opp.swing_phase)) * cfg.bat_length;
     let facing = unit(me.heading);
     for (k, r) in rays.iter().enumerate() {
-        let end = me.pos + rotate(facing, *r) * cfg.ray_length;
+        let end = ray_end(me.pos, facing, *r, cfg.ray_length);
         out[23 + k] = flag(opp_near && segment_meets_disc(me.pos, end, opp.pos, cfg.radius));
         let mate = mates
             .iter()
@@ -837,7 +877,11 @@ pub fn sense_team_with(
 ) {
     if blocks_cover(sensors) {
         // The four Battle sensors of one team: one block of four lanes, built once.
-        battle_block(&Block::new(cfg, rays, &[row]), &mut senses.0);
+        battle_block_on(
+            crate::wide::path(),
+            &Block::new(cfg, rays, &[row]),
+            &mut senses.0,
+        );
         return;
     }
     let ms = &row.monsters;

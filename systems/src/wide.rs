@@ -1,14 +1,17 @@
 //! Many lanes at a time, on the widest vectors this processor has.
 //!
 //! The kernels here are plain loops over `[f32; W]` (16 or 64 lanes), written so the compiler turns each loop
-//! into vector instructions. Each is compiled three times: for AVX-512 (one 16-lane vector), for
-//! AVX2 (two 8-lane vectors) and for the x86-64 baseline, SSE2 (four 4-lane vectors; off x86-64,
-//! whatever the target has). [`path`] picks the widest the processor runs, once, at run time.
+//! into vector instructions. Each is compiled three times: for AVX-512 with FMA (one 16-lane
+//! vector), for AVX2 with FMA (two 8-lane vectors) and for the x86-64 baseline, SSE2 (four
+//! 4-lane vectors; off x86-64, whatever the target has). [`path`] picks the widest the
+//! processor runs, once, at run time.
 //!
 //! Every path gives the same bits: each lane does the scalar operations in the scalar order, and
-//! IEEE addition, multiplication, division and comparison round the same on every path (Rust
-//! never fuses a multiplication and an addition unless asked). The tests hold every path the
-//! processor has to the scalar functions.
+//! IEEE addition, multiplication, division, comparison and fused multiply-add round the same on
+//! every path (Rust never fuses a multiplication and an addition unless asked: the code asks
+//! with `mul_add`, which the FMA paths run as one instruction and the baseline as a call to the
+//! C library's `fmaf`, slower but with the same bits). The tests hold every path the processor
+//! has to the scalar functions.
 
 // Index loops over lanes are the form the compiler vectorises.
 #![allow(clippy::needless_range_loop)]
@@ -27,7 +30,7 @@ pub const WIDE: usize = 64;
 pub enum Path {
     /// The target's baseline (SSE2 on x86-64).
     Baseline,
-    /// AVX2 (x86-64 processors since 2013).
+    /// AVX2 and FMA (x86-64 processors since 2013).
     Avx2,
     /// AVX-512 F (x86-64 server processors since 2017).
     Avx512,
@@ -65,8 +68,9 @@ impl Path {
 }
 
 /// Whether this processor runs `path`: every feature its functions are compiled with, which
-/// for AVX2 is also AVX and SSE3 to SSE4.2, and for AVX-512 F also AVX2, FMA and F16C (the
-/// features rustc enables with it). Detected once (`is_x86_feature_detected!`, which also checks
+/// for AVX2 is also FMA (enabled with it since session 20: the kernels' `mul_add`s), AVX and
+/// SSE3 to SSE4.2, and for AVX-512 F also AVX2, FMA and F16C (the features rustc enables with
+/// it). Detected once (`is_x86_feature_detected!`, which also checks
 /// that the operating system saves the vector registers).
 pub fn runs(path: Path) -> bool {
     static RUNS: std::sync::OnceLock<(bool, bool)> = std::sync::OnceLock::new();
@@ -75,6 +79,7 @@ pub fn runs(path: Path) -> bool {
         {
             use std::arch::is_x86_feature_detected as has;
             let avx2 = has!("avx2")
+                && has!("fma")
                 && has!("avx")
                 && has!("sse4.2")
                 && has!("sse4.1")
@@ -112,8 +117,8 @@ pub fn available_paths() -> &'static [Path] {
 }
 
 /// Defines `fn name(path: Path, args...) -> ret` that runs `body` compiled for `path`: the body
-/// is compiled three times, as a function with AVX-512 F enabled, one with AVX2 enabled, and
-/// the plain one, and the call takes the one `path` names if [`runs`] says the processor has
+/// is compiled three times, as a function with AVX-512 F and FMA enabled, one with AVX2 and FMA
+/// enabled, and the plain one, and the call takes the one `path` names if [`runs`] says the processor has
 /// it, else the plain one. The body should be loops over lanes that the compiler vectorises
 /// (inlined code only: a function it calls that is not inlined is compiled for the baseline).
 macro_rules! multiversion {
@@ -126,18 +131,18 @@ macro_rules! multiversion {
         $vis fn $name $(<const $g: usize>)? (path: $crate::wide::Path, $($arg: $ty),*) $(-> $ret)? {
             #[cfg(target_arch = "x86_64")]
             {
-                #[target_feature(enable = "avx512f")]
+                #[target_feature(enable = "avx512f,fma")]
                 fn avx512 $(<const $g: usize>)? ($($arg: $ty),*) $(-> $ret)? $body
-                #[target_feature(enable = "avx2")]
+                #[target_feature(enable = "avx2,fma")]
                 fn avx2 $(<const $g: usize>)? ($($arg: $ty),*) $(-> $ret)? $body
                 if path == $crate::wide::Path::Avx512 && $crate::wide::runs(path) {
-                    // SAFETY: `avx512` is safe code compiled with AVX-512 F (and the features
-                    // rustc enables with it) on; calling it is sound exactly when the
+                    // SAFETY: `avx512` is safe code compiled with AVX-512 F and FMA (and the
+                    // features rustc enables with them) on; calling it is sound exactly when the
                     // processor executes those instructions, which `runs` checked just above.
                     return unsafe { avx512 $(::<$g>)? ($($arg),*) };
                 }
                 if path == $crate::wide::Path::Avx2 && $crate::wide::runs(path) {
-                    // SAFETY: as above, for AVX2 and the features it implies.
+                    // SAFETY: as above, for AVX2, FMA and the features AVX2 implies.
                     return unsafe { avx2 $(::<$g>)? ($($arg),*) };
                 }
             }
@@ -189,7 +194,7 @@ fn activate_kernel<const W: usize>(net: NetCode<'_>, values: &mut [[f32; W]]) {
             let w = f32::from_bits(pair[1]);
             let v = &values[pair[0] as usize];
             for l in 0..W {
-                sum[l] += w * v[l];
+                sum[l] = w.mul_add(v[l], sum[l]);
             }
         }
         values[n_inputs + j] = tanh(sum);
@@ -216,8 +221,8 @@ fn activate_halves<const W: usize>(
             let w = f32::from_bits(pair[1]);
             let v = &values[pair[0] as usize];
             for l in 0..NARROW {
-                lo[l] += w * v[l];
-                hi[l] += w * v[NARROW + l];
+                lo[l] = w.mul_add(v[l], lo[l]);
+                hi[l] = w.mul_add(v[NARROW + l], hi[l]);
             }
         }
         let (lo, hi) = (tanh(lo), tanh(hi));
@@ -232,6 +237,28 @@ multiversion! {
     /// processor lacks falls back to the baseline.
     pub fn activate_on<const W: usize>(net: NetCode<'_>, values: &mut [[f32; W]]) {
         activate_kernel(net, values)
+    }
+}
+
+multiversion! {
+    /// [`NetCode::activate`] of one agent on `path`: the think stage's activation of teams of
+    /// mixed networks, slot by slot, compiled with the path's features, so that its
+    /// `mul_add`s are FMA instructions rather than calls to the C library's `fmaf` (the same
+    /// bits either way).
+    pub fn activate_one_on(net: NetCode<'_>, state: &mut [f32], inputs: &[f32]) {
+        net.activate_inline(state, inputs)
+    }
+}
+
+multiversion! {
+    /// [`NetCode::activate_lanes`] of one team on `path`, for the same reason as
+    /// [`activate_one_on`].
+    pub fn activate_team_on(
+        net: NetCode<'_>,
+        state: &mut [[f32; crate::network::LANES]],
+        inputs: &[[f32; crate::network::LANES]],
+    ) {
+        net.activate_lanes_inline(state, inputs)
     }
 }
 

@@ -50,7 +50,8 @@ impl RefNet {
                 let s = self.pos(l.source);
                 // A forward link reads this pass; a recurrent one (source not before target) the previous step.
                 let v = if s < t { self.cur[s] } else { self.prev[s] };
-                sum += l.weight * v;
+                // Each product added with one rounding, as the engine defines it.
+                sum = l.weight.mul_add(v, sum);
             }
             self.cur[t] = mmevo_systems::math::tanh(sum);
         }
@@ -162,7 +163,12 @@ fn dir(h: f32) -> Vec2 {
 
 fn d2(a: Vec2, b: Vec2) -> f32 {
     let d = b - a;
-    d.x * d.x + d.y * d.y
+    d.x.mul_add(d.x, d.y * d.y)
+}
+
+/// `pos + d * len`, each coordinate rounded once (the engine's move).
+fn along(pos: Vec2, d: Vec2, len: f32) -> Vec2 {
+    Vec2::new(d.x.mul_add(len, pos.x), d.y.mul_add(len, pos.y))
 }
 
 fn at(d: Vec2) -> f32 {
@@ -305,11 +311,10 @@ pub fn play(
             let tip = opp.pos + dir(opp.heading + bat_angle(phase)) * cfg.bat_length;
             let a = cfg.ray_spacing;
             for (k, ang) in [0.0, a, -a, 2.0 * a, -2.0 * a].into_iter().enumerate() {
-                let d = Vec2::new(
-                    dir(me.heading).x * dir(ang).x - dir(me.heading).y * dir(ang).y,
-                    dir(me.heading).y * dir(ang).x + dir(me.heading).x * dir(ang).y,
-                );
-                let end = me.pos + d * cfg.ray_length;
+                // The facing turned by the ray's angle, sums of products rounded once.
+                let (f, a) = (dir(me.heading), dir(ang));
+                let d = Vec2::new(f.x.mul_add(a.x, -(f.y * a.y)), f.y.mul_add(a.x, f.x * a.y));
+                let end = along(me.pos, d, cfg.ray_length);
                 x[23 + k] = b01(segment_meets_disc(me.pos, end, opp.pos, r));
                 x[28 + k] = b01((0..4).any(|j| {
                     j != s && ms[j].alive && segment_meets_disc(me.pos, end, ms[j].pos, r)
@@ -368,20 +373,24 @@ pub fn play(
             let m = &mut ms[s];
             if m.kb > 0 {
                 inv[s] = true;
-                m.pos -= dir(m.heading) * cfg.knockback_speed;
+                m.pos = along(m.pos, dir(m.heading), -cfg.knockback_speed);
                 m.kb -= 1;
             } else {
-                m.heading = wrap(m.heading + acts[s].0 * w);
-                m.pos += dir(m.heading) * (acts[s].1 * cfg.monster_speed);
+                m.heading = wrap(acts[s].0.mul_add(w, m.heading));
+                m.pos = along(m.pos, dir(m.heading), acts[s].1 * cfg.monster_speed);
             }
         }
         let opp_inv = opp.kb > 0;
         if opp_inv {
-            opp.pos -= dir(opp.heading) * cfg.knockback_speed;
+            opp.pos = along(opp.pos, dir(opp.heading), -cfg.knockback_speed);
             opp.kb -= 1;
         } else {
-            opp.heading = wrap(opp.heading + opp_turn * w);
-            opp.pos += dir(opp.heading) * (opp_thrust * (level * cfg.monster_speed));
+            opp.heading = wrap(opp_turn.mul_add(w, opp.heading));
+            opp.pos = along(
+                opp.pos,
+                dir(opp.heading),
+                opp_thrust * (level * cfg.monster_speed),
+            );
         }
         let mut sweep = None;
         if fight {
