@@ -494,7 +494,7 @@ pub(crate) fn strike_rows<'w>(
         |b| strike_filter(path, cfg, b),
         |b, l, mut row| {
             if b.maybe[l] != 0 {
-                crate::combat::strike_row(cfg, &mut row);
+                crate::combat::strike_row_fast(cfg, &mut row);
             } else {
                 row.events = crate::components::StepEvents::default();
             }
@@ -574,7 +574,7 @@ impl ActBlock {
         let o = &mut row.opponent;
         (o.swing_phase, o.sweep) = (self.swing[l].phase, self.swing[l].sweep);
         if self.strike.maybe[l] != 0 {
-            crate::combat::strike_row(cfg, row);
+            crate::combat::strike_row_fast(cfg, row);
         } else {
             row.events = crate::components::StepEvents::default();
         }

@@ -12,7 +12,7 @@ use rand::Rng;
 use std::f32::consts::{FRAC_PI_2, TAU};
 
 /// Whether the bat sweeping from phase `from` to `to` hits a monster at `m`.
-#[inline]
+#[inline(always)]
 pub fn bat_sweeps(cfg: &BattleConfig, opp: &OpponentView, (from, to): (u8, u8), m: Vec2) -> bool {
     let d = (m - opp.pos).length();
     if d > cfg.bat_length + cfg.radius {
@@ -48,6 +48,7 @@ pub fn draw_heading(rng: &mut impl Rng) -> f32 {
 /// The opponent's side of the step, after movement: who the bat hits, which monster deals a
 /// contact hit, and the opponent's death and respawn.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 pub fn strike_one(
     cfg: &BattleConfig,
     row: &EpisodeRow,
@@ -122,8 +123,24 @@ pub fn strike(
     each_mut!(q, par, |mut row| strike_row(cfg, &mut row));
 }
 
+crate::wide::multiversion! {
+    /// [`strike_row`] compiled for `path` (with the rules it calls inlined), so that its
+    /// `mul_add`s are FMA instructions where the processor has them; the same bits on every
+    /// path.
+    fn strike_row_on(cfg: &BattleConfig, row: &mut EpisodeRow) {
+        strike_row(cfg, row)
+    }
+}
+
+/// [`strike_row`] on the widest vector path: the one-thread step strikes the episodes its
+/// filter lets through with it. Out of line, so the dispatch does not grow the callers' loops.
+#[inline(never)]
+pub(crate) fn strike_row_fast(cfg: &BattleConfig, row: &mut EpisodeRow) {
+    strike_row_on(crate::wide::path(), cfg, row)
+}
+
 /// [`strike`] for one episode.
-#[inline]
+#[inline(always)]
 pub(crate) fn strike_row(cfg: &BattleConfig, row: &mut EpisodeRow) {
     let o = &row.opponent;
     let (mut body, mut hp, mut kb) = (o.body(), Health(o.hp), o.knockback());
@@ -180,6 +197,7 @@ pub(crate) fn strike_row(cfg: &BattleConfig, row: &mut EpisodeRow) {
 /// The monsters' side: bat hits land (damage, knockback, facing the fighter); on the opponent's
 /// respawn every surviving monster returns to its start slot with its network state reset.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 pub fn take_hit_one(
     cfg: &BattleConfig,
     row: &EpisodeRow,
