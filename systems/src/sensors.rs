@@ -126,28 +126,24 @@ pub fn teammate_inputs(row: &EpisodeRow, slot: usize, me: &Body, out: &mut [f32]
     }
 }
 
-// The four sensors' blocks of one team, each compiled for the vector paths (so their
-// `mul_add`s are FMA instructions where the processor has them; the same bits on every path).
-crate::wide::multiversion! {
-    fn opponent_team_on(b: &Block<4>, out: &mut [[f32; 4]; crate::N_INPUTS]) {
-        opponent_block(b, out)
-    }
+/// Defines, for each `name => block`, `name(path, b, out)`: the sensor's block of one team
+/// compiled for the vector paths (so its `mul_add`s are FMA instructions where the processor
+/// has them; the same bits on every path).
+macro_rules! team_block_on {
+    ($($name:ident => $block:ident),* $(,)?) => {$(
+        crate::wide::multiversion! {
+            fn $name(b: &Block<4>, out: &mut [[f32; 4]; crate::N_INPUTS]) {
+                $block(b, out)
+            }
+        }
+    )*};
 }
-crate::wide::multiversion! {
-    fn teammate_team_on(b: &Block<4>, out: &mut [[f32; 4]; crate::N_INPUTS]) {
-        teammate_block(b, out)
-    }
-}
-crate::wide::multiversion! {
-    fn flag_team_on(b: &Block<4>, out: &mut [[f32; 4]; crate::N_INPUTS]) {
-        flag_block(b, out)
-    }
-}
-crate::wide::multiversion! {
-    fn ray_team_on(b: &Block<4>, out: &mut [[f32; 4]; crate::N_INPUTS]) {
-        ray_block(b, out)
-    }
-}
+team_block_on!(
+    opponent_team_on => opponent_block,
+    teammate_team_on => teammate_block,
+    flag_team_on => flag_block,
+    ray_team_on => ray_block,
+);
 
 /// [`opponent_inputs`] for the four slots of a team.
 pub fn opponent_lanes(c: &TeamContext, out: &mut [[f32; 4]; crate::N_INPUTS]) {
