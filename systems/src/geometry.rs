@@ -26,15 +26,10 @@ pub fn rotation(a: f32) -> Vec2 {
     unit(a)
 }
 
-/// The direction `d` (a unit vector) turned by the rotation `r` (from [`rotation`]).
-#[inline]
-pub fn rotate(d: Vec2, r: Vec2) -> Vec2 {
-    Vec2::new(d.x * r.x - d.y * r.y, d.y * r.x + d.x * r.y)
-}
-
 /// The end of a ray of length `len` from `pos`, for an agent facing `facing` (a unit vector)
-/// and a ray turned from it by the rotation `r` (from [`rotation`]): [`rotate`], scaled and
-/// added, with the sums of products fused (`mul_add`, as the sense blocks compute it).
+/// and a ray turned from it by the rotation `r` (from [`rotation`]): `facing` turned by `r`,
+/// scaled and added, with the sums of products fused (`mul_add`, as the sense blocks compute
+/// it).
 #[inline]
 pub fn ray_end(pos: Vec2, facing: Vec2, r: Vec2, len: f32) -> Vec2 {
     let x = facing.x.mul_add(r.x, -(facing.y * r.y));
