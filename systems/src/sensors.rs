@@ -705,8 +705,8 @@ fn rays_of<const W: usize, const H: usize>(
         if !(opp_k || mate_k || bat_k) {
             continue;
         }
-        // The facing turned by the ray (`r`), times `ray_length`, added to the position, lane by lane, with the sums
-        // of products fused as [`crate::geometry::ray_end`] does.
+        // The facing turned by the ray (`r`), times `ray_length`, added to the position, lane
+        // by lane, with the sums of products fused as [`crate::geometry::ray_end`] does.
         let (rx, ry) = (Wv::splat(r.x), Wv::splat(r.y));
         let end = P {
             x: fx.mul_add(rx, -(fy * ry)).mul_add(len, me.x),
