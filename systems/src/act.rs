@@ -494,7 +494,7 @@ pub(crate) fn strike_rows<'w>(
         |b| strike_filter(path, cfg, b),
         |b, l, mut row| {
             if b.maybe[l] != 0 {
-                crate::combat::strike_row_fast(cfg, &mut row);
+                crate::combat::strike_row_fast(path, cfg, &mut row);
             } else {
                 row.events = crate::components::StepEvents::default();
             }
@@ -562,9 +562,16 @@ impl ActBlock {
     }
 
     /// Lane `l` back into `row`: the opponent's decision, the moved agents and the swing, then
-    /// the strike if the filter let the lane through (else the step's events are cleared).
+    /// the strike if the filter let the lane through (else the step's events are cleared), on
+    /// `path`.
     #[inline(always)]
-    pub fn take(&self, l: usize, cfg: &BattleConfig, row: &mut EpisodeRow) {
+    pub fn take(
+        &self,
+        l: usize,
+        path: crate::wide::Path,
+        cfg: &BattleConfig,
+        row: &mut EpisodeRow,
+    ) {
         row.opponent_action = crate::components::Action {
             turn: self.decide.turn[l],
             thrust: self.decide.thrust[l],
@@ -574,7 +581,7 @@ impl ActBlock {
         let o = &mut row.opponent;
         (o.swing_phase, o.sweep) = (self.swing[l].phase, self.swing[l].sweep);
         if self.strike.maybe[l] != 0 {
-            crate::combat::strike_row_fast(cfg, row);
+            crate::combat::strike_row_fast(path, cfg, row);
         } else {
             row.events = crate::components::StepEvents::default();
         }

@@ -132,11 +132,11 @@ crate::wide::multiversion! {
     }
 }
 
-/// [`strike_row`] on the widest vector path: the one-thread step strikes the episodes its
-/// filter lets through with it. Out of line, so the dispatch does not grow the callers' loops.
+/// [`strike_row`] on `path`: the one-thread step strikes the episodes its filter lets through
+/// with it. Out of line, so the dispatch does not grow the callers' loops.
 #[inline(never)]
-pub(crate) fn strike_row_fast(cfg: &BattleConfig, row: &mut EpisodeRow) {
-    strike_row_on(crate::wide::path(), cfg, row)
+pub(crate) fn strike_row_fast(path: crate::wide::Path, cfg: &BattleConfig, row: &mut EpisodeRow) {
+    strike_row_on(path, cfg, row)
 }
 
 /// [`strike`] for one episode.

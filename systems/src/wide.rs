@@ -70,8 +70,8 @@ impl Path {
 /// Whether this processor runs `path`: every feature its functions are compiled with, which
 /// for AVX2 is also FMA (enabled with it since session 20: the kernels' `mul_add`s), AVX and
 /// SSE3 to SSE4.2, and for AVX-512 F also AVX2, FMA and F16C (the features rustc enables with
-/// it). Detected once (`is_x86_feature_detected!`, which also checks
-/// that the operating system saves the vector registers).
+/// it). Detected once (`is_x86_feature_detected!`, which also checks that the operating system
+/// saves the vector registers).
 pub fn runs(path: Path) -> bool {
     static RUNS: std::sync::OnceLock<(bool, bool)> = std::sync::OnceLock::new();
     let (avx2, avx512) = *RUNS.get_or_init(|| {
@@ -118,8 +118,8 @@ pub fn available_paths() -> &'static [Path] {
 
 /// Defines `fn name(path: Path, args...) -> ret` that runs `body` compiled for `path`: the body
 /// is compiled three times, as a function with AVX-512 F and FMA enabled, one with AVX2 and FMA
-/// enabled, and the plain one, and the call takes the one `path` names if [`runs`] says the processor has
-/// it, else the plain one. The body should be loops over lanes that the compiler vectorises
+/// enabled, and the plain one, and the call takes the one `path` names if [`runs`] says the
+/// processor has it, else the plain one. The body should be loops over lanes that the compiler vectorises
 /// (inlined code only: a function it calls that is not inlined is compiled for the baseline).
 macro_rules! multiversion {
     (
@@ -244,7 +244,9 @@ multiversion! {
     /// [`NetCode::activate`] of one agent on `path`: the think stage's activation of teams of
     /// mixed networks, slot by slot, compiled with the path's features, so that its
     /// `mul_add`s are FMA instructions rather than calls to the C library's `fmaf` (the same
-    /// bits either way).
+    /// bits either way). The think stage calls it, and the per-team sensor blocks their
+    /// kernels, on the widest path ([`path`]) whatever path a batch's kernels were asked to run
+    /// on; only their speed depends on it.
     pub fn activate_one_on(net: NetCode<'_>, state: &mut [f32], inputs: &[f32]) {
         net.activate_inline(state, inputs)
     }

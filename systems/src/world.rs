@@ -336,7 +336,7 @@ fn act(
         |b, l, (_, _, row, team)| b.put(l, cfg, row, team),
         |b| act_block(path, cfg, b),
         |b, l, (e, ep, mut row, team)| {
-            b.take(l, cfg, &mut row);
+            b.take(l, path, cfg, &mut row);
             monster_steps += settle_row(cfg, e, ep.0 as usize, &mut row, team, &mut ended);
         },
     );
