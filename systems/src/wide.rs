@@ -165,15 +165,28 @@ pub fn tanh<const W: usize>(x: [f32; W]) -> [f32; W] {
         // The approximant of the argument itself: lanes at or beyond 7, and NaN, select
         // another value below, so what it gives there (infinities, NaN) is never used.
         let r = crate::math::tanh_pade(v);
-        let saturated = 1.0f32.copysign(v);
-        let a = f32::from_bits(v.to_bits() & 0x7fff_ffff);
-        out[l] = if v.is_nan() {
-            v
-        } else if a >= 7.0 {
-            saturated
+        let bits = v.to_bits();
+        let a = f32::from_bits(bits & 0x7fff_ffff);
+        if W.is_multiple_of(NARROW) {
+            let saturated = 1.0f32.copysign(v);
+            out[l] = if v.is_nan() {
+                v
+            } else if a >= 7.0 {
+                saturated
+            } else {
+                r
+            };
         } else {
-            r
-        };
+            // The same selection with masks: the compiler left this loop scalar at 8 lanes
+            // written with branches (and the last 8 lanes of 24), 3.5 times slower (`cargo
+            // bench --bench kernels -- activate_lanes`); at multiples of 16 lanes, the masks
+            // were 10% slower than the branches.
+            let saturated = 1.0f32.to_bits() | (bits & 0x8000_0000);
+            let keep = 0u32.wrapping_sub(u32::from(a < 7.0));
+            let nan = 0u32.wrapping_sub(u32::from(v.is_nan()));
+            let t = (r.to_bits() & keep) | (saturated & !keep);
+            out[l] = f32::from_bits((bits & nan) | (t & !nan));
+        }
     }
     out
 }
@@ -186,7 +199,10 @@ fn activate_kernel<const W: usize>(net: NetCode<'_>, values: &mut [[f32; W]]) {
     let (n_inputs, n_nodes, starts, links) = net.layout();
     let values = &mut values[..n_nodes];
     if W == 2 * NARROW {
-        return activate_halves(n_inputs, starts, links, values);
+        return activate_halves::<W, NARROW, NARROW>(n_inputs, starts, links, values);
+    }
+    if W == 24 {
+        return activate_halves::<W, NARROW, 8>(n_inputs, starts, links, values);
     }
     for (j, range) in starts.windows(2).enumerate() {
         let mut sum = [0.0f32; W];
@@ -208,27 +224,30 @@ fn activate_kernel<const W: usize>(net: NetCode<'_>, values: &mut [[f32; W]]) {
 /// -- activate_lanes`). Worked in chunks of 16 lanes, the other widths were no faster in the
 /// bench (48 and 64 lanes 1% faster in the kernel's bench, the whole bench 0.8% slower).
 #[inline(always)]
-fn activate_halves<const W: usize>(
+fn activate_halves<const W: usize, const A: usize, const B: usize>(
     n_inputs: usize,
     starts: &[u32],
     links: &[u32],
     values: &mut [[f32; W]],
 ) {
+    assert!(A + B == W, "the two parts make the row");
     for (j, range) in starts.windows(2).enumerate() {
-        let mut lo = [0.0f32; NARROW];
-        let mut hi = [0.0f32; NARROW];
+        let mut lo = [0.0f32; A];
+        let mut hi = [0.0f32; B];
         for pair in links[2 * range[0] as usize..2 * range[1] as usize].chunks_exact(2) {
             let w = f32::from_bits(pair[1]);
             let v = &values[pair[0] as usize];
-            for l in 0..NARROW {
+            for l in 0..A {
                 lo[l] = w.mul_add(v[l], lo[l]);
-                hi[l] = w.mul_add(v[NARROW + l], hi[l]);
+            }
+            for l in 0..B {
+                hi[l] = w.mul_add(v[A + l], hi[l]);
             }
         }
         let (lo, hi) = (tanh(lo), tanh(hi));
         let out = &mut values[n_inputs + j];
-        out[..NARROW].copy_from_slice(&lo);
-        out[NARROW..].copy_from_slice(&hi);
+        out[..A].copy_from_slice(&lo);
+        out[A..].copy_from_slice(&hi);
     }
 }
 
