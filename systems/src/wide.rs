@@ -298,14 +298,21 @@ mod tests {
 
     #[test]
     fn wide_tanh_gives_the_bits_of_tanh_in_every_lane_on_every_path() {
+        // Both selections: with branches (multiples of 16 lanes) and with masks (the others).
+        check_tanh::<NARROW>(3);
+        check_tanh::<8>(4);
+        check_tanh::<24>(5);
+    }
+
+    fn check_tanh<const W: usize>(seed: u64) {
         multiversion! {
-            fn tanh_on(x: [f32; NARROW]) -> [f32; NARROW] {
+            fn tanh_on<const W: usize>(x: [f32; W]) -> [f32; W] {
                 tanh(x)
             }
         }
-        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
-        let mut batches: Vec<[f32; NARROW]> = crate::math::tests::tanh_specials()
-            .chunks(NARROW)
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+        let mut batches: Vec<[f32; W]> = crate::math::tests::tanh_specials()
+            .chunks(W)
             .map(|c| std::array::from_fn(|l| c.get(l).copied().unwrap_or(0.25)))
             .collect();
         for _ in 0..25_000 {
