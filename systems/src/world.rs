@@ -558,8 +558,8 @@ impl Batch {
         t0: Instant,
     ) -> Batch {
         let mut world = World::new();
-        let mut traces = Vec::with_capacity(episodes.len());
-        for (i, spec) in episodes.iter().enumerate() {
+        // One episode's entity, its task's marker and its trace's aside.
+        let bundle = |i: usize, spec: &EpisodeSpec| {
             let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(spec.seed);
             let heading = draw_heading(&mut rng);
             let ep = EpisodeId(i as u32);
@@ -604,7 +604,7 @@ impl Batch {
                 opponent_action: Action::default(),
                 rng,
             };
-            let mut episode = world.spawn((
+            (
                 Team,
                 ep,
                 TeamSenses::default(),
@@ -617,24 +617,48 @@ impl Batch {
                     non_finite_outputs: [0; 4],
                 },
                 row,
-            ));
-            match spec.task {
-                Task::Fight => episode.insert(Fighter),
-                Task::Flight => episode.insert(Prey),
-            };
-            if spec.trace {
-                episode.insert(Traced);
+            )
+        };
+        // The episodes of each kind (task, traced or not) spawned together, each with its
+        // markers in its bundle, in the batch's order within a kind and the kinds in the order
+        // they first appear: each kind's table holds the rows in the order spawning them one by
+        // one gave, without moving each row to another table for its marker (a third of the
+        // build's time). Every episode's outcome depends on its own row only.
+        let mut kinds: Vec<(Task, bool)> = Vec::with_capacity(4);
+        for spec in episodes {
+            if !kinds.contains(&(spec.task, spec.trace)) {
+                kinds.push((spec.task, spec.trace));
             }
-            traces.push(spec.trace.then(|| Trace {
-                task: spec.task.name().to_string(),
-                level_speed: spec.level_speed,
-                seed: spec.seed,
-                steps_run: 0,
-                end: String::new(),
-                frames: Vec::new(),
-                objectives: serde_json::Map::new(),
-            }));
         }
+        for &kind in &kinds {
+            let of_kind = episodes
+                .iter()
+                .enumerate()
+                .filter(|(_, spec)| (spec.task, spec.trace) == kind)
+                .map(|(i, spec)| bundle(i, spec));
+            match kind {
+                (Task::Fight, false) => drop(world.spawn_batch(of_kind.map(|b| (b, Fighter)))),
+                (Task::Flight, false) => drop(world.spawn_batch(of_kind.map(|b| (b, Prey)))),
+                (Task::Fight, true) => {
+                    drop(world.spawn_batch(of_kind.map(|b| (b, Fighter, Traced))))
+                }
+                (Task::Flight, true) => drop(world.spawn_batch(of_kind.map(|b| (b, Prey, Traced)))),
+            }
+        }
+        let traces: Vec<Option<Trace>> = episodes
+            .iter()
+            .map(|spec| {
+                spec.trace.then(|| Trace {
+                    task: spec.task.name().to_string(),
+                    level_speed: spec.level_speed,
+                    seed: spec.seed,
+                    steps_run: 0,
+                    end: String::new(),
+                    frames: Vec::new(),
+                    objectives: serde_json::Map::new(),
+                })
+            })
+            .collect();
         let active = traces.iter().filter(|t| t.is_some()).count();
         world.insert_resource(Traces { traces, active });
         world.insert_resource(Finished {
