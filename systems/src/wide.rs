@@ -217,12 +217,14 @@ fn activate_kernel<const W: usize>(net: NetCode<'_>, values: &mut [[f32; W]]) {
     }
 }
 
-/// `activate_kernel` for rows of 32 lanes, worked as two halves of 16 lanes: the same
-/// operations in each lane (so the same bits), written so that the compiler keeps each half in
-/// whole vectors. The plain loop over 32 lanes was split into vectors of 8, 4 and 2 lanes and
-/// spilled: 370 ns an activation on AVX2 against 247 ns this way (`cargo bench --bench kernels
-/// -- activate_lanes`). Worked in chunks of 16 lanes, the other widths were no faster in the
-/// bench (48 and 64 lanes 1% faster in the kernel's bench, the whole bench 0.8% slower).
+/// `activate_kernel` for rows of `W = A + B` lanes worked as a part of `A` lanes and one of `B`
+/// (32 as 16 + 16, 24 as 16 + 8): the same operations in each lane (so the same bits), written
+/// so that the compiler keeps each part in whole vectors. The plain loop over 32 lanes was
+/// split into vectors of 8, 4 and 2 lanes and spilled: 370 ns an activation on AVX2 against
+/// 247 ns this way (`cargo bench --bench kernels -- activate_lanes`); the plain loop over 24
+/// lanes took 294 ns, against 177 ns this way with `tanh`'s masks (session 21). Worked in chunks of
+/// 16 lanes, the other widths were no faster in the bench (48 and 64 lanes 1% faster in the
+/// kernel's bench, the whole bench 0.8% slower).
 #[inline(always)]
 fn activate_halves<const W: usize, const A: usize, const B: usize>(
     n_inputs: usize,

@@ -558,7 +558,8 @@ impl Batch {
         t0: Instant,
     ) -> Batch {
         let mut world = World::new();
-        // One episode's entity, its task's marker and its trace's aside.
+        // One episode's components; its task's marker is added by kind below, and its trace
+        // goes into the `Traces` resource.
         let bundle = |i: usize, spec: &EpisodeSpec| {
             let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(spec.seed);
             let heading = draw_heading(&mut rng);
@@ -623,7 +624,8 @@ impl Batch {
         // markers in its bundle, in the batch's order within a kind and the kinds in the order
         // they first appear: each kind's table holds the rows in the order spawning them one by
         // one gave, without moving each row to another table for its marker (a third of the
-        // build's time). Every episode's outcome depends on its own row only.
+        // build's time). Every episode's outcome depends on its own row only. (Dropping the
+        // iterator `spawn_batch` returns spawns what it has not yet spawned.)
         let mut kinds: Vec<(Task, bool)> = Vec::with_capacity(4);
         for spec in episodes {
             if !kinds.contains(&(spec.task, spec.trace)) {
