@@ -327,6 +327,18 @@ impl GroupOrder {
 /// A team of the fused stage, in [`GroupOrder`]: its row, whether traced, its senses and brain.
 type Member<'a> = (&'a EpisodeRow, bool, &'a mut TeamSenses, &'a mut TeamBrain);
 
+/// `v` emptied and given another item type of the same size and alignment, keeping its
+/// allocation: the standard library collects a vector's `into_iter().map(..)` in place. With
+/// it a list of items that borrow one step's data (as [`sense_think`]'s list does) is kept from
+/// step to step as an empty vector of the same items with other lifetimes, not allocated and
+/// freed each step (a world-step's fixed cost, which small batches pay most).
+fn recycle<T, U>(mut v: Vec<T>) -> Vec<U> {
+    v.clear();
+    v.into_iter()
+        .map(|_| unreachable!("the vector is empty"))
+        .collect()
+}
+
 /// The inputs of one sense block of whole teams (`out`, team `g` of the block in lanes
 /// `4 * g..4 * g + 4`) into the group's rows from team `first_team` on, and into the senses of
 /// the block's traced teams (a trace reads them there).
@@ -363,6 +375,13 @@ pub struct HeldGroups {
     /// homogeneous configuration (three teams a network) 2.5% of its simulation.
     #[allow(clippy::vec_box)]
     groups: Vec<Box<Held>>,
+    /// The groups held the step before, while the step's are found: a second vector kept
+    /// between steps, so neither list grows from nothing each step.
+    #[allow(clippy::vec_box)]
+    last: Vec<Box<Held>>,
+    /// The allocation of [`sense_think`]'s list of teams, kept empty between steps
+    /// ([`recycle`]).
+    list: Vec<(u32, Member<'static>, u32)>,
     /// Rows and keys of groups that ended, to be used again.
     #[allow(clippy::vec_box)]
     spare: Vec<Box<Held>>,
@@ -557,6 +576,7 @@ pub fn sense_think(
     input_reads: Res<crate::sensors::InputReads>,
     mut held: ResMut<HeldGroups>,
     mut scratch: Local<GroupScratch>,
+    mut buffers: Local<Box<ThinkBuffers>>,
 ) {
     let cfg = &cfg.0;
     let rays = &rays.0;
@@ -564,7 +584,8 @@ pub fn sense_think(
     let nets = &*nets;
     // Each running team with its network and its place in the group order; teams of mixed
     // networks aside.
-    let mut list: Vec<(u32, Member<'_>, u32)> = Vec::with_capacity(order.order.len());
+    let mut list: Vec<(u32, Member<'_>, u32)> = recycle(std::mem::take(&mut held.list));
+    list.reserve(order.order.len());
     let mut mixed: Vec<(u64, &EpisodeRow, &mut TeamSenses, &mut TeamBrain)> = Vec::new();
     for (ep, senses, brain, row) in q.iter_mut() {
         let senses = senses.into_inner();
@@ -586,6 +607,8 @@ pub fn sense_think(
     );
     let HeldGroups {
         groups: held,
+        last,
+        list: list_buffer,
         spare,
         plans,
         ranges,
@@ -638,7 +661,8 @@ pub fn sense_think(
     // are written back to their teams first, before any group reads a team's node values.
     plans.clear();
     let mut at = 0;
-    let mut last = std::mem::take(held).into_iter().peekable();
+    std::mem::swap(held, last);
+    let mut last = last.drain(..).peekable();
     for &(i, j, n_living) in ranges.iter() {
         let (net, traced) = (list[i].0, list[i].1.1);
         if traced || !nets.code(net).group_chooses() {
@@ -687,9 +711,11 @@ pub fn sense_think(
         reset_on_respawn(m.1, m.3);
     }
     let Some(filler) = list.first().map(|m| m.1.0) else {
-        return sense_mixed(cfg, rays, path, nets, &mut mixed);
+        sense_mixed(cfg, rays, path, nets, &mut mixed);
+        *list_buffer = recycle(list);
+        return;
     };
-    let mut thinker = GroupThinker::new(cfg, rays, path, nets, filler);
+    let mut thinker = GroupThinker::new(cfg, rays, path, nets, filler, &mut buffers);
     for (&(i, j, n_living), plan) in ranges.iter().zip(plans.drain(..)) {
         let group = &mut list[i..j];
         match plan {
@@ -707,6 +733,7 @@ pub fn sense_think(
         }
     }
     sense_mixed(cfg, rays, path, nets, &mut mixed);
+    *list_buffer = recycle(list);
     let bytes = held
         .iter()
         .chain(spare.iter())
@@ -715,13 +742,35 @@ pub fn sense_think(
     *peak_bytes = (*peak_bytes).max(bytes);
 }
 
-/// The blocks and buffers of [`sense_think`]'s groups, kept for the whole stage.
-struct GroupThinker<'a, 'r> {
-    path: crate::wide::Path,
-    nets: &'a Networks,
+/// The buffers of [`GroupThinker`] that borrow nothing: kept from step to step in the system,
+/// not made (and cleared) again each step.
+pub struct ThinkBuffers {
     out: [[f32; crate::sensors::BLOCK]; crate::N_INPUTS],
     half: [[f32; crate::sensors::HALF_BLOCK]; crate::N_INPUTS],
     quarter: [[f32; crate::sensors::QUARTER_BLOCK]; crate::N_INPUTS],
+    // A group's living monsters, as (team in the group, slot), with room for the slots of the
+    // last team written past them.
+    lane_at: [(usize, usize); crate::wide::WIDE + 3],
+    choices: Choices,
+}
+
+impl Default for ThinkBuffers {
+    fn default() -> Self {
+        use crate::sensors::{BLOCK, HALF_BLOCK, QUARTER_BLOCK};
+        ThinkBuffers {
+            out: [[0.0f32; BLOCK]; crate::N_INPUTS],
+            half: [[0.0f32; HALF_BLOCK]; crate::N_INPUTS],
+            quarter: [[0.0f32; QUARTER_BLOCK]; crate::N_INPUTS],
+            lane_at: [(0usize, 0usize); crate::wide::WIDE + 3],
+            choices: Choices::default(),
+        }
+    }
+}
+
+/// The blocks and buffers of [`sense_think`]'s groups, kept for the whole stage.
+struct GroupThinker<'a, 'r, 'b> {
+    path: crate::wide::Path,
+    nets: &'a Networks,
     // The blocks, of whole teams and of monsters from any teams, filled again for each block
     // in place.
     teams: crate::sensors::Block<'a, { crate::sensors::BLOCK }>,
@@ -730,14 +779,12 @@ struct GroupThinker<'a, 'r> {
     slots: crate::sensors::Block<'a, { crate::sensors::BLOCK }>,
     half_slots: crate::sensors::Block<'a, { crate::sensors::HALF_BLOCK }>,
     quarter_slots: crate::sensors::Block<'a, { crate::sensors::QUARTER_BLOCK }>,
-    // A group's living monsters, as (team in the group, slot) and as (row, slot), with room
-    // for the slots of the last team written past them.
-    lane_at: [(usize, usize); crate::wide::WIDE + 3],
+    // A group's living monsters as (row, slot), beside `buf.lane_at`.
     row_at: [(&'r EpisodeRow, usize); crate::wide::WIDE + 3],
-    choices: Choices,
+    buf: &'b mut ThinkBuffers,
 }
 
-impl<'a, 'r> GroupThinker<'a, 'r> {
+impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
     // Inlined, so the blocks are made where they stay, not copied there.
     #[inline(always)]
     fn new(
@@ -746,23 +793,20 @@ impl<'a, 'r> GroupThinker<'a, 'r> {
         path: crate::wide::Path,
         nets: &'a Networks,
         filler: &'r EpisodeRow,
+        buf: &'b mut ThinkBuffers,
     ) -> Self {
-        use crate::sensors::{BLOCK, Block, HALF_BLOCK, QUARTER_BLOCK};
+        use crate::sensors::Block;
         GroupThinker {
             path,
             nets,
-            out: [[0.0f32; BLOCK]; crate::N_INPUTS],
-            half: [[0.0f32; HALF_BLOCK]; crate::N_INPUTS],
-            quarter: [[0.0f32; QUARTER_BLOCK]; crate::N_INPUTS],
             teams: Block::dead(cfg, rays),
             half_teams: Block::dead(cfg, rays),
             quarter_teams: Block::dead(cfg, rays),
             slots: Block::dead(cfg, rays),
             half_slots: Block::dead(cfg, rays),
             quarter_slots: Block::dead(cfg, rays),
-            lane_at: [(0usize, 0usize); crate::wide::WIDE + 3],
             row_at: [(filler, 0usize); crate::wide::WIDE + 3],
-            choices: Choices::default(),
+            buf,
         }
     }
 
@@ -805,17 +849,17 @@ impl<'a, 'r> GroupThinker<'a, 'r> {
                 if n * LANES <= QUARTER_BLOCK {
                     // One team left: a block of a quarter of the lanes.
                     self.quarter_teams.refill_teams(team_rows, reads);
-                    battle_block_on(path, &self.quarter_teams, &mut self.quarter);
-                    put_team_block(rows, TEAMS * k, &self.quarter, net_reads, block);
+                    battle_block_on(path, &self.quarter_teams, &mut self.buf.quarter);
+                    put_team_block(rows, TEAMS * k, &self.buf.quarter, net_reads, block);
                 } else if n * LANES <= HALF_BLOCK {
                     // One or two teams left: a block of half the lanes.
                     self.half_teams.refill_teams(team_rows, reads);
-                    battle_block_on(path, &self.half_teams, &mut self.half);
-                    put_team_block(rows, TEAMS * k, &self.half, net_reads, block);
+                    battle_block_on(path, &self.half_teams, &mut self.buf.half);
+                    put_team_block(rows, TEAMS * k, &self.buf.half, net_reads, block);
                 } else {
                     self.teams.refill_teams(team_rows, reads);
-                    battle_block_on(path, &self.teams, &mut self.out);
-                    put_team_block(rows, TEAMS * k, &self.out, net_reads, block);
+                    battle_block_on(path, &self.teams, &mut self.buf.out);
+                    put_team_block(rows, TEAMS * k, &self.buf.out, net_reads, block);
                 }
             }
             if put {
@@ -827,9 +871,9 @@ impl<'a, 'r> GroupThinker<'a, 'r> {
                 let states = group.iter_mut().map(|m| &mut lane_state(m.1.3)[n_inputs..]);
                 rows.take_teams(n_inputs, states);
             }
-            if rows.choose(code, &mut self.choices) {
+            if rows.choose(code, &mut self.buf.choices) {
                 for (g, m) in group.iter_mut().enumerate() {
-                    take_choices(m.1.0, m.1.3, &self.choices, LANES * g);
+                    take_choices(m.1.0, m.1.3, &self.buf.choices, LANES * g);
                 }
                 return (n_inputs, whole);
             }
@@ -839,28 +883,28 @@ impl<'a, 'r> GroupThinker<'a, 'r> {
             let mut n = 0;
             for (g, m) in group.iter().enumerate() {
                 for s in 0..4 {
-                    self.lane_at[n] = (g, s);
+                    self.buf.lane_at[n] = (g, s);
                     self.row_at[n] = (m.1.0, s);
                     n += usize::from(m.1.0.monsters[s].alive);
                 }
             }
-            let (lanes, lane_rows) = (&self.lane_at[..n], &self.row_at[..n]);
+            let (lanes, lane_rows) = (&self.buf.lane_at[..n], &self.row_at[..n]);
             rows.prepare_lanes(lanes.len(), n_nodes);
             for (c, chunk) in lane_rows.chunks(BLOCK).enumerate() {
                 if chunk.len() <= QUARTER_BLOCK {
                     // The last one to four monsters: a block of a quarter of the lanes.
                     self.quarter_slots.refill_slots(chunk, net_reads);
-                    battle_block_on(path, &self.quarter_slots, &mut self.quarter);
-                    rows.put_block(TEAMS * c, &self.quarter, net_reads);
+                    battle_block_on(path, &self.quarter_slots, &mut self.buf.quarter);
+                    rows.put_block(TEAMS * c, &self.buf.quarter, net_reads);
                 } else if chunk.len() <= HALF_BLOCK {
                     // The last few monsters: a block of half the lanes.
                     self.half_slots.refill_slots(chunk, net_reads);
-                    battle_block_on(path, &self.half_slots, &mut self.half);
-                    rows.put_block(TEAMS * c, &self.half, net_reads);
+                    battle_block_on(path, &self.half_slots, &mut self.buf.half);
+                    rows.put_block(TEAMS * c, &self.buf.half, net_reads);
                 } else {
                     self.slots.refill_slots(chunk, net_reads);
-                    battle_block_on(path, &self.slots, &mut self.out);
-                    rows.put_block(TEAMS * c, &self.out, net_reads);
+                    battle_block_on(path, &self.slots, &mut self.buf.out);
+                    rows.put_block(TEAMS * c, &self.buf.out, net_reads);
                 }
             }
             if put {
@@ -877,10 +921,10 @@ impl<'a, 'r> GroupThinker<'a, 'r> {
                     rows.take_slot(k, n_inputs, &mut lane_state(group[g].1.3)[n_inputs..], s);
                 }
             }
-            if rows.choose(code, &mut self.choices) {
+            if rows.choose(code, &mut self.buf.choices) {
                 for (k, &(g, s)) in lanes.iter().enumerate() {
                     let m = &mut group[g].1;
-                    take_choice(m.0, m.3, &self.choices, k, s);
+                    take_choice(m.0, m.3, &self.buf.choices, k, s);
                 }
                 return (n_inputs, whole);
             }
@@ -924,7 +968,19 @@ fn sense_mixed(
 
 #[cfg(test)]
 mod order_tests {
-    use super::in_place_order;
+    use super::{in_place_order, recycle};
+
+    #[test]
+    fn recycle_keeps_the_allocation_for_items_of_other_lifetimes() {
+        let a = 7u32;
+        let mut v: Vec<(u32, &u32, bool)> = Vec::with_capacity(300);
+        v.extend((0..200).map(|i| (i, &a, true)));
+        let (ptr, cap) = (v.as_ptr() as usize, v.capacity());
+        let w: Vec<(u32, &'static u32, bool)> = recycle(v);
+        assert!(w.is_empty());
+        assert_eq!((w.as_ptr() as usize, w.capacity()), (ptr, cap));
+    }
+
     use rand::seq::SliceRandom;
     use rand::{Rng, SeedableRng};
 

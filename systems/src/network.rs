@@ -381,7 +381,7 @@ impl CompiledNetwork {
     }
 }
 
-/// The values of one group of agents that share a network, in rows of 16, 24, 32, 48 or 64
+/// The values of one group of agents that share a network, in rows of 8, 16, 24, 32, 48 or 64
 /// lanes (the fewest that hold the group), row `i` for node `i` (inputs first): up to sixteen whole
 /// teams, lane `4 * g + slot` for slot `slot` of team `g` ([`GroupScratch::prepare`]), or up to
 /// 64 monsters of any teams, one a lane ([`GroupScratch::prepare_lanes`]). Inputs and node
@@ -391,6 +391,9 @@ impl CompiledNetwork {
 /// [`GroupScratch::take_slot`]). Kept between calls so activations allocate nothing.
 #[derive(Default)]
 pub struct GroupScratch {
+    /// Rows of 8 lanes (one AVX2 vector), for groups of one to eight lanes (one or two teams,
+    /// or the last monsters of a network in a world).
+    eight: Vec<[f32; 8]>,
     narrow: Vec<[f32; crate::wide::NARROW]>,
     middle: Vec<[f32; 2 * crate::wide::NARROW]>,
     three: Vec<[f32; 3 * crate::wide::NARROW]>,
@@ -405,6 +408,10 @@ pub struct GroupScratch {
 macro_rules! with_rows {
     ($scratch:expr, |$rows:ident| $body:expr) => {
         match $scratch.width {
+            8 => {
+                let $rows = &mut $scratch.eight;
+                $body
+            }
             w if w == crate::wide::NARROW => {
                 let $rows = &mut $scratch.narrow;
                 $body
@@ -441,10 +448,12 @@ impl GroupScratch {
         self.prepare_lanes(teams * LANES, n_nodes);
     }
 
-    /// The width of the rows that hold `lanes` lanes (1 to 64): the fewest of 16, 24, 32, 48
-    /// and 64.
+    /// The width of the rows that hold `lanes` lanes (1 to 64): the fewest of 8, 16, 24, 32,
+    /// 48 and 64.
     pub fn width_for(lanes: usize) -> usize {
-        if lanes <= crate::wide::NARROW {
+        if lanes <= 8 {
+            8
+        } else if lanes <= crate::wide::NARROW {
             crate::wide::NARROW
         } else if lanes <= 24 {
             24
@@ -464,7 +473,8 @@ impl GroupScratch {
 
     /// The bytes its rows take, all widths.
     pub fn bytes(&self) -> usize {
-        4 * (self.narrow.capacity() * crate::wide::NARROW
+        4 * (self.eight.capacity() * 8
+            + self.narrow.capacity() * crate::wide::NARROW
             + self.middle.capacity() * 2 * crate::wide::NARROW
             + self.three.capacity() * 3 * crate::wide::NARROW
             + self.two_halves.capacity() * 24
@@ -606,6 +616,7 @@ impl GroupScratch {
             return false;
         }
         match self.width {
+            8 => choose_rows(&self.eight, net, out),
             w if w == crate::wide::NARROW => choose_rows(&self.narrow, net, out),
             w if w == 2 * crate::wide::NARROW => choose_rows(&self.middle, net, out),
             w if w == 3 * crate::wide::NARROW => choose_rows(&self.three, net, out),
@@ -614,6 +625,19 @@ impl GroupScratch {
             _ => panic!("GroupScratch::prepare was not called"),
         }
         true
+    }
+}
+
+#[cfg(test)]
+impl GroupScratch {
+    /// Every row of every width NaN: leftovers a test's group must not read.
+    fn fill_nan(&mut self) {
+        self.eight.iter_mut().for_each(|v| *v = [f32::NAN; _]);
+        self.narrow.iter_mut().for_each(|v| *v = [f32::NAN; _]);
+        self.middle.iter_mut().for_each(|v| *v = [f32::NAN; _]);
+        self.three.iter_mut().for_each(|v| *v = [f32::NAN; _]);
+        self.two_halves.iter_mut().for_each(|v| *v = [f32::NAN; _]);
+        self.wide.iter_mut().for_each(|v| *v = [f32::NAN; _]);
     }
 }
 
@@ -1521,18 +1545,7 @@ mod tests {
                 (0..teams).map(|_| random(&mut rng)).collect();
             let mut alone = grouped.clone();
             // Leftovers the group must not read.
-            for v in scratch.narrow.iter_mut() {
-                *v = [f32::NAN; crate::wide::NARROW];
-            }
-            for v in scratch.middle.iter_mut() {
-                *v = [f32::NAN; 2 * crate::wide::NARROW];
-            }
-            for v in scratch.three.iter_mut() {
-                *v = [f32::NAN; 3 * crate::wide::NARROW];
-            }
-            for v in scratch.wide.iter_mut() {
-                *v = [f32::NAN; crate::wide::WIDE];
-            }
+            scratch.fill_nan();
             for _ in 0..2 {
                 let mut states: Vec<&mut [[f32; LANES]]> =
                     grouped.iter_mut().map(|s| &mut s[..]).collect();
@@ -1564,6 +1577,7 @@ mod tests {
         let nets = compiled_random_networks(&mut rng, 5, |k| (2 + 3 * k, 15 + 20 * k, 3 * k));
         let mut scratch = GroupScratch::default();
         let mut checked = 0u64;
+        let mut widths = std::collections::BTreeSet::new();
         for case in 0..300 {
             let net = &nets[case % nets.len()];
             let code = NetCode(net.code_words());
@@ -1590,11 +1604,10 @@ mod tests {
                 continue;
             }
             // Leftovers the group must not read.
-            for v in scratch.wide.iter_mut() {
-                *v = [f32::NAN; crate::wide::WIDE];
-            }
+            scratch.fill_nan();
             let mut alone: Vec<Vec<[f32; LANES]>> = teams.iter().map(|t| t.1.clone()).collect();
             scratch.prepare_lanes(lanes.len(), n);
+            widths.insert(scratch.width());
             // Each lane's inputs, as a sense block puts them: rows of sixteen lanes.
             for (c, chunk) in lanes.chunks(crate::wide::NARROW).enumerate() {
                 let mut rows = vec![[f32::NAN; crate::wide::NARROW]; n_in];
@@ -1627,5 +1640,10 @@ mod tests {
             }
         }
         assert!(checked > 40_000, "{checked}");
+        // Every width of rows was used.
+        assert_eq!(
+            widths.into_iter().collect::<Vec<_>>(),
+            [8, 16, 24, 32, 48, 64]
+        );
     }
 }
