@@ -822,7 +822,7 @@ impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
         put: bool,
         take: bool,
     ) -> (usize, bool) {
-        use crate::sensors::{BLOCK, HALF_BLOCK, QUARTER_BLOCK, battle_block_on};
+        use crate::sensors::{BLOCK, HALF_BLOCK, Inputs, QUARTER_BLOCK, battle_block_on};
         const TEAMS: usize = BLOCK / 4;
         let (path, nets) = (self.path, self.nets);
         let (net, traced) = (group[0].0, group[0].1.1);
@@ -849,16 +849,20 @@ impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
                 if n * LANES <= QUARTER_BLOCK {
                     // One team left: a block of a quarter of the lanes.
                     self.quarter_teams.refill_teams(team_rows, reads);
-                    battle_block_on(path, &self.quarter_teams, &mut self.buf.quarter);
+                    battle_block_on(
+                        path,
+                        &self.quarter_teams,
+                        &mut Inputs::of(&mut self.buf.quarter),
+                    );
                     put_team_block(rows, TEAMS * k, &self.buf.quarter, net_reads, block);
                 } else if n * LANES <= HALF_BLOCK {
                     // One or two teams left: a block of half the lanes.
                     self.half_teams.refill_teams(team_rows, reads);
-                    battle_block_on(path, &self.half_teams, &mut self.buf.half);
+                    battle_block_on(path, &self.half_teams, &mut Inputs::of(&mut self.buf.half));
                     put_team_block(rows, TEAMS * k, &self.buf.half, net_reads, block);
                 } else {
                     self.teams.refill_teams(team_rows, reads);
-                    battle_block_on(path, &self.teams, &mut self.buf.out);
+                    battle_block_on(path, &self.teams, &mut Inputs::of(&mut self.buf.out));
                     put_team_block(rows, TEAMS * k, &self.buf.out, net_reads, block);
                 }
             }
@@ -894,17 +898,17 @@ impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
                 if chunk.len() <= QUARTER_BLOCK {
                     // The last one to four monsters: a block of a quarter of the lanes.
                     self.quarter_slots.refill_slots(chunk, net_reads);
-                    battle_block_on(path, &self.quarter_slots, &mut self.buf.quarter);
-                    rows.put_block(TEAMS * c, &self.buf.quarter, net_reads);
+                    let b = &self.quarter_slots;
+                    rows.sense_into(TEAMS * c, |out| battle_block_on(path, b, out));
                 } else if chunk.len() <= HALF_BLOCK {
                     // The last few monsters: a block of half the lanes.
                     self.half_slots.refill_slots(chunk, net_reads);
-                    battle_block_on(path, &self.half_slots, &mut self.buf.half);
-                    rows.put_block(TEAMS * c, &self.buf.half, net_reads);
+                    let b = &self.half_slots;
+                    rows.sense_into(TEAMS * c, |out| battle_block_on(path, b, out));
                 } else {
                     self.slots.refill_slots(chunk, net_reads);
-                    battle_block_on(path, &self.slots, &mut self.buf.out);
-                    rows.put_block(TEAMS * c, &self.buf.out, net_reads);
+                    let b = &self.slots;
+                    rows.sense_into(TEAMS * c, |out| battle_block_on(path, b, out));
                 }
             }
             if put {
@@ -945,7 +949,7 @@ fn sense_mixed(
     nets: &Networks,
     mixed: &mut [(u64, &EpisodeRow, &mut TeamSenses, &mut TeamBrain)],
 ) {
-    use crate::sensors::{BLOCK, Block, battle_block_on, put_lanes};
+    use crate::sensors::{BLOCK, Block, Inputs, battle_block_on, put_lanes};
     const TEAMS: usize = BLOCK / 4;
     if mixed.is_empty() {
         // Most worlds have none: their block is not even cleared.
@@ -958,7 +962,7 @@ fn sense_mixed(
         let team_rows: [&EpisodeRow; TEAMS] = std::array::from_fn(|g| block[g.min(n - 1)].1);
         let reads = block.iter().fold(0, |r, m| r | m.0);
         teams.refill_teams(&team_rows[..n], reads);
-        battle_block_on(path, &teams, &mut out);
+        battle_block_on(path, &teams, &mut Inputs::of(&mut out));
         for (g, (_, row, senses, brain)) in block.iter_mut().enumerate() {
             put_lanes(&out, g, senses);
             choose_actions(nets, row, senses, brain);

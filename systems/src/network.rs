@@ -506,6 +506,25 @@ impl GroupScratch {
         with_rows!(self, |dst| put_rows(dst, at, rows, reads))
     }
 
+    /// `sense` given the input rows of the `W` lanes from `4 * first_team` on, to write one
+    /// sense block's inputs straight into the rows ([`crate::sensors::battle_block_on`]), as
+    /// [`GroupScratch::put_block`] would copy them there from the block's own rows; inputs the
+    /// network does not read may be written too (nothing reads input rows but the links).
+    /// Panics if the lanes do not fit in the rows in use, or the rows hold fewer than the
+    /// inputs.
+    #[inline(always)]
+    pub fn sense_into<const W: usize>(
+        &mut self,
+        first_team: usize,
+        sense: impl FnOnce(&mut crate::sensors::Inputs<'_, W>),
+    ) {
+        let at = first_team * LANES;
+        with_rows!(self, |dst| sense(&mut crate::sensors::Inputs::window(
+            &mut dst[..],
+            at
+        )))
+    }
+
     /// Rows `from..from + rows.len()` of team `team`'s four lanes.
     #[inline]
     pub fn put_team(&mut self, team: usize, from: usize, rows: &[[f32; LANES]]) {

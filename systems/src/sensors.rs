@@ -471,7 +471,7 @@ impl<'a, const W: usize> Block<'a, W> {
 
 /// [`opponent_inputs`] for every lane of a block.
 #[inline(always)]
-pub fn opponent_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INPUTS]) {
+pub fn opponent_block<const W: usize>(b: &Block<W>, out: &mut impl InputRows<W>) {
     let pi = Wv::splat(PI);
     out[0] = [1.0; W];
     if b.reads(1) {
@@ -503,7 +503,7 @@ pub fn opponent_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::
 
 /// [`teammate_inputs`] for every lane of a block.
 #[inline(always)]
-pub fn teammate_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INPUTS]) {
+pub fn teammate_block<const W: usize>(b: &Block<W>, out: &mut impl InputRows<W>) {
     let pi = Wv::splat(PI);
     let zero = Wv::splat(0.0);
     for j in 0..4 {
@@ -528,7 +528,7 @@ pub fn teammate_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::
 
 /// [`flag_inputs`] for every lane of a block.
 #[inline(always)]
-pub fn flag_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INPUTS]) {
+pub fn flag_block<const W: usize>(b: &Block<W>, out: &mut impl InputRows<W>) {
     out[3] = b.has(BIT_ANY_BAT_HIT).flag();
     out[4] = b.has(BIT_BAT_HIT).flag();
     out[5] = b.has(BIT_ANY_CONTACT).flag();
@@ -545,7 +545,7 @@ pub fn flag_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_IN
 /// thread than all sixteen lanes at once; four lanes at a time was 12% slower). Every operation
 /// is lane by lane, so the halves give the same bits (tested at every width, on every path).
 #[inline(always)]
-pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INPUTS]) {
+pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut impl InputRows<W>) {
     use crate::lanes::P;
     let cfg = b.cfg;
     let me = P { x: b.x, y: b.y };
@@ -582,8 +582,8 @@ pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INP
             }
         }
     }
-    for v in &mut out[23..38] {
-        *v = [0.0; W];
+    for i in 23..38 {
+        out[i] = [0.0; W];
     }
     if !any.any() {
         return;
@@ -685,7 +685,7 @@ fn rays_of<const W: usize, const H: usize>(
     bat_near: Wm<H>,
     mates: &[Wm<H>; 4],
     mate_at: &[crate::lanes::P<Wv<H>>; 4],
-    out: &mut [[f32; W]; crate::N_INPUTS],
+    out: &mut impl InputRows<W>,
     at: usize,
 ) {
     use crate::lanes::{P, segment_meets_disc, segments_meet};
@@ -755,9 +755,69 @@ fn team_sin_cos<const W: usize>(x: &[f32; W]) -> ([f32; W], [f32; W]) {
     (s, c)
 }
 
+/// Where a block's sensors write their inputs: row `i` of the `W` lanes of input `i`, as an
+/// array of rows ([`Inputs`], or a team's `[[f32; 4]; N_INPUTS]`).
+pub trait InputRows<const W: usize>: std::ops::IndexMut<usize, Output = [f32; W]> {}
+impl<const W: usize, T: std::ops::IndexMut<usize, Output = [f32; W]>> InputRows<W> for T {}
+
+/// The `W` lanes from `at` on of the first [`crate::N_INPUTS`] rows of wider rows (or of rows
+/// of `W` lanes): what [`battle_block_on`] writes a block's inputs into. Pointed at a group's
+/// own rows ([`crate::network::GroupScratch::sense_into`]) the inputs go straight to where the
+/// activation reads them, with no copy from a block's rows in between (the copy took about 3%
+/// of a step).
+pub struct Inputs<'a, const W: usize> {
+    rows: &'a mut [f32],
+    stride: usize,
+    at: usize,
+}
+
+impl<'a, const W: usize> Inputs<'a, W> {
+    /// The inputs of a block's own rows.
+    #[inline(always)]
+    pub fn of(rows: &'a mut [[f32; W]; crate::N_INPUTS]) -> Self {
+        Inputs {
+            rows: rows.as_flattened_mut(),
+            stride: W,
+            at: 0,
+        }
+    }
+
+    /// Lanes `at..at + W` of the first [`crate::N_INPUTS`] of `rows`. Panics if the rows are
+    /// fewer or the lanes do not fit in them.
+    #[inline(always)]
+    pub fn window<const D: usize>(rows: &'a mut [[f32; D]], at: usize) -> Self {
+        assert!(
+            rows.len() >= crate::N_INPUTS && at + W <= D,
+            "a block's lanes inside the rows"
+        );
+        Inputs {
+            rows: rows[..crate::N_INPUTS].as_flattened_mut(),
+            stride: D,
+            at,
+        }
+    }
+}
+
+impl<const W: usize> std::ops::Index<usize> for Inputs<'_, W> {
+    type Output = [f32; W];
+    #[inline(always)]
+    fn index(&self, i: usize) -> &[f32; W] {
+        let at = i * self.stride + self.at;
+        (&self.rows[at..at + W]).try_into().expect("W lanes")
+    }
+}
+
+impl<const W: usize> std::ops::IndexMut<usize> for Inputs<'_, W> {
+    #[inline(always)]
+    fn index_mut(&mut self, i: usize) -> &mut [f32; W] {
+        let at = i * self.stride + self.at;
+        (&mut self.rows[at..at + W]).try_into().expect("W lanes")
+    }
+}
+
 /// All four Battle sensors for every lane of a block.
 #[inline(always)]
-fn battle_block<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INPUTS]) {
+fn battle_block<const W: usize>(b: &Block<W>, out: &mut Inputs<'_, W>) {
     opponent_block(b, out);
     flag_block(b, out);
     teammate_block(b, out);
@@ -780,7 +840,7 @@ crate::wide::multiversion! {
     /// [`HALF_BLOCK`] or [`QUARTER_BLOCK`]), on `path` (see [`crate::wide`]; a path this
     /// processor lacks falls back to the baseline). Every lane of a living monster gets the
     /// bits of its scalar sensors, on every path and at every width (tested).
-    pub fn battle_block_on<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INPUTS]) {
+    pub fn battle_block_on<const W: usize>(b: &Block<W>, out: &mut Inputs<'_, W>) {
         battle_block(b, out)
     }
 }
@@ -876,7 +936,7 @@ pub fn sense_team_with(
         battle_block_on(
             crate::wide::path(),
             &Block::new(cfg, rays, &[row]),
-            &mut senses.0,
+            &mut Inputs::of(&mut senses.0),
         );
         return;
     }
@@ -1034,7 +1094,7 @@ pub fn sense(
         let team_rows: [&EpisodeRow; TEAMS] =
             std::array::from_fn(|g| block[g.min(n - 1)].as_ref().expect("filled").0);
         b.refill_teams(&team_rows[..n], block_reads);
-        battle_block_on(path, &b, &mut out);
+        battle_block_on(path, &b, &mut Inputs::of(&mut out));
         for (g, entry) in block.iter_mut().take(n).enumerate() {
             put_lanes(&out, g, &mut entry.as_mut().expect("filled").1);
         }
@@ -1057,6 +1117,37 @@ pub(crate) fn put_lanes<const W: usize>(
 mod tests {
     use super::*;
     use crate::components::StepEvents;
+
+    #[test]
+    fn a_block_sensed_into_wider_rows_gives_their_lanes_the_bits_of_its_own_rows() {
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(41);
+        let cfg = BattleConfig::default();
+        let rays = ray_rotations(&cfg);
+        let rows: Vec<EpisodeRow> = (0..4).map(|_| random_row(&mut rng)).collect();
+        let refs: Vec<&EpisodeRow> = rows.iter().collect();
+        let block = Block::<BLOCK>::new(&cfg, &rays, &refs);
+        let mut own = [[0.0f32; BLOCK]; crate::N_INPUTS];
+        battle_block_on(crate::wide::path(), &block, &mut Inputs::of(&mut own));
+        // Rows of 48 lanes, one more row than the inputs; the block at lanes 32..48.
+        let mut wide = vec![[f32::NAN; 48]; crate::N_INPUTS + 1];
+        battle_block_on(
+            crate::wide::path(),
+            &block,
+            &mut Inputs::window(&mut wide, 32),
+        );
+        for (i, row) in wide.iter().enumerate() {
+            for (l, v) in row.iter().enumerate() {
+                if i < crate::N_INPUTS && l >= 32 {
+                    assert_eq!(v.to_bits(), own[i][l - 32].to_bits(), "input {i} lane {l}");
+                } else {
+                    assert!(
+                        v.is_nan(),
+                        "row {i} lane {l} is not the block's: left alone"
+                    );
+                }
+            }
+        }
+    }
     use crate::config::Task;
     use crate::table::{MonsterView, OpponentView};
     use rand::{Rng, SeedableRng};
@@ -1216,7 +1307,7 @@ mod tests {
             .flat_map(|p| [(p, &fresh), (p, &refilled)])
         {
             let mut out = [[f32::NAN; W]; crate::N_INPUTS];
-            battle_block_on(path, b, &mut out);
+            battle_block_on(path, b, &mut Inputs::of(&mut out));
             for (g, row) in rows.iter().enumerate() {
                 for slot in (0..4).filter(|&s| row.monsters[s].alive) {
                     let me = Body {
@@ -1265,7 +1356,7 @@ mod tests {
             .flat_map(|p| [(p, &fresh), (p, &refilled)])
         {
             let mut out = [[f32::NAN; W]; crate::N_INPUTS];
-            battle_block_on(path, b, &mut out);
+            battle_block_on(path, b, &mut Inputs::of(&mut out));
             for (l, &(row, slot)) in refs.iter().enumerate() {
                 if !row.monsters[slot].alive {
                     continue;
