@@ -4,7 +4,7 @@
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use mmevo::cli::evolved_size_network;
-use mmevo::world::sensors::{BLOCK, Block, Inputs, battle_block_on, ray_rotations};
+use mmevo::world::sensors::{BLOCK, Block, battle_block_on, ray_rotations};
 use mmevo::world::wide::{self, WIDE};
 use mmevo::world::{
     BattleConfig, EpisodeRow, MonsterView, N_INPUTS, NetCode, OpponentView, Task, Vec2,
@@ -54,11 +54,7 @@ fn sense_block(c: &mut Criterion) {
             let mut out = [[0.0f32; BLOCK]; N_INPUTS];
             b.iter(|| {
                 for block in refs.chunks(BLOCK / 4) {
-                    battle_block_on(
-                        path,
-                        &Block::new(&cfg, &rays, block),
-                        &mut Inputs::of(&mut out),
-                    );
+                    battle_block_on(path, &Block::new(&cfg, &rays, block), &mut out);
                 }
                 out[30][0]
             })
@@ -80,11 +76,7 @@ fn sense_by_width(c: &mut Criterion) {
             let mut out = [[0.0f32; W]; N_INPUTS];
             b.iter(|| {
                 for block in refs.chunks(W / 4) {
-                    battle_block_on(
-                        wide::path(),
-                        &Block::new(cfg, rays, block),
-                        &mut Inputs::of(&mut out),
-                    );
+                    battle_block_on(wide::path(), &Block::new(cfg, rays, block), &mut out);
                 }
                 out[30][0]
             })

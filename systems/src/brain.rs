@@ -1,7 +1,9 @@
 //! The think stage: every living monster's network is activated and a mode chosen.
 
 use crate::components::{Action, EpisodeId, Team, TeamBrain, TeamSenses, TeamState};
-use crate::network::{Choices, CompiledNetwork, GroupScratch, LANES, Lane, NetCode, NodeValues};
+use crate::network::{
+    Choices, CompiledNetwork, GroupInputs, GroupScratch, LANES, Lane, NetCode, NodeValues,
+};
 use crate::table::EpisodeRow;
 use crate::{Parallel, each_mut};
 use bevy_ecs::prelude::*;
@@ -345,12 +347,13 @@ fn recycle<T, U>(mut v: Vec<T>) -> Vec<U> {
 #[inline(always)]
 fn put_team_block<const W: usize>(
     scratch: &mut GroupScratch,
+    inputs: &mut GroupInputs,
     first_team: usize,
     out: &[[f32; W]; crate::N_INPUTS],
     reads: u64,
     block: &mut [(u32, Member<'_>, u32)],
 ) {
-    scratch.put_block(first_team, out, reads);
+    scratch.put_block_into(inputs, first_team, out, reads);
     for (g, m) in block.iter_mut().enumerate() {
         if m.1.1 {
             crate::sensors::put_lanes(out, g, m.1.2);
@@ -752,6 +755,8 @@ pub struct ThinkBuffers {
     // last team written past them.
     lane_at: [(usize, usize); crate::wide::WIDE + 3],
     choices: Choices,
+    /// The input rows every group is sensed into and activated from.
+    inputs: GroupInputs,
 }
 
 impl Default for ThinkBuffers {
@@ -763,6 +768,7 @@ impl Default for ThinkBuffers {
             quarter: [[0.0f32; QUARTER_BLOCK]; crate::N_INPUTS],
             lane_at: [(0usize, 0usize); crate::wide::WIDE + 3],
             choices: Choices::default(),
+            inputs: GroupInputs::default(),
         }
     }
 }
@@ -822,7 +828,9 @@ impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
         put: bool,
         take: bool,
     ) -> (usize, bool) {
-        use crate::sensors::{BLOCK, HALF_BLOCK, Inputs, QUARTER_BLOCK, battle_block_on};
+        use crate::sensors::{
+            BLOCK, HALF_BLOCK, QUARTER_BLOCK, battle_block_into_on, battle_block_on,
+        };
         const TEAMS: usize = BLOCK / 4;
         let (path, nets) = (self.path, self.nets);
         let (net, traced) = (group[0].0, group[0].1.1);
@@ -849,28 +857,45 @@ impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
                 if n * LANES <= QUARTER_BLOCK {
                     // One team left: a block of a quarter of the lanes.
                     self.quarter_teams.refill_teams(team_rows, reads);
-                    battle_block_on(
-                        path,
-                        &self.quarter_teams,
-                        &mut Inputs::of(&mut self.buf.quarter),
+                    battle_block_on(path, &self.quarter_teams, &mut self.buf.quarter);
+                    put_team_block(
+                        rows,
+                        &mut self.buf.inputs,
+                        TEAMS * k,
+                        &self.buf.quarter,
+                        net_reads,
+                        block,
                     );
-                    put_team_block(rows, TEAMS * k, &self.buf.quarter, net_reads, block);
                 } else if n * LANES <= HALF_BLOCK {
                     // One or two teams left: a block of half the lanes.
                     self.half_teams.refill_teams(team_rows, reads);
-                    battle_block_on(path, &self.half_teams, &mut Inputs::of(&mut self.buf.half));
-                    put_team_block(rows, TEAMS * k, &self.buf.half, net_reads, block);
+                    battle_block_on(path, &self.half_teams, &mut self.buf.half);
+                    put_team_block(
+                        rows,
+                        &mut self.buf.inputs,
+                        TEAMS * k,
+                        &self.buf.half,
+                        net_reads,
+                        block,
+                    );
                 } else {
                     self.teams.refill_teams(team_rows, reads);
-                    battle_block_on(path, &self.teams, &mut Inputs::of(&mut self.buf.out));
-                    put_team_block(rows, TEAMS * k, &self.buf.out, net_reads, block);
+                    battle_block_on(path, &self.teams, &mut self.buf.out);
+                    put_team_block(
+                        rows,
+                        &mut self.buf.inputs,
+                        TEAMS * k,
+                        &self.buf.out,
+                        net_reads,
+                        block,
+                    );
                 }
             }
             if put {
                 let states = group.iter_mut().map(|m| &lane_state(m.1.3)[n_inputs..]);
                 rows.put_teams(n_inputs, states);
             }
-            rows.activate(path, code);
+            rows.activate_from(path, code, &self.buf.inputs);
             if take {
                 let states = group.iter_mut().map(|m| &mut lane_state(m.1.3)[n_inputs..]);
                 rows.take_teams(n_inputs, states);
@@ -899,16 +924,22 @@ impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
                     // The last one to four monsters: a block of a quarter of the lanes.
                     self.quarter_slots.refill_slots(chunk, net_reads);
                     let b = &self.quarter_slots;
-                    rows.sense_into(TEAMS * c, |out| battle_block_on(path, b, out));
+                    rows.sense_into(&mut self.buf.inputs, TEAMS * c, |out| {
+                        battle_block_into_on(path, b, out)
+                    });
                 } else if chunk.len() <= HALF_BLOCK {
                     // The last few monsters: a block of half the lanes.
                     self.half_slots.refill_slots(chunk, net_reads);
                     let b = &self.half_slots;
-                    rows.sense_into(TEAMS * c, |out| battle_block_on(path, b, out));
+                    rows.sense_into(&mut self.buf.inputs, TEAMS * c, |out| {
+                        battle_block_into_on(path, b, out)
+                    });
                 } else {
                     self.slots.refill_slots(chunk, net_reads);
                     let b = &self.slots;
-                    rows.sense_into(TEAMS * c, |out| battle_block_on(path, b, out));
+                    rows.sense_into(&mut self.buf.inputs, TEAMS * c, |out| {
+                        battle_block_into_on(path, b, out)
+                    });
                 }
             }
             if put {
@@ -919,7 +950,7 @@ impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
                 });
                 rows.put_slots(n_inputs, states);
             }
-            rows.activate(path, code);
+            rows.activate_from(path, code, &self.buf.inputs);
             if take {
                 for (k, &(g, s)) in lanes.iter().enumerate() {
                     rows.take_slot(k, n_inputs, &mut lane_state(group[g].1.3)[n_inputs..], s);
@@ -949,7 +980,7 @@ fn sense_mixed(
     nets: &Networks,
     mixed: &mut [(u64, &EpisodeRow, &mut TeamSenses, &mut TeamBrain)],
 ) {
-    use crate::sensors::{BLOCK, Block, Inputs, battle_block_on, put_lanes};
+    use crate::sensors::{BLOCK, Block, battle_block_on, put_lanes};
     const TEAMS: usize = BLOCK / 4;
     if mixed.is_empty() {
         // Most worlds have none: their block is not even cleared.
@@ -962,7 +993,7 @@ fn sense_mixed(
         let team_rows: [&EpisodeRow; TEAMS] = std::array::from_fn(|g| block[g.min(n - 1)].1);
         let reads = block.iter().fold(0, |r, m| r | m.0);
         teams.refill_teams(&team_rows[..n], reads);
-        battle_block_on(path, &teams, &mut Inputs::of(&mut out));
+        battle_block_on(path, &teams, &mut out);
         for (g, (_, row, senses, brain)) in block.iter_mut().enumerate() {
             put_lanes(&out, g, senses);
             choose_actions(nets, row, senses, brain);

@@ -404,6 +404,19 @@ pub struct GroupScratch {
     width: usize,
 }
 
+/// The input rows of the think stage's groups, shared by all of them: each group is sensed
+/// into them and activated from them in turn ([`GroupScratch::sense_into`],
+/// [`GroupScratch::activate_from`]), lanes `0..` for the group's lanes, so they stay in the
+/// core's cache, and no group's own input rows are written or read. 64 lanes a row whatever
+/// the group's width, so every row is a constant stride from the next.
+pub struct GroupInputs(Box<crate::sensors::WideInputs>);
+
+impl Default for GroupInputs {
+    fn default() -> Self {
+        GroupInputs(Box::new([[0.0; crate::wide::WIDE]; crate::N_INPUTS]))
+    }
+}
+
 /// `$body` with `$rows` bound to the rows of `$scratch` in use, whatever their width.
 macro_rules! with_rows {
     ($scratch:expr, |$rows:ident| $body:expr) => {
@@ -506,23 +519,52 @@ impl GroupScratch {
         with_rows!(self, |dst| put_rows(dst, at, rows, reads))
     }
 
-    /// `sense` given the input rows of the `W` lanes from `4 * first_team` on, to write one
-    /// sense block's inputs straight into the rows ([`crate::sensors::battle_block_on`]), as
-    /// [`GroupScratch::put_block`] would copy them there from the block's own rows; inputs the
-    /// network does not read may be written too (nothing reads input rows but the links).
-    /// Panics if the lanes do not fit in the rows in use, or the rows hold fewer than the
-    /// inputs.
+    /// `sense` given the `W` lanes from `4 * first_team` on of `inputs`, to write one sense
+    /// block's inputs straight there ([`crate::sensors::battle_block_into_on`]), as
+    /// [`GroupScratch::put_block`] would copy them into the group's rows; inputs the network
+    /// does not read may be written too (nothing reads input rows but the links). Panics if
+    /// the lanes do not fit in the width in use.
     #[inline(always)]
     pub fn sense_into<const W: usize>(
         &mut self,
+        inputs: &mut GroupInputs,
         first_team: usize,
         sense: impl FnOnce(&mut crate::sensors::Inputs<'_, W>),
     ) {
         let at = first_team * LANES;
-        with_rows!(self, |dst| sense(&mut crate::sensors::Inputs::window(
-            &mut dst[..],
-            at
-        )))
+        assert!(at + W <= self.width, "a block's lanes inside the group's");
+        sense(&mut crate::sensors::Inputs::new(&mut inputs.0, at))
+    }
+
+    /// [`GroupScratch::put_block`] into `inputs`, not the group's rows.
+    #[inline]
+    pub fn put_block_into<const W: usize>(
+        &mut self,
+        inputs: &mut GroupInputs,
+        first_team: usize,
+        rows: &[[f32; W]],
+        reads: u64,
+    ) {
+        put_rows(&mut inputs.0[..], first_team * LANES, rows, reads)
+    }
+
+    /// [`GroupScratch::activate`] with the inputs read from lanes `0..` of `inputs`
+    /// ([`crate::wide::activate_split_on`]): the group's own input rows are neither read nor
+    /// written. Each lane gets the bits it would get with the inputs in the group's rows.
+    #[inline]
+    pub fn activate_from(
+        &mut self,
+        path: crate::wide::Path,
+        net: NetCode<'_>,
+        inputs: &GroupInputs,
+    ) {
+        let (n_inputs, n_nodes, _, _) = net.layout();
+        with_rows!(self, |rows| crate::wide::activate_split_on(
+            path,
+            net,
+            &inputs.0[..n_inputs],
+            &mut rows[n_inputs..n_nodes]
+        ))
     }
 
     /// Rows `from..from + rows.len()` of team `team`'s four lanes.

@@ -760,41 +760,29 @@ fn team_sin_cos<const W: usize>(x: &[f32; W]) -> ([f32; W], [f32; W]) {
 pub trait InputRows<const W: usize>: std::ops::IndexMut<usize, Output = [f32; W]> {}
 impl<const W: usize, T: std::ops::IndexMut<usize, Output = [f32; W]>> InputRows<W> for T {}
 
-/// The `W` lanes from `at` on of the first [`crate::N_INPUTS`] rows of wider rows (or of rows
-/// of `W` lanes): what [`battle_block_on`] writes a block's inputs into. Pointed at a group's
-/// own rows ([`crate::network::GroupScratch::sense_into`]) the inputs go straight to where the
-/// activation reads them, with no copy from a block's rows in between (the copy took about 3%
-/// of a step).
+/// The shared input rows of the think stage's groups: 64 lanes (the widest group) of each
+/// input.
+pub type WideInputs = [[f32; crate::wide::WIDE]; crate::N_INPUTS];
+
+/// The `W` lanes from `at` on of the think stage's shared input rows ([`WideInputs`]): where
+/// [`battle_block_into_on`] writes a block's inputs, for its group to be activated from there
+/// (`GroupScratch::sense_into` in the think stage), with no copy from a block's own rows in
+/// between. Rows of a fixed width keep every access a constant stride apart (rows of the
+/// group's width, a stride known only at run time, made the kernel 7% slower).
 pub struct Inputs<'a, const W: usize> {
-    rows: &'a mut [f32],
-    stride: usize,
+    rows: &'a mut WideInputs,
     at: usize,
 }
 
 impl<'a, const W: usize> Inputs<'a, W> {
-    /// The inputs of a block's own rows.
+    /// Lanes `at..at + W` of `rows`. Panics if they do not fit.
     #[inline(always)]
-    pub fn of(rows: &'a mut [[f32; W]; crate::N_INPUTS]) -> Self {
-        Inputs {
-            rows: rows.as_flattened_mut(),
-            stride: W,
-            at: 0,
-        }
-    }
-
-    /// Lanes `at..at + W` of the first [`crate::N_INPUTS`] of `rows`. Panics if the rows are
-    /// fewer or the lanes do not fit in them.
-    #[inline(always)]
-    pub fn window<const D: usize>(rows: &'a mut [[f32; D]], at: usize) -> Self {
+    pub fn new(rows: &'a mut WideInputs, at: usize) -> Self {
         assert!(
-            rows.len() >= crate::N_INPUTS && at + W <= D,
+            at + W <= crate::wide::WIDE,
             "a block's lanes inside the rows"
         );
-        Inputs {
-            rows: rows[..crate::N_INPUTS].as_flattened_mut(),
-            stride: D,
-            at,
-        }
+        Inputs { rows, at }
     }
 }
 
@@ -802,22 +790,24 @@ impl<const W: usize> std::ops::Index<usize> for Inputs<'_, W> {
     type Output = [f32; W];
     #[inline(always)]
     fn index(&self, i: usize) -> &[f32; W] {
-        let at = i * self.stride + self.at;
-        (&self.rows[at..at + W]).try_into().expect("W lanes")
+        (&self.rows[i][self.at..self.at + W])
+            .try_into()
+            .expect("W lanes")
     }
 }
 
 impl<const W: usize> std::ops::IndexMut<usize> for Inputs<'_, W> {
     #[inline(always)]
     fn index_mut(&mut self, i: usize) -> &mut [f32; W] {
-        let at = i * self.stride + self.at;
-        (&mut self.rows[at..at + W]).try_into().expect("W lanes")
+        (&mut self.rows[i][self.at..self.at + W])
+            .try_into()
+            .expect("W lanes")
     }
 }
 
 /// All four Battle sensors for every lane of a block.
 #[inline(always)]
-fn battle_block<const W: usize>(b: &Block<W>, out: &mut Inputs<'_, W>) {
+fn battle_block<const W: usize>(b: &Block<W>, out: &mut impl InputRows<W>) {
     opponent_block(b, out);
     flag_block(b, out);
     teammate_block(b, out);
@@ -840,7 +830,14 @@ crate::wide::multiversion! {
     /// [`HALF_BLOCK`] or [`QUARTER_BLOCK`]), on `path` (see [`crate::wide`]; a path this
     /// processor lacks falls back to the baseline). Every lane of a living monster gets the
     /// bits of its scalar sensors, on every path and at every width (tested).
-    pub fn battle_block_on<const W: usize>(b: &Block<W>, out: &mut Inputs<'_, W>) {
+    pub fn battle_block_on<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INPUTS]) {
+        battle_block(b, out)
+    }
+}
+
+crate::wide::multiversion! {
+    /// [`battle_block_on`] into lanes of the think stage's shared input rows: the same bits.
+    pub fn battle_block_into_on<const W: usize>(b: &Block<W>, out: &mut Inputs<'_, W>) {
         battle_block(b, out)
     }
 }
@@ -936,7 +933,7 @@ pub fn sense_team_with(
         battle_block_on(
             crate::wide::path(),
             &Block::new(cfg, rays, &[row]),
-            &mut Inputs::of(&mut senses.0),
+            &mut senses.0,
         );
         return;
     }
@@ -1094,7 +1091,7 @@ pub fn sense(
         let team_rows: [&EpisodeRow; TEAMS] =
             std::array::from_fn(|g| block[g.min(n - 1)].as_ref().expect("filled").0);
         b.refill_teams(&team_rows[..n], block_reads);
-        battle_block_on(path, &b, &mut Inputs::of(&mut out));
+        battle_block_on(path, &b, &mut out);
         for (g, entry) in block.iter_mut().take(n).enumerate() {
             put_lanes(&out, g, &mut entry.as_mut().expect("filled").1);
         }
@@ -1117,40 +1114,37 @@ pub(crate) fn put_lanes<const W: usize>(
 mod tests {
     use super::*;
     use crate::components::StepEvents;
+    use crate::config::Task;
+    use crate::table::{MonsterView, OpponentView};
+    use rand::{Rng, SeedableRng};
 
     #[test]
-    fn a_block_sensed_into_wider_rows_gives_their_lanes_the_bits_of_its_own_rows() {
+    fn a_block_sensed_into_the_shared_rows_gives_its_lanes_the_bits_of_its_own_rows() {
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(41);
         let cfg = BattleConfig::default();
         let rays = ray_rotations(&cfg);
-        let rows: Vec<EpisodeRow> = (0..4).map(|_| random_row(&mut rng)).collect();
-        let refs: Vec<&EpisodeRow> = rows.iter().collect();
-        let block = Block::<BLOCK>::new(&cfg, &rays, &refs);
-        let mut own = [[0.0f32; BLOCK]; crate::N_INPUTS];
-        battle_block_on(crate::wide::path(), &block, &mut Inputs::of(&mut own));
-        // Rows of 48 lanes, one more row than the inputs; the block at lanes 32..48.
-        let mut wide = vec![[f32::NAN; 48]; crate::N_INPUTS + 1];
-        battle_block_on(
-            crate::wide::path(),
-            &block,
-            &mut Inputs::window(&mut wide, 32),
-        );
-        for (i, row) in wide.iter().enumerate() {
-            for (l, v) in row.iter().enumerate() {
-                if i < crate::N_INPUTS && l >= 32 {
-                    assert_eq!(v.to_bits(), own[i][l - 32].to_bits(), "input {i} lane {l}");
-                } else {
-                    assert!(
-                        v.is_nan(),
-                        "row {i} lane {l} is not the block's: left alone"
-                    );
+        for &path in crate::wide::available_paths() {
+            for _ in 0..50 {
+                let rows: Vec<EpisodeRow> = (0..4).map(|_| random_row(&mut rng)).collect();
+                let refs: Vec<&EpisodeRow> = rows.iter().collect();
+                let block = Block::<BLOCK>::new(&cfg, &rays, &refs);
+                let mut own = [[0.0f32; BLOCK]; crate::N_INPUTS];
+                battle_block_on(path, &block, &mut own);
+                let mut wide: Box<WideInputs> = Box::new([[f32::NAN; crate::wide::WIDE]; _]);
+                battle_block_into_on(path, &block, &mut Inputs::new(&mut wide, 32));
+                for (i, row) in wide.iter().enumerate() {
+                    for (l, v) in row.iter().enumerate() {
+                        if (32..48).contains(&l) {
+                            let want = own[i][l - 32].to_bits();
+                            assert_eq!(v.to_bits(), want, "{path:?} input {i} lane {l}");
+                        } else {
+                            assert!(v.is_nan(), "lane {l} of input {i} is not the block's");
+                        }
+                    }
                 }
             }
         }
     }
-    use crate::config::Task;
-    use crate::table::{MonsterView, OpponentView};
-    use rand::{Rng, SeedableRng};
 
     fn random_row(rng: &mut impl Rng) -> EpisodeRow {
         // Mostly close together, so rays and ranges fire; sometimes far apart or on top of
@@ -1307,7 +1301,7 @@ mod tests {
             .flat_map(|p| [(p, &fresh), (p, &refilled)])
         {
             let mut out = [[f32::NAN; W]; crate::N_INPUTS];
-            battle_block_on(path, b, &mut Inputs::of(&mut out));
+            battle_block_on(path, b, &mut out);
             for (g, row) in rows.iter().enumerate() {
                 for slot in (0..4).filter(|&s| row.monsters[s].alive) {
                     let me = Body {
@@ -1356,7 +1350,7 @@ mod tests {
             .flat_map(|p| [(p, &fresh), (p, &refilled)])
         {
             let mut out = [[f32::NAN; W]; crate::N_INPUTS];
-            battle_block_on(path, b, &mut Inputs::of(&mut out));
+            battle_block_on(path, b, &mut out);
             for (l, &(row, slot)) in refs.iter().enumerate() {
                 if !row.monsters[slot].alive {
                     continue;

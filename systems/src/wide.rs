@@ -253,6 +253,94 @@ fn activate_halves<const W: usize, const A: usize, const B: usize>(
     }
 }
 
+/// `activate_kernel` with the inputs in rows of their own, 64 lanes wide whatever `W` (the
+/// think stage's shared input rows, [`crate::network::GroupInputs`]; lanes `0..W` are the
+/// group's), and the other nodes in `nodes` (node `n_inputs + k` in `nodes[k]`): a link from
+/// node `s` reads `inputs[s]` below `n_inputs`, else `nodes[s - n_inputs]`. The same operations
+/// in the same order, so the same bits as `activate_kernel` with every row in one array.
+#[inline(always)]
+fn split_kernel<const W: usize>(net: NetCode<'_>, inputs: &[[f32; WIDE]], nodes: &mut [[f32; W]]) {
+    let (n_inputs, _, starts, links) = net.layout();
+    let inputs = &inputs[..n_inputs];
+    if W == 2 * NARROW {
+        return split_halves::<W, NARROW, NARROW>(n_inputs, starts, links, inputs, nodes);
+    }
+    if W == 24 {
+        return split_halves::<W, NARROW, 8>(n_inputs, starts, links, inputs, nodes);
+    }
+    for (j, range) in starts.windows(2).enumerate() {
+        let mut sum = [0.0f32; W];
+        for pair in links[2 * range[0] as usize..2 * range[1] as usize].chunks_exact(2) {
+            let w = f32::from_bits(pair[1]);
+            let v = source::<W>(inputs, nodes, pair[0] as usize);
+            for l in 0..W {
+                sum[l] = w.mul_add(v[l], sum[l]);
+            }
+        }
+        nodes[j] = tanh(sum);
+    }
+}
+
+/// The `W` lanes of node `s` for `split_kernel`: an input's from `inputs`, another node's
+/// from `nodes`.
+#[inline(always)]
+fn source<'a, const W: usize>(
+    inputs: &'a [[f32; WIDE]],
+    nodes: &'a [[f32; W]],
+    s: usize,
+) -> &'a [f32; W] {
+    if s < inputs.len() {
+        inputs[s].first_chunk::<W>().expect("at most 64 lanes")
+    } else {
+        &nodes[s - inputs.len()]
+    }
+}
+
+/// `split_kernel` in two parts of `A` and `B` lanes, as `activate_halves` (the same bits).
+#[inline(always)]
+fn split_halves<const W: usize, const A: usize, const B: usize>(
+    n_inputs: usize,
+    starts: &[u32],
+    links: &[u32],
+    inputs: &[[f32; WIDE]],
+    nodes: &mut [[f32; W]],
+) {
+    assert!(A + B == W, "the two parts make the row");
+    debug_assert_eq!(inputs.len(), n_inputs);
+    for (j, range) in starts.windows(2).enumerate() {
+        let mut lo = [0.0f32; A];
+        let mut hi = [0.0f32; B];
+        for pair in links[2 * range[0] as usize..2 * range[1] as usize].chunks_exact(2) {
+            let w = f32::from_bits(pair[1]);
+            let v = source::<W>(inputs, nodes, pair[0] as usize);
+            for l in 0..A {
+                lo[l] = w.mul_add(v[l], lo[l]);
+            }
+            for l in 0..B {
+                hi[l] = w.mul_add(v[A + l], hi[l]);
+            }
+        }
+        let (lo, hi) = (tanh(lo), tanh(hi));
+        let out = &mut nodes[j];
+        out[..A].copy_from_slice(&lo);
+        out[A..].copy_from_slice(&hi);
+    }
+}
+
+multiversion! {
+    /// [`activate_on`] with the inputs in rows of their own, 64 lanes wide (the group's in
+    /// lanes `0..W`), and the other nodes' values in `nodes` (node `n_inputs + k` in
+    /// `nodes[k]`; see `split_kernel`). Each lane gets the bits [`activate_on`] gives it
+    /// (tested).
+    pub fn activate_split_on<const W: usize>(
+        net: NetCode<'_>,
+        inputs: &[[f32; WIDE]],
+        nodes: &mut [[f32; W]],
+    ) {
+        split_kernel(net, inputs, nodes)
+    }
+}
+
 multiversion! {
     /// One activation of `net` for `W` lanes (see `activate_kernel`), on `path`. A path this
     /// processor lacks falls back to the baseline.
@@ -334,6 +422,7 @@ mod tests {
 
     #[test]
     fn wide_activation_gives_the_bits_of_one_agent_activations_on_every_path() {
+        check_activation::<8>(16);
         check_activation::<NARROW>(11);
         check_activation::<24>(14);
         check_activation::<{ 2 * NARROW }>(15);
@@ -367,12 +456,24 @@ mod tests {
                     .map(|i| std::array::from_fn(|l| one[l][i]))
                     .collect();
                 let mut reference = one.clone();
+                // The same lanes activated from shared input rows of 64 lanes (the lanes
+                // past the group's NaN), the other nodes in rows of their own.
+                let mut nodes: Vec<[f32; WIDE]> = wide[crate::N_INPUTS..].to_vec();
+                let mut shared = vec![[f32::NAN; super::WIDE]; crate::N_INPUTS];
                 for _ in 0..3 {
                     let inputs: Vec<[f32; WIDE]> = (0..crate::N_INPUTS)
                         .map(|_| std::array::from_fn(|_| rng.random_range(-2.0..2.0)))
                         .collect();
                     wide[..crate::N_INPUTS].copy_from_slice(&inputs);
                     activate_on(p, code, &mut wide);
+                    for (row, x) in shared.iter_mut().zip(&inputs) {
+                        row[..WIDE].copy_from_slice(x);
+                    }
+                    activate_split_on(p, code, &shared, &mut nodes);
+                    for (k, row) in nodes.iter().enumerate() {
+                        let want = wide[crate::N_INPUTS + k].map(f32::to_bits);
+                        assert_eq!(row.map(f32::to_bits), want, "{p:?} split, node {k}");
+                    }
                     for (l, state) in reference.iter_mut().enumerate() {
                         let x: Vec<f32> = inputs.iter().map(|v| v[l]).collect();
                         code.activate(state, &x);
