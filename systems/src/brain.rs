@@ -341,22 +341,18 @@ fn recycle<T, U>(mut v: Vec<T>) -> Vec<U> {
         .collect()
 }
 
-/// The inputs of one sense block of whole teams (`out`, team `g` of the block in lanes
-/// `4 * g..4 * g + 4`) into the group's rows from team `first_team` on, and into the senses of
-/// the block's traced teams (a trace reads them there).
+/// The inputs of one sense block of whole teams, in the shared input rows from team
+/// `first_team` on (team `g` of the block in lanes `4 * (first_team + g)..`), into the senses
+/// of the block's traced teams (a trace reads them there).
 #[inline(always)]
-fn put_team_block<const W: usize>(
-    scratch: &mut GroupScratch,
-    inputs: &mut GroupInputs,
+fn put_traced_senses(
+    inputs: &GroupInputs,
     first_team: usize,
-    out: &[[f32; W]; crate::N_INPUTS],
-    reads: u64,
     block: &mut [(u32, Member<'_>, u32)],
 ) {
-    scratch.put_block_into(inputs, first_team, out, reads);
     for (g, m) in block.iter_mut().enumerate() {
         if m.1.1 {
-            crate::sensors::put_lanes(out, g, m.1.2);
+            inputs.take_team(first_team + g, &mut m.1.2.0);
         }
     }
 }
@@ -748,9 +744,6 @@ pub fn sense_think(
 /// The buffers of [`GroupThinker`] that borrow nothing: kept from step to step in the system,
 /// not made (and cleared) again each step.
 pub struct ThinkBuffers {
-    out: [[f32; crate::sensors::BLOCK]; crate::N_INPUTS],
-    half: [[f32; crate::sensors::HALF_BLOCK]; crate::N_INPUTS],
-    quarter: [[f32; crate::sensors::QUARTER_BLOCK]; crate::N_INPUTS],
     // A group's living monsters, as (team in the group, slot), with room for the slots of the
     // last team written past them.
     lane_at: [(usize, usize); crate::wide::WIDE + 3],
@@ -761,11 +754,7 @@ pub struct ThinkBuffers {
 
 impl Default for ThinkBuffers {
     fn default() -> Self {
-        use crate::sensors::{BLOCK, HALF_BLOCK, QUARTER_BLOCK};
         ThinkBuffers {
-            out: [[0.0f32; BLOCK]; crate::N_INPUTS],
-            half: [[0.0f32; HALF_BLOCK]; crate::N_INPUTS],
-            quarter: [[0.0f32; QUARTER_BLOCK]; crate::N_INPUTS],
             lane_at: [(0usize, 0usize); crate::wide::WIDE + 3],
             choices: Choices::default(),
             inputs: GroupInputs::default(),
@@ -828,9 +817,7 @@ impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
         put: bool,
         take: bool,
     ) -> (usize, bool) {
-        use crate::sensors::{
-            BLOCK, HALF_BLOCK, QUARTER_BLOCK, battle_block_into_on, battle_block_on,
-        };
+        use crate::sensors::{BLOCK, HALF_BLOCK, QUARTER_BLOCK, battle_block_into_on};
         const TEAMS: usize = BLOCK / 4;
         let (path, nets) = (self.path, self.nets);
         let (net, traced) = (group[0].0, group[0].1.1);
@@ -857,38 +844,23 @@ impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
                 if n * LANES <= QUARTER_BLOCK {
                     // One team left: a block of a quarter of the lanes.
                     self.quarter_teams.refill_teams(team_rows, reads);
-                    battle_block_on(path, &self.quarter_teams, &mut self.buf.quarter);
-                    put_team_block(
-                        rows,
-                        &mut self.buf.inputs,
-                        TEAMS * k,
-                        &self.buf.quarter,
-                        net_reads,
-                        block,
-                    );
+                    let b = &self.quarter_teams;
+                    let inputs = &mut self.buf.inputs;
+                    rows.sense_into(inputs, TEAMS * k, |out| battle_block_into_on(path, b, out));
+                    put_traced_senses(inputs, TEAMS * k, block);
                 } else if n * LANES <= HALF_BLOCK {
                     // One or two teams left: a block of half the lanes.
                     self.half_teams.refill_teams(team_rows, reads);
-                    battle_block_on(path, &self.half_teams, &mut self.buf.half);
-                    put_team_block(
-                        rows,
-                        &mut self.buf.inputs,
-                        TEAMS * k,
-                        &self.buf.half,
-                        net_reads,
-                        block,
-                    );
+                    let b = &self.half_teams;
+                    let inputs = &mut self.buf.inputs;
+                    rows.sense_into(inputs, TEAMS * k, |out| battle_block_into_on(path, b, out));
+                    put_traced_senses(inputs, TEAMS * k, block);
                 } else {
                     self.teams.refill_teams(team_rows, reads);
-                    battle_block_on(path, &self.teams, &mut self.buf.out);
-                    put_team_block(
-                        rows,
-                        &mut self.buf.inputs,
-                        TEAMS * k,
-                        &self.buf.out,
-                        net_reads,
-                        block,
-                    );
+                    let b = &self.teams;
+                    let inputs = &mut self.buf.inputs;
+                    rows.sense_into(inputs, TEAMS * k, |out| battle_block_into_on(path, b, out));
+                    put_traced_senses(inputs, TEAMS * k, block);
                 }
             }
             if put {

@@ -417,6 +417,17 @@ impl Default for GroupInputs {
     }
 }
 
+impl GroupInputs {
+    /// Team `team`'s four lanes of every input, copied into `rows`.
+    #[inline]
+    pub fn take_team(&self, team: usize, rows: &mut [[f32; LANES]; crate::N_INPUTS]) {
+        let at = team * LANES;
+        for (d, s) in rows.iter_mut().zip(self.0.iter()) {
+            d.copy_from_slice(&s[at..at + LANES]);
+        }
+    }
+}
+
 /// `$body` with `$rows` bound to the rows of `$scratch` in use, whatever their width.
 macro_rules! with_rows {
     ($scratch:expr, |$rows:ident| $body:expr) => {
@@ -534,18 +545,6 @@ impl GroupScratch {
         let at = first_team * LANES;
         assert!(at + W <= self.width, "a block's lanes inside the group's");
         sense(&mut crate::sensors::Inputs::new(&mut inputs.0, at))
-    }
-
-    /// [`GroupScratch::put_block`] into `inputs`, not the group's rows.
-    #[inline]
-    pub fn put_block_into<const W: usize>(
-        &mut self,
-        inputs: &mut GroupInputs,
-        first_team: usize,
-        rows: &[[f32; W]],
-        reads: u64,
-    ) {
-        put_rows(&mut inputs.0[..], first_team * LANES, rows, reads)
     }
 
     /// [`GroupScratch::activate`] with the inputs read from lanes `0..` of `inputs`
