@@ -388,7 +388,9 @@ impl CompiledNetwork {
 /// values are put in ([`GroupScratch::put_block`], [`GroupScratch::put_team`],
 /// [`GroupScratch::put_slots`]), the whole group is activated at once
 /// ([`GroupScratch::activate`]) and the node values taken back ([`GroupScratch::take_team`],
-/// [`GroupScratch::take_slot`]). Kept between calls so activations allocate nothing.
+/// [`GroupScratch::take_slot`]). Kept between calls so activations allocate nothing. The fused
+/// think stage leaves the input rows alone: it senses every group into one set of shared rows
+/// and activates it from there ([`GroupInputs`], [`GroupScratch::activate_from`]).
 #[derive(Default)]
 pub struct GroupScratch {
     /// Rows of 8 lanes (one AVX2 vector), for groups of one to eight lanes (one or two teams,
