@@ -381,7 +381,7 @@ impl CompiledNetwork {
     }
 }
 
-/// The values of one group of agents that share a network, in rows of 8, 16, 24, 32, 48 or 64
+/// The values of one group of agents that share a network, in rows of 8, 16, 24, 32, 40, 48 or 64
 /// lanes (the fewest that hold the group), row `i` for node `i` (inputs first): up to sixteen whole
 /// teams, lane `4 * g + slot` for slot `slot` of team `g` ([`GroupScratch::prepare`]), or up to
 /// 64 monsters of any teams, one a lane ([`GroupScratch::prepare_lanes`]). Inputs and node
@@ -401,6 +401,9 @@ pub struct GroupScratch {
     three: Vec<[f32; 3 * crate::wide::NARROW]>,
     /// Rows of 24 lanes, for groups of 17 to 24 lanes (ten to twelve teams of a small batch).
     two_halves: Vec<[f32; 24]>,
+    /// Rows of 40 lanes, for groups of 33 to 40 lanes (a network's ten teams of a 1,000-episode
+    /// batch of the bench's 104 networks).
+    forty: Vec<[f32; 40]>,
     wide: Vec<[f32; crate::wide::WIDE]>,
     /// Lanes of the rows in use (set by [`GroupScratch::prepare`]).
     width: usize,
@@ -454,6 +457,10 @@ macro_rules! with_rows {
                 let $rows = &mut $scratch.two_halves;
                 $body
             }
+            40 => {
+                let $rows = &mut $scratch.forty;
+                $body
+            }
             w if w == crate::wide::WIDE => {
                 let $rows = &mut $scratch.wide;
                 $body
@@ -475,7 +482,7 @@ impl GroupScratch {
     }
 
     /// The width of the rows that hold `lanes` lanes (1 to 64): the fewest of 8, 16, 24, 32,
-    /// 48 and 64.
+    /// 40, 48 and 64.
     pub fn width_for(lanes: usize) -> usize {
         if lanes <= 8 {
             8
@@ -485,6 +492,8 @@ impl GroupScratch {
             24
         } else if lanes <= 2 * crate::wide::NARROW {
             2 * crate::wide::NARROW
+        } else if lanes <= 40 {
+            40
         } else if lanes <= 3 * crate::wide::NARROW {
             3 * crate::wide::NARROW
         } else {
@@ -504,6 +513,7 @@ impl GroupScratch {
             + self.middle.capacity() * 2 * crate::wide::NARROW
             + self.three.capacity() * 3 * crate::wide::NARROW
             + self.two_halves.capacity() * 24
+            + self.forty.capacity() * 40
             + self.wide.capacity() * crate::wide::WIDE)
     }
 
@@ -683,6 +693,7 @@ impl GroupScratch {
             w if w == 2 * crate::wide::NARROW => choose_rows(&self.middle, net, out),
             w if w == 3 * crate::wide::NARROW => choose_rows(&self.three, net, out),
             24 => choose_rows(&self.two_halves, net, out),
+            40 => choose_rows(&self.forty, net, out),
             w if w == crate::wide::WIDE => choose_rows(&self.wide, net, out),
             _ => panic!("GroupScratch::prepare was not called"),
         }
@@ -699,6 +710,7 @@ impl GroupScratch {
         self.middle.iter_mut().for_each(|v| *v = [f32::NAN; _]);
         self.three.iter_mut().for_each(|v| *v = [f32::NAN; _]);
         self.two_halves.iter_mut().for_each(|v| *v = [f32::NAN; _]);
+        self.forty.iter_mut().for_each(|v| *v = [f32::NAN; _]);
         self.wide.iter_mut().for_each(|v| *v = [f32::NAN; _]);
     }
 }
@@ -1705,7 +1717,7 @@ mod tests {
         // Every width of rows was used.
         assert_eq!(
             widths.into_iter().collect::<Vec<_>>(),
-            [8, 16, 24, 32, 48, 64]
+            [8, 16, 24, 32, 40, 48, 64]
         );
     }
 }

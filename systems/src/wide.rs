@@ -268,6 +268,9 @@ fn split_kernel<const W: usize>(net: NetCode<'_>, inputs: &[[f32; WIDE]], nodes:
     if W == 24 {
         return split_halves::<W, NARROW, 8>(n_inputs, starts, links, inputs, nodes);
     }
+    if W == 40 {
+        return split_thirds::<W, NARROW, NARROW, 8>(n_inputs, starts, links, inputs, nodes);
+    }
     for (j, range) in starts.windows(2).enumerate() {
         let mut sum = [0.0f32; W];
         for pair in links[2 * range[0] as usize..2 * range[1] as usize].chunks_exact(2) {
@@ -324,6 +327,43 @@ fn split_halves<const W: usize, const A: usize, const B: usize>(
         let out = &mut nodes[j];
         out[..A].copy_from_slice(&lo);
         out[A..].copy_from_slice(&hi);
+    }
+}
+
+/// `split_kernel` in three parts of `A`, `B` and `C` lanes (40 as 16 + 16 + 8), as
+/// `split_halves` does two: the same bits, each part in whole vectors.
+#[inline(always)]
+fn split_thirds<const W: usize, const A: usize, const B: usize, const C: usize>(
+    n_inputs: usize,
+    starts: &[u32],
+    links: &[u32],
+    inputs: &[[f32; WIDE]],
+    nodes: &mut [[f32; W]],
+) {
+    assert!(A + B + C == W, "the three parts make the row");
+    debug_assert_eq!(inputs.len(), n_inputs);
+    for (j, range) in starts.windows(2).enumerate() {
+        let mut a = [0.0f32; A];
+        let mut b = [0.0f32; B];
+        let mut c = [0.0f32; C];
+        for pair in links[2 * range[0] as usize..2 * range[1] as usize].chunks_exact(2) {
+            let w = f32::from_bits(pair[1]);
+            let v = source::<W>(inputs, nodes, pair[0] as usize);
+            for l in 0..A {
+                a[l] = w.mul_add(v[l], a[l]);
+            }
+            for l in 0..B {
+                b[l] = w.mul_add(v[A + l], b[l]);
+            }
+            for l in 0..C {
+                c[l] = w.mul_add(v[A + B + l], c[l]);
+            }
+        }
+        let (a, b, c) = (tanh(a), tanh(b), tanh(c));
+        let out = &mut nodes[j];
+        out[..A].copy_from_slice(&a);
+        out[A..A + B].copy_from_slice(&b);
+        out[A + B..].copy_from_slice(&c);
     }
 }
 
@@ -425,6 +465,7 @@ mod tests {
         check_activation::<8>(16);
         check_activation::<NARROW>(11);
         check_activation::<24>(14);
+        check_activation::<40>(17);
         check_activation::<{ 2 * NARROW }>(15);
         check_activation::<{ 3 * NARROW }>(13);
         check_activation::<WIDE>(12);
