@@ -263,13 +263,13 @@ fn split_kernel<const W: usize>(net: NetCode<'_>, inputs: &[[f32; WIDE]], nodes:
     let (n_inputs, _, starts, links) = net.layout();
     let inputs = &inputs[..n_inputs];
     if W == 2 * NARROW {
-        return split_halves::<W, NARROW, NARROW>(n_inputs, starts, links, inputs, nodes);
+        return split_parts::<W, NARROW, NARROW, 0>(n_inputs, starts, links, inputs, nodes);
     }
     if W == 24 {
-        return split_halves::<W, NARROW, 8>(n_inputs, starts, links, inputs, nodes);
+        return split_parts::<W, NARROW, 8, 0>(n_inputs, starts, links, inputs, nodes);
     }
     if W == 40 {
-        return split_thirds::<W, NARROW, NARROW, 8>(n_inputs, starts, links, inputs, nodes);
+        return split_parts::<W, NARROW, NARROW, 8>(n_inputs, starts, links, inputs, nodes);
     }
     for (j, range) in starts.windows(2).enumerate() {
         let mut sum = [0.0f32; W];
@@ -299,48 +299,18 @@ fn source<'a, const W: usize>(
     }
 }
 
-/// `split_kernel` in two parts of `A` and `B` lanes, as `activate_halves` (the same bits).
+/// `split_kernel` in parts of `A`, `B` and `C` lanes (32 as 16 + 16 + 0, 24 as 16 + 8 + 0, 40
+/// as 16 + 16 + 8), as `activate_halves` works rows in two: the same bits, each part in whole
+/// vectors (an empty part costs nothing).
 #[inline(always)]
-fn split_halves<const W: usize, const A: usize, const B: usize>(
+fn split_parts<const W: usize, const A: usize, const B: usize, const C: usize>(
     n_inputs: usize,
     starts: &[u32],
     links: &[u32],
     inputs: &[[f32; WIDE]],
     nodes: &mut [[f32; W]],
 ) {
-    assert!(A + B == W, "the two parts make the row");
-    debug_assert_eq!(inputs.len(), n_inputs);
-    for (j, range) in starts.windows(2).enumerate() {
-        let mut lo = [0.0f32; A];
-        let mut hi = [0.0f32; B];
-        for pair in links[2 * range[0] as usize..2 * range[1] as usize].chunks_exact(2) {
-            let w = f32::from_bits(pair[1]);
-            let v = source::<W>(inputs, nodes, pair[0] as usize);
-            for l in 0..A {
-                lo[l] = w.mul_add(v[l], lo[l]);
-            }
-            for l in 0..B {
-                hi[l] = w.mul_add(v[A + l], hi[l]);
-            }
-        }
-        let (lo, hi) = (tanh(lo), tanh(hi));
-        let out = &mut nodes[j];
-        out[..A].copy_from_slice(&lo);
-        out[A..].copy_from_slice(&hi);
-    }
-}
-
-/// `split_kernel` in three parts of `A`, `B` and `C` lanes (40 as 16 + 16 + 8), as
-/// `split_halves` does two: the same bits, each part in whole vectors.
-#[inline(always)]
-fn split_thirds<const W: usize, const A: usize, const B: usize, const C: usize>(
-    n_inputs: usize,
-    starts: &[u32],
-    links: &[u32],
-    inputs: &[[f32; WIDE]],
-    nodes: &mut [[f32; W]],
-) {
-    assert!(A + B + C == W, "the three parts make the row");
+    assert!(A + B + C == W, "the parts make the row");
     debug_assert_eq!(inputs.len(), n_inputs);
     for (j, range) in starts.windows(2).enumerate() {
         let mut a = [0.0f32; A];
