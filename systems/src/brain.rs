@@ -352,7 +352,7 @@ fn put_traced_senses(
 ) {
     for (g, m) in block.iter_mut().enumerate() {
         if m.1.1 {
-            inputs.take_team(first_team + g, &mut m.1.2.0);
+            crate::sensors::put_lanes(inputs.rows(), first_team + g, m.1.2);
         }
     }
 }

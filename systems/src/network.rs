@@ -385,7 +385,7 @@ impl CompiledNetwork {
 /// lanes (the fewest that hold the group), row `i` for node `i` (inputs first): up to sixteen whole
 /// teams, lane `4 * g + slot` for slot `slot` of team `g` ([`GroupScratch::prepare`]), or up to
 /// 64 monsters of any teams, one a lane ([`GroupScratch::prepare_lanes`]). Inputs and node
-/// values are put in ([`GroupScratch::put_block`], [`GroupScratch::put_team`],
+/// values are put in (inputs by a sense block, [`GroupScratch::put_team`],
 /// [`GroupScratch::put_slots`]), the whole group is activated at once
 /// ([`GroupScratch::activate`]) and the node values taken back ([`GroupScratch::take_team`],
 /// [`GroupScratch::take_slot`]). Kept between calls so activations allocate nothing. The fused
@@ -423,13 +423,10 @@ impl Default for GroupInputs {
 }
 
 impl GroupInputs {
-    /// Team `team`'s four lanes of every input, copied into `rows`.
+    /// The rows, 64 lanes of each input.
     #[inline]
-    pub fn take_team(&self, team: usize, rows: &mut [[f32; LANES]; crate::N_INPUTS]) {
-        let at = team * LANES;
-        for (d, s) in rows.iter_mut().zip(self.0.iter()) {
-            d.copy_from_slice(&s[at..at + LANES]);
-        }
+    pub fn rows(&self) -> &crate::sensors::WideInputs {
+        &self.0
     }
 }
 
@@ -535,16 +532,17 @@ impl GroupScratch {
     /// monsters), where the group's teams `first_team..` read them (lanes past the group's last
     /// team are overwritten too, and never read; lanes past the rows' width are dropped). The
     /// other rows keep what they held: the sense stage passes the inputs the network's links
-    /// read, and nothing else reads input rows.
-    #[inline]
+    /// read, and nothing else reads input rows. (The think stage senses into shared rows
+    /// instead, [`GroupScratch::sense_into`]; the tests put blocks in with this.)
+    #[cfg(test)]
     pub fn put_block<const W: usize>(&mut self, first_team: usize, rows: &[[f32; W]], reads: u64) {
         let at = first_team * LANES;
         with_rows!(self, |dst| put_rows(dst, at, rows, reads))
     }
 
     /// `sense` given the `W` lanes from `4 * first_team` on of `inputs`, to write one sense
-    /// block's inputs straight there ([`crate::sensors::battle_block_into_on`]), as
-    /// [`GroupScratch::put_block`] would copy them into the group's rows; inputs the network
+    /// block's inputs straight there ([`crate::sensors::battle_block_into_on`]), where a
+    /// block's own rows used to be copied into the group's rows; inputs the network
     /// does not read may be written too (nothing reads input rows but the links). Panics if
     /// the lanes do not fit in the width in use.
     #[inline(always)]
@@ -769,9 +767,9 @@ fn choose_rows<const W: usize>(rows: &[[f32; W]], net: NetCode<'_>, out: &mut Ch
     }
 }
 
-/// [`GroupScratch::put_block`] on rows of `D` lanes: the lanes of `rows` past the rows' width
+/// `GroupScratch::put_block` on rows of `D` lanes: the lanes of `rows` past the rows' width
 /// are lanes past the group's last, and are not copied.
-#[inline(always)]
+#[cfg(test)]
 fn put_rows<const W: usize, const D: usize>(
     dst: &mut [[f32; D]],
     at: usize,
