@@ -88,6 +88,42 @@ pub enum Command {
     Replay(ReplayArgs),
     /// Summarise a genome, or draw its network as a Graphviz DOT graph.
     Inspect(InspectArgs),
+    /// Fresh check: play a genome, or a run's final parents, on fresh episodes and set the
+    /// fresh means (95% intervals) beside the recorded ones and the goals.
+    Evaluate(EvaluateArgs),
+}
+
+#[derive(Args, Debug)]
+#[command(group = clap::ArgGroup::new("source").required(true).args(["genome", "run"]))]
+pub struct EvaluateArgs {
+    /// A saved genome (RON): played in all 4 slots.
+    #[arg(long)]
+    pub genome: Option<PathBuf>,
+    /// A run's folder: its parents (the final ones, once it has finished), teamed as in
+    /// training; by default at its last level played with its `fresh_episodes`, which is the
+    /// check in its summary.json.
+    #[arg(long, value_name = "DIR")]
+    pub run: Option<PathBuf>,
+    /// The opponent's speed as a fraction of the monsters' (0 to 1) [run: its last level
+    /// played; genome: 1].
+    #[arg(long)]
+    pub level: Option<f32>,
+    /// Fresh evaluations per genome (1 to 10,000) [run: its fresh_episodes; genome: 10].
+    #[arg(long, value_parser = between::<1, 10_000>)]
+    pub episodes: Option<usize>,
+    /// Only this task's trials and objectives (fight or flight) [every task the run plays;
+    /// genome: fight].
+    #[arg(long)]
+    pub task: Option<Task>,
+    /// A genome's episodes come from this seed's fresh stream (a run's from its own seed).
+    #[arg(long, default_value_t = 0, value_parser = seed_arg)]
+    pub seed: u64,
+    /// Worker threads (0: one per core; at most 1024). Changes no result.
+    #[arg(long, default_value_t = 0, value_parser = at_most::<1024>)]
+    pub threads: usize,
+    /// Print the check as JSON (the form of summary.json's fresh_check).
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Args, Debug)]
@@ -374,6 +410,7 @@ pub fn main() -> i32 {
         Command::Report(a) => report(a),
         Command::Replay(a) => replay(a),
         Command::Inspect(a) => inspect(a),
+        Command::Evaluate(a) => evaluate(a),
     };
     match result.and_then(|()| stdout_outcome()) {
         Ok(()) => 0,
@@ -524,20 +561,63 @@ fn print_outcome(o: &crate::run::RunOutcome) -> Result<(), UserError> {
             st.goals.raises
         );
     }
-    for ((o, x), goal) in cfg
-        .objectives()
-        .iter()
-        .zip(&st.goals.means)
-        .zip(&st.goals.goals)
-    {
-        outln!(
-            "  {:<20} parents' mean {:>9.3}   (goal {})",
-            o.name,
-            x + 0.0,
-            goal + 0.0
-        );
+    match &o.fresh {
+        Some(f) => print_fresh_check(f),
+        None => {
+            for ((o, x), goal) in cfg
+                .objectives()
+                .iter()
+                .zip(&st.goals.means)
+                .zip(&st.goals.goals)
+            {
+                outln!(
+                    "  {:<20} parents' mean {:>9.3}   (goal {})",
+                    o.name,
+                    x + 0.0,
+                    goal + 0.0
+                );
+            }
+        }
     }
     Ok(())
+}
+
+/// A fresh check as a table: per objective the recorded and the fresh mean with its 95%
+/// interval, and whether each meets the goal.
+pub fn print_fresh_check(f: &crate::fresh::FreshCheck) {
+    outln!(
+        "  fresh check: {} episodes ({} per genome) at speed {}, on seeds no training trial used",
+        f.episodes,
+        f.episodes_each,
+        f.speed
+    );
+    outln!(
+        "  {:<20} {:>9} {:>9}  {:<21} {:>8}  fresh meets it",
+        "objective",
+        "recorded",
+        "fresh",
+        "95% interval",
+        "goal"
+    );
+    for c in &f.objectives {
+        let recorded = c
+            .recorded_mean
+            .map_or_else(|| "-".to_string(), |m| format!("{:.3}", m + 0.0));
+        let verdict = match (c.fresh_meets_goal, c.recorded_meets_goal) {
+            (true, _) => "yes",
+            (false, Some(true)) => "NO (the recorded mean claims it)",
+            (false, _) => "no",
+        };
+        outln!(
+            "  {:<20} {:>9} {:>9.3}  [{:>8.3}, {:>8.3}]  {:>8}  {verdict}",
+            c.name,
+            recorded,
+            c.fresh_mean + 0.0,
+            c.fresh_ci95[0] + 0.0,
+            c.fresh_ci95[1] + 0.0,
+            c.goal + 0.0
+        );
+    }
 }
 
 fn pareto(a: ParetoArgs) -> Result<(), UserError> {
@@ -994,6 +1074,35 @@ fn replay(a: ReplayArgs) -> Result<(), UserError> {
         trace.end,
         crate::replay::objectives_text(&trace)
     );
+    Ok(())
+}
+
+fn evaluate(a: EvaluateArgs) -> Result<(), UserError> {
+    let threads = init_threads(a.threads);
+    let source = match (&a.genome, &a.run) {
+        (Some(g), _) => crate::fresh::Source::Genome(g),
+        (None, Some(r)) => crate::fresh::Source::Run(r),
+        (None, None) => unreachable!("clap requires --genome or --run"),
+    };
+    let req = crate::fresh::Request {
+        speed: a.level,
+        episodes: a.episodes,
+        task: a.task,
+        seed: a.seed,
+    };
+    let check = crate::fresh::check_source(source, req, threads > 1)?;
+    if a.json {
+        outln!(
+            "{}",
+            serde_json::to_string_pretty(&check).expect("a fresh check serialises")
+        );
+    } else {
+        match source {
+            crate::fresh::Source::Genome(p) => outln!("{}", p.display()),
+            crate::fresh::Source::Run(p) => outln!("{}: its parents", p.display()),
+        }
+        print_fresh_check(&check);
+    }
     Ok(())
 }
 

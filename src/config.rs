@@ -69,6 +69,23 @@ pub enum Children {
     Tournament,
 }
 
+/// What happens to the parents' scores from one generation to the next (evolution.md,
+/// "Selection").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Parents {
+    /// Every generation the parents are played again with the children, in one batch, with
+    /// fresh trials at the current level; selection uses only those scores. Scores are noisy,
+    /// and a kept score lets a lucky or obsolete genome survive forever.
+    #[default]
+    Reevaluate,
+    /// For comparison only: a parent keeps the scores of its last evaluation while the level
+    /// stays the same, and children are played among themselves. Every parent is still played
+    /// again in the first generation after a level change, so scores earned at two levels are
+    /// never compared. Biased toward lucky trials (`mmevo run` warns).
+    Keep,
+}
+
 /// Objective management (evolution.md, "TUG"): which objectives count in selection, and what
 /// all goals achieved at the last level does.
 ///
@@ -177,12 +194,17 @@ pub struct RunConfig {
     /// Evaluations (teams or trials) per individual.
     #[serde(default = "default_evaluations")]
     pub evaluations: usize,
+    /// Fresh evaluations per final parent in the fresh check at the end of the run (see
+    /// `fresh`): not part of any training trial.
+    #[serde(default = "default_fresh_episodes")]
+    pub fresh_episodes: usize,
     pub selection: Selection,
     #[serde(default)]
     pub children: Children,
-    /// Re-evaluate the parents every generation instead of keeping their scores.
+    /// Whether parents are played again every generation [reevaluate] or keep their scores
+    /// within a level [keep].
     #[serde(default)]
-    pub reevaluate_parents: bool,
+    pub parents: Parents,
     /// Tasks of one evaluation: `[fight]` is the Battle domain, `[fight, flight]` Fight or Flight.
     #[serde(default = "default_tasks")]
     pub tasks: Vec<Task>,
@@ -212,6 +234,9 @@ fn default_generations() -> u32 {
 }
 fn default_population() -> usize {
     52
+}
+fn default_fresh_episodes() -> usize {
+    crate::fresh::DEFAULT_FRESH_EPISODES
 }
 fn default_evaluations() -> usize {
     3
@@ -270,6 +295,7 @@ impl RunConfig {
         )?;
         check_int("population", self.population as i128, 1, 1_000_000)?;
         check_int("evaluations", self.evaluations as i128, 1, 10_000)?;
+        check_int("fresh_episodes", self.fresh_episodes as i128, 1, 10_000)?;
         if self.teams != Teams::Homogeneous && !self.population.is_multiple_of(4) {
             return Err(FieldError::new(
                 "population",
@@ -446,6 +472,15 @@ impl RunConfig {
             && weights.iter().all(|&x| x == 0.0)
         {
             w.push("selection.weights are all 0: selection has no objective to prefer".into());
+        }
+        if self.parents == Parents::Keep {
+            w.push(
+                "parents is keep: a parent keeps the scores of its last evaluation within a \
+                 level, so selection is biased toward genomes with lucky trials and the recorded \
+                 means overstate what the parents do (they are played again only when the level \
+                 changes); the spec's method is parents: reevaluate"
+                    .into(),
+            );
         }
         if self.credit == Credit::Own && self.teams == Teams::Homogeneous {
             w.push(

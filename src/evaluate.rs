@@ -32,6 +32,37 @@ pub const MUTATION_STREAM: u64 = u64::MAX - 1;
 pub const INIT_STREAM: u64 = u64::MAX - 2;
 /// The behavioural-diversity syllabus (see `diversity`).
 pub const DIVERSITY_STREAM: u64 = u64::MAX - 3;
+/// The fresh check's episodes and teams (see `fresh`): a stream of its own, so no fresh episode
+/// is a training trial.
+pub const FRESH_STREAM: u64 = u64::MAX - 4;
+
+/// Where a batch's generators come from: episode `e` of the batch plays with
+/// `derive_seed(seed, generation, e)` and the teams are shuffled by
+/// `derive_seed(seed, generation, SHUFFLE_STREAM)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TrialSeeds {
+    pub seed: u64,
+    pub generation: u32,
+}
+
+impl TrialSeeds {
+    /// A training generation's trials.
+    pub fn training(cfg: &RunConfig, generation: u32) -> Self {
+        TrialSeeds {
+            seed: cfg.seed,
+            generation,
+        }
+    }
+
+    /// The fresh check after `generation` of a run of `seed`: derived through
+    /// [`FRESH_STREAM`], so its episodes and shuffles are none of the run's.
+    pub fn fresh(seed: u64, generation: u32) -> Self {
+        TrialSeeds {
+            seed: derive_seed(seed, generation, FRESH_STREAM),
+            generation: 0,
+        }
+    }
+}
 
 /// A generation's evaluation.
 #[derive(Clone, Debug, Default)]
@@ -42,6 +73,12 @@ pub struct Evaluation {
     pub mode_usage: Vec<Vec<u64>>,
     /// Per individual, the number of trials it played in.
     pub trials: Vec<u32>,
+    /// The teams played, one per evaluation, as indices into the genomes (see [`make_teams`]).
+    pub teams: Vec<[usize; 4]>,
+    /// Per team, the mean over its credited members of the scores they were credited with in
+    /// its trials (homogeneous: the genome's). Every individual's score is the mean of its
+    /// teams' credits, so these are the units of the evaluation's noise (see `fresh`).
+    pub team_credits: Vec<Vec<f64>>,
     pub episodes: usize,
     pub monster_steps: u64,
     pub non_finite_outputs: u64,
@@ -65,6 +102,15 @@ pub fn make_teams(
     n: usize,
     generation: u32,
 ) -> Result<Vec<[usize; 4]>, FieldError> {
+    make_teams_seeded(cfg, n, TrialSeeds::training(cfg, generation))
+}
+
+/// [`make_teams`] with the shuffles of `seeds`.
+pub fn make_teams_seeded(
+    cfg: &RunConfig,
+    n: usize,
+    seeds: TrialSeeds,
+) -> Result<Vec<[usize; 4]>, FieldError> {
     let mut teams = Vec::new();
     if cfg.teams != Teams::Homogeneous && !n.is_multiple_of(4) {
         return Err(FieldError::new(
@@ -72,8 +118,11 @@ pub fn make_teams(
             format!("{n} genomes do not divide into teams of 4"),
         ));
     }
-    let mut rng =
-        rand_pcg::Pcg64Mcg::seed_from_u64(derive_seed(cfg.seed, generation, SHUFFLE_STREAM));
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(derive_seed(
+        seeds.seed,
+        seeds.generation,
+        SHUFFLE_STREAM,
+    ));
     match cfg.teams {
         Teams::Homogeneous => {
             for i in 0..n {
@@ -142,12 +191,29 @@ pub fn evaluate(
     generation: u32,
     exec: impl Into<Execution>,
 ) -> Result<Evaluation, FieldError> {
+    evaluate_seeded(
+        cfg,
+        genomes,
+        level_speed,
+        TrialSeeds::training(cfg, generation),
+        exec,
+    )
+}
+
+/// [`evaluate`] with the generators of `seeds`.
+pub fn evaluate_seeded(
+    cfg: &RunConfig,
+    genomes: &[&Genome],
+    level_speed: f32,
+    seeds: TrialSeeds,
+    exec: impl Into<Execution>,
+) -> Result<Evaluation, FieldError> {
     let n = genomes.len();
     let nets: Vec<CompiledNetwork> = genomes
         .iter()
         .map(|g| g.to_desc().compile(N_INPUTS))
         .collect::<Result<_, _>>()?;
-    let teams = make_teams(cfg, n, generation)?;
+    let teams = make_teams_seeded(cfg, n, seeds)?;
     let mut specs = Vec::with_capacity(teams.len() * cfg.tasks.len());
     for team in &teams {
         for &task in &cfg.tasks {
@@ -156,7 +222,7 @@ pub fn evaluate(
                 task,
                 level_speed,
                 networks: team.map(|m| m as u32),
-                seed: derive_seed(cfg.seed, generation, index),
+                seed: derive_seed(seeds.seed, seeds.generation, index),
                 trace: false,
             });
         }
@@ -174,7 +240,10 @@ pub fn evaluate(
     let mut counts = vec![0u32; n];
     let mut usage: Vec<Vec<u64>> = genomes.iter().map(|g| vec![0; g.modes.len()]).collect();
     let mut non_finite = 0u64;
+    let mut team_credits = Vec::with_capacity(teams.len());
     for (t, team) in teams.iter().enumerate() {
+        let mut credit_sum = vec![0.0f64; n_obj];
+        let mut credited = 0u32;
         let trials = &outs[t * cfg.tasks.len()..(t + 1) * cfg.tasks.len()];
         for (slot, &m) in team.iter().enumerate() {
             // A homogeneous genome is scored once per trial, not once per slot.
@@ -195,12 +264,20 @@ pub fn evaluate(
             for (out, &task) in trials.iter().zip(&cfg.tasks) {
                 for v in trial_scores(task, credit, out, slot) {
                     sums[m][k] += v;
+                    credit_sum[k] += v;
                     k += 1;
                 }
                 add_usage(&mut usage[m], &out.mode_usage[slot]);
             }
             counts[m] += 1;
+            credited += 1;
         }
+        team_credits.push(
+            credit_sum
+                .into_iter()
+                .map(|v| v / credited.max(1) as f64)
+                .collect(),
+        );
         non_finite += trials
             .iter()
             .map(|o| o.non_finite_outputs as u64)
@@ -219,6 +296,8 @@ pub fn evaluate(
         scores,
         mode_usage: usage,
         trials: counts,
+        teams,
+        team_credits,
         episodes: specs.len(),
         monster_steps: stats.monster_steps,
         non_finite_outputs: non_finite,

@@ -1,7 +1,7 @@
 //! One generation of multiobjective neuroevolution: children, evaluation, survival (NSGA-II or
 //! z-scores), goals and levels (incremental evolution).
 
-use crate::config::{Children, GoalRaise, RunConfig, Selection, Teams};
+use crate::config::{Children, GoalRaise, Parents, RunConfig, Selection, Teams};
 use crate::diversity::pool_diversity;
 use crate::evaluate::{INIT_STREAM, MUTATION_STREAM, derive_seed, evaluate};
 use crate::genome::{Genome, Innovations};
@@ -399,6 +399,10 @@ pub struct GenerationReport {
     /// Seconds of simulation (stepping the worlds) in this generation; not part of any record
     /// that must be byte-identical.
     pub sim_seconds: f64,
+    /// The mean of each task objective over the whole pool selection chose from (parents and
+    /// children; generation 0: the initial population): the parents' means less this is what
+    /// one generation's selection adds, noise included.
+    pub pool_means: Vec<f64>,
 }
 
 /// The whole evolving state of a run after some generation: what a checkpoint holds.
@@ -465,6 +469,7 @@ impl RunState {
             averages: up.averages.clone(),
             goal_changes: up.raised,
             sim_seconds: ev.sim_seconds,
+            pool_means: mean_scores(&parents, objectives.len()),
         };
         let state = RunState {
             generation: 0,
@@ -648,16 +653,20 @@ impl RunState {
         cfg.levels[self.goals.level]
     }
 
-    /// One generation: children, their evaluation, (mu + lambda) survival, goals.
-    pub fn step(
-        &mut self,
-        cfg: &RunConfig,
-        parallel: impl Into<crate::evaluate::Execution>,
-    ) -> Result<GenerationReport, FieldError> {
-        let parallel: crate::evaluate::Execution = parallel.into();
+    /// Whether the next generation plays its parents again: always under
+    /// [`Parents::Reevaluate`], and under [`Parents::Keep`] when the last generation raised the
+    /// level (the parents' scores were earned at the level before).
+    pub fn replays_parents(&self, cfg: &RunConfig) -> bool {
+        let level = self.goals.level;
+        cfg.parents == Parents::Reevaluate
+            || (level > 0 && self.goals.beaten_at[level - 1] == Some(self.generation))
+    }
+
+    /// The next generation's children, in order; the innovation counters advance. A pure
+    /// function of the state and the configuration (its generator is the next generation's
+    /// `MUTATION_STREAM`), so a test can rebuild a generation's batch.
+    pub fn breed(&mut self, cfg: &RunConfig) -> Result<Vec<Genome>, FieldError> {
         let g = self.generation + 1;
-        let n_obj = self.goals.goals.len();
-        let n = self.parents.len();
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(derive_seed(cfg.seed, g, MUTATION_STREAM));
         let from = child_parents(cfg, &self.parents, &self.active, &mut rng);
         let mut children: Vec<Genome> = Vec::with_capacity(from.len());
@@ -673,41 +682,67 @@ impl RunState {
         if let Some(why) = self.innovations.exhausted() {
             return Err(FieldError::new("state.innovations", why));
         }
+        Ok(children)
+    }
+
+    /// The genomes the next generation plays, in the order of its batch, given its children:
+    /// parents and children together (ordered by subpopulation under subpopulations) when
+    /// [`RunState::replays_parents`], else the children alone.
+    pub fn batch<'a>(&'a self, cfg: &RunConfig, children: &'a [Genome]) -> Vec<&'a Genome> {
+        if !self.replays_parents(cfg) {
+            return children.iter().collect();
+        }
+        let both: Vec<&Genome> = self
+            .parents
+            .iter()
+            .map(|p| &p.genome)
+            .chain(children.iter())
+            .collect();
+        pool_order(cfg, self.parents.len())
+            .iter()
+            .map(|&i| both[i])
+            .collect()
+    }
+
+    /// One generation: children, their evaluation (with the parents, see
+    /// [`RunState::replays_parents`]), (mu + lambda) survival, goals.
+    pub fn step(
+        &mut self,
+        cfg: &RunConfig,
+        parallel: impl Into<crate::evaluate::Execution>,
+    ) -> Result<GenerationReport, FieldError> {
+        let parallel: crate::evaluate::Execution = parallel.into();
+        let g = self.generation + 1;
+        let n_obj = self.goals.goals.len();
+        let n = self.parents.len();
+        let children = self.breed(cfg)?;
         let speed = self.level_speed(cfg);
-        let mut pool: Vec<Individual>;
-        let report;
+        let replay = self.replays_parents(cfg);
+        let ev = {
+            let batch = self.batch(cfg, &children);
+            evaluate(cfg, &batch, speed, g, parallel)?
+        };
+        let report = (
+            ev.episodes,
+            ev.monster_steps,
+            ev.non_finite_outputs,
+            ev.sim_seconds,
+        );
         let order = pool_order(cfg, n);
-        if cfg.reevaluate_parents {
-            let both: Vec<&Genome> = self
-                .parents
-                .iter()
-                .map(|p| &p.genome)
-                .chain(children.iter())
-                .collect();
-            let all: Vec<&Genome> = order.iter().map(|&i| both[i]).collect();
-            let ev = evaluate(cfg, &all, speed, g, parallel)?;
-            report = (
-                ev.episodes,
-                ev.monster_steps,
-                ev.non_finite_outputs,
-                ev.sim_seconds,
-            );
-            pool = all
+        let mut pool: Vec<Individual> = if replay {
+            let mut both: Vec<Option<Genome>> = std::mem::take(&mut self.parents)
                 .into_iter()
-                .cloned()
+                .map(|p| Some(p.genome))
+                .chain(children.into_iter().map(Some))
+                .collect();
+            order
+                .iter()
+                .map(|&i| both[i].take().expect("placed once"))
                 .zip(ev.scores.into_iter().zip(ev.mode_usage))
                 .map(Individual::scored)
-                .collect();
+                .collect()
         } else {
-            let refs: Vec<&Genome> = children.iter().collect();
-            let ev = evaluate(cfg, &refs, speed, g, parallel)?;
-            report = (
-                ev.episodes,
-                ev.monster_steps,
-                ev.non_finite_outputs,
-                ev.sim_seconds,
-            );
-            pool = std::mem::take(&mut self.parents);
+            let mut pool = std::mem::take(&mut self.parents);
             pool.extend(
                 children
                     .into_iter()
@@ -721,8 +756,10 @@ impl RunState {
                     .map(|&i| slots[i].take().expect("placed once"))
                     .collect();
             }
-        }
+            pool
+        };
         set_diversity(cfg, &mut pool, n_obj, g)?;
+        let pool_means = mean_scores(&pool, n_obj);
         let scores: Vec<Vec<f64>> = pool.iter().map(|i| i.scores.clone()).collect();
         let active = std::mem::take(&mut self.active);
         let keep = select(cfg, &scores, &active, cfg.population);
@@ -753,6 +790,7 @@ impl RunState {
             averages: up.averages.clone(),
             goal_changes: up.raised,
             sim_seconds: report.3,
+            pool_means,
         })
     }
 }

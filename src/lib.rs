@@ -11,6 +11,7 @@ pub mod evaluate;
 pub mod evolve;
 pub mod experiment;
 pub mod figures;
+pub mod fresh;
 pub mod genome;
 pub mod inspect;
 pub mod nsga2;

@@ -406,6 +406,8 @@ pub struct RunOutcome {
     pub dir: PathBuf,
     pub finished: bool,
     pub state: RunState,
+    /// The fresh check of the final parents, once the run has finished.
+    pub fresh: Option<crate::fresh::FreshCheck>,
 }
 
 fn io_err(path: &Path, e: std::io::Error) -> UserError {
@@ -852,6 +854,7 @@ fn drive(
                 dir: dir.to_path_buf(),
                 finished: false,
                 state: st,
+                fresh: None,
             });
         }
         let level = st.goals.level;
@@ -872,16 +875,47 @@ fn drive(
     }
     recording.wait()?;
     pb.finish_with_message(progress_message(cfg, &st, 0.0));
-    finish(cfg, dir, &st)?;
+    let fresh = finish(cfg, dir, &st, opts)?;
     Ok(RunOutcome {
         dir: dir.to_path_buf(),
         finished: true,
         state: st,
+        fresh: Some(fresh),
     })
 }
 
-/// The final outputs: parents, the best genome of each objective, then the summary.
-fn finish(cfg: &RunConfig, dir: &Path, st: &RunState) -> Result<(), UserError> {
+/// The fresh check of a finished run's final parents: `cfg.fresh_episodes` fresh evaluations
+/// each at the last level played, teamed as in training.
+pub fn final_fresh_check(
+    cfg: &RunConfig,
+    st: &RunState,
+    exec: crate::evaluate::Execution,
+) -> Result<crate::fresh::FreshCheck, UserError> {
+    let genomes: Vec<&crate::genome::Genome> = st.parents.iter().map(|p| &p.genome).collect();
+    let recorded: Vec<Vec<f64>> = st.parents.iter().map(|p| p.scores.clone()).collect();
+    crate::fresh::fresh_check(
+        cfg,
+        &genomes,
+        Some(&recorded),
+        &st.goals.goals,
+        st.level_speed(cfg),
+        cfg.seed,
+        st.generation,
+        cfg.fresh_episodes,
+        exec,
+    )
+    .map_err(|e| UserError(e.to_string()))
+}
+
+/// The final outputs: parents, the best genome of each objective, the fresh check, then the
+/// summary.
+fn finish(
+    cfg: &RunConfig,
+    dir: &Path,
+    st: &RunState,
+    opts: &RunOptions,
+) -> Result<crate::fresh::FreshCheck, UserError> {
+    let fresh = final_fresh_check(cfg, st, opts.execution())?;
     let objs = cfg.objective_names();
     let levels: Vec<serde_json::Value> = cfg
         .levels
@@ -900,6 +934,7 @@ fn finish(cfg: &RunConfig, dir: &Path, st: &RunState) -> Result<(), UserError> {
         "final_goals": st.goals.goals,
         "episodes": st.episodes_total,
         "monster_steps": st.monster_steps_total,
+        "fresh_check": fresh,
     });
     let pdir = dir.join("parents");
     std::fs::create_dir_all(&pdir).map_err(|e| io_err(&pdir, e))?;
@@ -935,7 +970,7 @@ fn finish(cfg: &RunConfig, dir: &Path, st: &RunState) -> Result<(), UserError> {
     let path = dir.join(SUMMARY_FILE);
     let text = serde_json::to_string_pretty(&summary).expect("summary serialises") + "\n";
     write_atomic(&path, text.as_bytes()).map_err(|e| io_err(&path, e))?;
-    Ok(())
+    Ok(fresh)
 }
 
 /// A genome as RON, as saved in a run folder.

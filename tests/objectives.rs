@@ -496,8 +496,12 @@ fn a_subpopulation_run_keeps_every_lineage_in_its_own_subpopulation() {
     init_threads(2);
     for children in ["clone_each", "tournament"] {
         let c = small(&format!(
-            "teams: subpopulations, selection: nsga2, tug: on, children: {children}, reevaluate_parents: {}",
-            children == "tournament"
+            "teams: subpopulations, selection: nsga2, tug: on, children: {children}, parents: {}",
+            if children == "tournament" {
+                "reevaluate"
+            } else {
+                "keep"
+            }
         ));
         let (mut st, _) = RunState::initial(&c, true).unwrap();
         // Initial genome i has outputs 38 + 2i and 39 + 2i, and every descendant keeps them.
