@@ -25,6 +25,27 @@ pub struct RunSummary {
     pub generations_run: u32,
     /// Per level: the generation at which it was beaten.
     pub beaten_at: Vec<Option<u32>>,
+    /// The fresh check of the final parents (absent in summaries written without one).
+    pub fresh: Option<crate::fresh::FreshCheck>,
+}
+
+impl RunSummary {
+    /// The objectives whose goal the run claims (its recorded mean meets it) but whose fresh
+    /// mean misses it.
+    pub fn unheld_claims(&self) -> Vec<&str> {
+        self.fresh
+            .as_ref()
+            .map_or(Vec::new(), |f| f.unheld_claims())
+    }
+
+    /// A success whose fresh means meet every goal.
+    pub fn success_holds(&self) -> bool {
+        self.success
+            && self
+                .fresh
+                .as_ref()
+                .is_some_and(|f| f.objectives.iter().all(|o| o.fresh_meets_goal))
+    }
 }
 
 #[derive(Deserialize)]
@@ -32,6 +53,8 @@ struct SummaryFile {
     success: bool,
     generations_run: u32,
     levels: Vec<LevelFile>,
+    #[serde(default)]
+    fresh_check: Option<crate::fresh::FreshCheck>,
 }
 
 #[derive(Deserialize)]
@@ -205,6 +228,7 @@ fn parse_summary(path: &Path, cfg: &RunConfig) -> Result<RunSummary, UserError> 
         success: s.success,
         generations_run: s.generations_run,
         beaten_at: s.levels.iter().map(|l| l.beaten_at).collect(),
+        fresh: s.fresh_check,
     })
 }
 
@@ -1617,6 +1641,109 @@ pub struct ReportFiles {
 }
 
 /// `report.md`'s text.
+/// The fresh checks: per condition and objective, the recorded and the fresh means of the
+/// final parents averaged over the runs, and in how many runs each meets its goal; then every
+/// run whose fresh mean misses a goal that its recorded mean claims.
+fn fresh_section(s: &mut String, an: &Analysis) {
+    let _ = writeln!(s, "\n## Fresh checks\n");
+    let _ = writeln!(
+        s,
+        "Each run's final parents played again on fresh episodes (seeds no training trial \
+         used) at the last level it played (`summary.json`, `fresh_check`). Per objective: the \
+         mean over the runs of the parents' recorded mean and of their fresh mean, and in how \
+         many runs each meets the goal (at the run's last level).\n"
+    );
+    let _ = writeln!(
+        s,
+        "| condition | objective | runs checked | recorded mean | fresh mean | recorded meets goal | fresh meets goal |"
+    );
+    let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- | --- |");
+    let mut flagged = Vec::new();
+    for c in &an.conditions {
+        let checks: Vec<(&RunRecord, &crate::fresh::FreshCheck)> = c
+            .ended()
+            .into_iter()
+            .filter_map(|r| Some((r, r.summary.as_ref()?.fresh.as_ref()?)))
+            .collect();
+        if checks.is_empty() {
+            let _ = writeln!(s, "| {} | - | 0 | - | - | - | - |", md(&c.name));
+            continue;
+        }
+        for (j, o) in checks[0].1.objectives.iter().enumerate() {
+            let of: Vec<&crate::fresh::ObjectiveCheck> = checks
+                .iter()
+                .filter_map(|(_, f)| f.objectives.get(j))
+                .collect();
+            let n = of.len() as f64;
+            let recorded: Vec<f64> = of.iter().filter_map(|o| o.recorded_mean).collect();
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} | {} | {} |",
+                md(&c.name),
+                md(&o.name),
+                of.len(),
+                if recorded.is_empty() {
+                    "-".to_string()
+                } else {
+                    fmt_num(recorded.iter().sum::<f64>() / recorded.len() as f64)
+                },
+                fmt_num(of.iter().map(|o| o.fresh_mean).sum::<f64>() / n),
+                of.iter()
+                    .filter(|o| o.recorded_meets_goal == Some(true))
+                    .count(),
+                of.iter().filter(|o| o.fresh_meets_goal).count()
+            );
+        }
+        for (r, f) in checks {
+            let unheld = f.unheld_claims();
+            if !unheld.is_empty() {
+                let what: Vec<String> = f
+                    .objectives
+                    .iter()
+                    .filter(|o| unheld.contains(&o.name.as_str()))
+                    .map(|o| {
+                        format!(
+                            "{} recorded {} but fresh {} [{}, {}] against the goal {}",
+                            o.name,
+                            fmt_num(o.recorded_mean.unwrap_or(f64::NAN)),
+                            fmt_num(o.fresh_mean),
+                            fmt_num(o.fresh_ci95[0]),
+                            fmt_num(o.fresh_ci95[1]),
+                            fmt_num(o.goal)
+                        )
+                    })
+                    .collect();
+                flagged.push(format!(
+                    "- **{}** {}{}: {}",
+                    md(&c.name),
+                    md(&r.folder),
+                    if r.summary.as_ref().is_some_and(|s| s.success) {
+                        " (a success)"
+                    } else {
+                        ""
+                    },
+                    md(&what.join("; "))
+                ));
+            }
+        }
+    }
+    if flagged.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nNo run's fresh mean misses a goal that its recorded mean meets."
+        );
+    } else {
+        let _ = writeln!(
+            s,
+            "\n**Flagged: {} runs whose fresh mean misses a goal their recorded mean claims**:\n",
+            flagged.len()
+        );
+        for f in flagged {
+            let _ = writeln!(s, "{f}");
+        }
+    }
+}
+
 pub fn markdown(an: &Analysis) -> String {
     let mut s = String::new();
     let total: usize = an.conditions.iter().map(|c| c.runs.len()).sum();
@@ -1647,22 +1774,27 @@ pub fn markdown(an: &Analysis) -> String {
     let _ = writeln!(s, "## Success counts\n");
     let _ = writeln!(
         s,
-        "| condition | folder | runs ended | successes | not finished by the cap | median generations (ended runs) | still running or stopped |"
+        "| condition | folder | runs ended | successes | successes that hold on fresh episodes | not finished by the cap | median generations (ended runs) | still running or stopped |"
     );
-    let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- | --- |");
+    let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- | --- | --- |");
     for c in &an.conditions {
         let ended = c.ended();
         let gens: Vec<f64> = ended
             .iter()
             .filter_map(|r| r.summary.as_ref().map(|s| s.generations_run as f64))
             .collect();
+        let holds = ended
+            .iter()
+            .filter(|r| r.summary.as_ref().is_some_and(|s| s.success_holds()))
+            .count();
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} |",
             md(&c.name),
             md(&c.folder),
             ended.len(),
             c.successes(),
+            holds,
             ended.len() - c.successes(),
             stats::median(&gens).map_or("-".into(), fmt_num),
             c.unfinished().len() + c.missing.len()
@@ -1706,6 +1838,7 @@ pub fn markdown(an: &Analysis) -> String {
             unfinished.join(", ")
         );
     }
+    fresh_section(&mut s, an);
     let _ = writeln!(s, "\n## Runs that beat each speed, by generation\n");
     let _ = writeln!(
         s,

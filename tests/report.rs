@@ -205,6 +205,7 @@ fn level_beaten_curves_and_generations_per_level_from_run_folders() {
         success: beaten.iter().all(|b| b.is_some()),
         generations_run: run,
         beaten_at: beaten,
+        fresh: None,
     };
     assert_eq!(
         generations_at_levels(&s(vec![Some(10), Some(40), Some(100)], 100)),

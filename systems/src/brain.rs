@@ -529,9 +529,8 @@ pub fn flush_held(world: &mut World) {
 /// ([`sense_think`]), rather than taking in the next team when a death leaves room for it:
 /// at 10,000 episodes most new groups came from such shifts of the groups' bounds, each
 /// changing every later group of the network. Below it, groups are formed afresh (fewer,
-/// fuller groups). Session 16 measured 40 best of 40 and 48 (1k +1.0%, 10k +0.4% to +0.5% on
-/// one thread); session 17, after other changes, 28 against 16 and 40: 1k +0.3% to +0.5% on one
-/// thread and on two, 10k the same (16: no change).
+/// fuller groups). 28 measures best against 16 and 40 (`docs/performance.md`, "Sensing and
+/// thinking in groups").
 const KEEP_LIVING: usize = 28;
 
 /// The living slots of a row, one bit each.

@@ -5,7 +5,7 @@
 //!
 //! The f32 polynomials' Horner steps are fused multiply-adds (`mul_add`: the product and the
 //! sum rounded once), as are the network's weighted sums and a few sums of products in the
-//! geometry (session 20). A fused multiply-add is exactly defined by IEEE 754, so it gives the
+//! geometry. A fused multiply-add is exactly defined by IEEE 754, so it gives the
 //! same bits everywhere: the vector kernels run it as the processor's FMA instruction (their
 //! AVX2 and AVX-512 paths require FMA, [`crate::wide`]); code compiled without FMA calls the C
 //! library's correctly rounded `fmaf`, which is slower but gives the same bits. It made a step
@@ -61,8 +61,8 @@ const TANH_Q: [f32; 4] = [
 ];
 
 /// [`tanh`] of four values at once, bit for bit the same as four calls (tested): four calls.
-/// (Until session 20 it was written with SSE2; the approximant's steps are now `mul_add`s,
-/// which SSE2 lacks, and the vector kernels of [`crate::wide`] do the many-lane work.)
+/// The approximant's steps are `mul_add`s, which SSE2 lacks, and the vector kernels of
+/// [`crate::wide`] do the many-lane work.
 #[inline]
 pub fn tanh_lanes(x: [f32; 4]) -> [f32; 4] {
     [tanh(x[0]), tanh(x[1]), tanh(x[2]), tanh(x[3])]
@@ -172,9 +172,9 @@ pub fn exp(x: f64) -> f64 {
 /// arithmetic, so the same bits on every platform (libm's `sinf`/`cosf` differ between
 /// libraries and between a library's FMA and SSE2 builds); [`sin_cos_lanes`] gives the same
 /// bits lane by lane. Maximum absolute error against the exact values: [`SIN_COS_MAX_ERROR`]
-/// (tested; the worst seen is 9.3e-8, under one f32 ulp of 1). Until session 20 every `|x| <=
-/// 1e5` took the f64 path (error 3e-8); the f32 path is 1.5 times as fast in lanes and made a
-/// step 4% to 5% faster. NaN and infinities give NaN.
+/// (tested; the worst seen is 9.3e-8, under one f32 ulp of 1). The f64 path (error 3e-8) takes
+/// only `|x| > 256`; the f32 path is 1.5 times as fast in lanes and makes a step 4% to 5%
+/// faster. NaN and infinities give NaN.
 #[inline]
 pub fn sin_cos(x: f32) -> (f32, f32) {
     if x.abs() <= SIN_COS_NEAR_MAX {

@@ -4,8 +4,8 @@
 //! Why one component and not an entity per agent: every stage of the step needs a whole
 //! episode (teammates, the opponent, contacts), and with an entity per agent each stage loaded
 //! each agent's components from a column of its own and each episode's row by index, out of
-//! order once despawns had moved entities around. With the row as the component, every stage is
-//! one query over one dense column, in order (see `docs/performance.md`, "Session 11").
+//! order once despawns have moved entities around. With the row as the component, every stage
+//! is one query over one dense column, in order (see `docs/performance.md`, "The world step").
 
 use crate::components::{Action, Body, Knockback, StepEvents};
 use crate::config::Task;

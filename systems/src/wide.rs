@@ -68,7 +68,7 @@ impl Path {
 }
 
 /// Whether this processor runs `path`: every feature its functions are compiled with, which
-/// for AVX2 is also FMA (enabled with it since session 20: the kernels' `mul_add`s), AVX and
+/// for AVX2 is also FMA (enabled with it for the kernels' `mul_add`s), AVX and
 /// SSE3 to SSE4.2, and for AVX-512 F also AVX2, FMA and F16C (the features rustc enables with
 /// it). Detected once (`is_x86_feature_detected!`, which also checks that the operating system
 /// saves the vector registers).
@@ -222,7 +222,7 @@ fn activate_kernel<const W: usize>(net: NetCode<'_>, values: &mut [[f32; W]]) {
 /// so that the compiler keeps each part in whole vectors. The plain loop over 32 lanes was
 /// split into vectors of 8, 4 and 2 lanes and spilled: 370 ns an activation on AVX2 against
 /// 247 ns this way (`cargo bench --bench kernels -- activate_lanes`); the plain loop over 24
-/// lanes took 294 ns, against 177 ns this way with `tanh`'s masks (session 21). Worked in chunks of
+/// lanes takes 294 ns, against 177 ns this way with `tanh`'s masks. Worked in chunks of
 /// 16 lanes, the other widths were no faster in the bench (48 and 64 lanes 1% faster in the
 /// kernel's bench, the whole bench 0.8% slower).
 #[inline(always)]
