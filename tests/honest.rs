@@ -342,3 +342,80 @@ fn a_finished_run_records_its_fresh_check_and_evaluate_plays_it_again() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// What happens to the monsters that attack, generation by generation, in a heterogeneous run
+/// (and, for comparison, a homogeneous one): how many of the pool dealt damage, how many of
+/// those selection kept, how many of the kept attackers dealt damage again when played the next
+/// generation, and how much of the pool scored exactly (0, 0, 600), the monsters that never
+/// come near the fighter. The evidence for docs/results.md ("Why heterogeneous NSGA-II does not
+/// progress"):
+///
+/// `cargo test --release --test honest who_survives -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn who_survives_in_heterogeneous_and_homogeneous_runs() {
+    init_threads(2);
+    for (file, credit) in [
+        ("configs/seed/battle-hetero-nsga2.ron", "team"),
+        ("configs/seed/battle-hetero-nsga2.ron", "own"),
+        ("configs/seed/battle-hetero-z.ron", "team"),
+        ("configs/seed/battle-homo-nsga2.ron", "team"),
+    ] {
+        let mut c = RunConfig::load(Path::new(file)).unwrap();
+        if credit == "own" {
+            c.credit = mmevo::config::Credit::Own;
+        }
+        println!("\n{} (credit {credit}), seed {}", c.name, c.seed);
+        println!(
+            "gens      pool attackers  kept  kept again attacking  pool at (0,0,600)  parents' dealt"
+        );
+        let (mut st, _) = RunState::initial(&c, true).unwrap();
+        let n = c.population;
+        // Per window of 10 generations: sums of the counts below.
+        let mut w = [0usize; 5];
+        let mut dealt = 0.0;
+        let mut attackers_kept: Vec<bool> = vec![false; n];
+        for g in 1..=200u32 {
+            let before = st.clone();
+            let children = before.clone().breed(&c).unwrap();
+            let batch: Vec<Genome> = before.batch(&c, &children).into_iter().cloned().collect();
+            let refs: Vec<&Genome> = batch.iter().collect();
+            let ev = evaluate(&c, &refs, before.level_speed(&c), g, true).unwrap();
+            st.step(&c, true).unwrap();
+            // Last generation's kept attackers are the batch's first n (parents come first).
+            let again = (0..n)
+                .filter(|&i| attackers_kept[i] && ev.scores[i][0] > 0.0)
+                .count();
+            let was = attackers_kept.iter().filter(|&&a| a).count();
+            let attackers = ev.scores.iter().filter(|s| s[0] > 0.0).count();
+            let cowards = ev
+                .scores
+                .iter()
+                .filter(|s| s[0] == 0.0 && s[1] == 0.0 && s[2] == c.battle.steps as f64)
+                .count();
+            attackers_kept = st.parents.iter().map(|p| p.scores[0] > 0.0).collect();
+            let kept = attackers_kept.iter().filter(|&&a| a).count();
+            w[0] += attackers;
+            w[1] += kept;
+            w[2] += again;
+            w[3] += was;
+            w[4] += cowards;
+            dealt += st.goals.means[0];
+            if g % 20 == 0 {
+                println!(
+                    "{:>4}-{:<4} {:>14.1}  {:>4.1}  {:>9.1} of {:>5.1}  {:>17.1}  {:>14.2}",
+                    g - 19,
+                    g,
+                    w[0] as f64 / 20.0,
+                    w[1] as f64 / 20.0,
+                    w[2] as f64 / 20.0,
+                    w[3] as f64 / 20.0,
+                    w[4] as f64 / 20.0,
+                    dealt / 20.0
+                );
+                w = [0; 5];
+                dealt = 0.0;
+            }
+        }
+    }
+}
