@@ -1,7 +1,6 @@
 //! Command-line interface. Bad input is reported with what to change and exit code 2.
 
 use crate::config::RunConfig;
-use crate::genome::Genome;
 use crate::load::{UserError, load_ron, write_atomic};
 use crate::run::RunOptions;
 use clap::{Args, Parser, Subcommand};
@@ -435,47 +434,6 @@ fn load_config(path: Option<&Path>) -> Result<BattleConfig, UserError> {
     Ok(cfg)
 }
 
-/// Loads and compiles a network description for the Battle tasks.
-pub fn load_network(path: &Path) -> Result<CompiledNetwork, UserError> {
-    let desc: NetworkDesc = load_ron(path).map_err(|e| {
-        other_kind::<Genome>(
-            path,
-            e,
-            "is a genome, not a network description: play it with `episode --genome`",
-        )
-    })?;
-    desc.compile(N_INPUTS)
-        .map_err(|e| UserError::field(path, &e))
-}
-
-/// `e`, the error of reading `path` as one kind of network file, or `what` if the file reads
-/// as the other kind `T` (the two are easily given for each other).
-fn other_kind<T: serde::de::DeserializeOwned>(path: &Path, e: UserError, what: &str) -> UserError {
-    let is_other = crate::load::read_text(path)
-        .ok()
-        .is_some_and(|t| crate::load::parse_ron::<T>(path, &t).is_ok());
-    if is_other {
-        UserError::in_file(path, what)
-    } else {
-        e
-    }
-}
-
-/// Loads and checks a saved genome.
-pub fn load_genome(path: &Path) -> Result<Genome, UserError> {
-    let g: Genome = load_ron(path).map_err(|e| {
-        other_kind::<NetworkDesc>(
-            path,
-            e,
-            "is a network description (for `episode --network`), not a genome: genomes are \
-             what runs save (best_<objective>.ron, parents/)",
-        )
-    })?;
-    g.validate(N_INPUTS)
-        .map_err(|e| UserError::field(path, &e))?;
-    Ok(g)
-}
-
 fn run(a: RunArgs) -> Result<(), UserError> {
     let threads = init_threads(a.threads);
     let opts = RunOptions {
@@ -503,7 +461,7 @@ fn run(a: RunArgs) -> Result<(), UserError> {
         }
         cfg.validate()
             .map_err(|e| UserError(format!("after the command-line overrides: {e}")))?;
-        warn(path, &cfg);
+        cfg.print_warnings(path);
         let dir = a.out.clone().unwrap_or_else(|| {
             let stem = path
                 .file_stem()
@@ -515,14 +473,6 @@ fn run(a: RunArgs) -> Result<(), UserError> {
     };
     print_outcome(&outcome)?;
     Ok(())
-}
-
-/// Prints a configuration's [`RunConfig::warnings`] to standard error.
-pub fn warn(path: &Path, cfg: &RunConfig) {
-    use std::io::Write as _;
-    for w in cfg.warnings() {
-        let _ = writeln!(std::io::stderr(), "warning: {}: {w}", path.display());
-    }
 }
 
 fn print_outcome(o: &crate::run::RunOutcome) -> Result<(), UserError> {
@@ -663,8 +613,8 @@ fn episode(a: EpisodeArgs) -> Result<(), UserError> {
     mmevo_systems::check_level_speed(a.trial.level)
         .map_err(|e| UserError(format!("--level: {}", e.message)))?;
     let net = match (&a.network, &a.genome, a.random_network) {
-        (Some(p), _, _) => load_network(p)?,
-        (None, Some(p), _) => load_genome(p)?
+        (Some(p), _, _) => crate::genome_loader::load_network(p)?,
+        (None, Some(p), _) => crate::genome_loader::load_genome(p)?
             .to_desc()
             .compile(N_INPUTS)
             .map_err(|e| UserError::field(p, &e))?,
@@ -726,14 +676,6 @@ fn episode(a: EpisodeArgs) -> Result<(), UserError> {
         outln!("trace: {} ({} frames)", path.display(), trace.frames.len());
     }
     Ok(())
-}
-
-/// Peak resident memory of this process in bytes (Linux), if known.
-pub fn peak_memory_bytes() -> Option<u64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024)
 }
 
 /// `bench --generation`: a real run in a scratch folder, timed generation by generation.
@@ -917,7 +859,7 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
     let stats = &runs[median];
     let rate = rates[median];
     let (slowest, fastest) = (rates[by_rate[0]], rates[by_rate[runs.len() - 1]]);
-    let peak = peak_memory_bytes();
+    let peak = crate::memory::peak_memory_bytes();
     if a.json {
         let stages: serde_json::Map<String, serde_json::Value> = timed
             .stage_seconds
@@ -1107,7 +1049,7 @@ fn evaluate(a: EvaluateArgs) -> Result<(), UserError> {
 }
 
 fn inspect(a: InspectArgs) -> Result<(), UserError> {
-    let g = load_genome(&a.genome)?;
+    let g = crate::genome_loader::load_genome(&a.genome)?;
     if a.dot {
         out!("{}", crate::inspect::dot(&g, a.all_inputs));
     } else {

@@ -492,6 +492,14 @@ impl RunConfig {
         w
     }
 
+    /// Prints [`RunConfig::warnings`] to standard error, each naming the file `path`.
+    pub fn print_warnings(&self, path: &Path) {
+        use std::io::Write as _;
+        for w in self.warnings() {
+            let _ = writeln!(std::io::stderr(), "warning: {}: {w}", path.display());
+        }
+    }
+
     /// Reads, parses and validates a run configuration.
     pub fn load(path: &Path) -> Result<RunConfig, UserError> {
         let text = read_text(path)?;

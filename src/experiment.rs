@@ -155,7 +155,7 @@ fn plan(
     let mut jobs = Vec::new();
     for (c, path) in configs.iter().enumerate() {
         let base = RunConfig::load(path)?;
-        crate::cli::warn(path, &base);
+        base.print_warnings(path);
         let folder = stem_of(path)?;
         if let Some(other) = conditions
             .iter()

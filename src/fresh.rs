@@ -230,7 +230,7 @@ pub fn check_source(
     use crate::load::UserError;
     let (mut cfg, genomes, mut recorded, mut goals, speed, seed, generation) = match source {
         Source::Genome(path) => {
-            let g = crate::cli::load_genome(path)?;
+            let g = crate::genome_loader::load_genome(path)?;
             let cfg: RunConfig =
                 crate::load::parse_ron(path, "(teams: homogeneous, selection: nsga2)")?;
             let goals: Vec<f64> = cfg.objectives().iter().map(|o| o.goal as f64).collect();
@@ -246,6 +246,14 @@ pub fn check_source(
                 )));
             }
             let cfg = RunConfig::load(&cfg_path)?;
+            if !dir.join(crate::run::CHECKPOINT_FILE).exists() {
+                return Err(UserError(format!(
+                    "{}: holds no {} yet (the run has not recorded its first generation), so \
+                     it has no parents to check",
+                    dir.display(),
+                    crate::run::CHECKPOINT_FILE
+                )));
+            }
             let cp = crate::run::read_checkpoint(dir)?;
             let st = cp.state;
             st.check(&cfg).map_err(|(field, what)| {

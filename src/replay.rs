@@ -79,7 +79,7 @@ pub fn resolve(
                 ));
             }
             Ok(ReplaySource {
-                genome: crate::cli::load_genome(path)?,
+                genome: crate::genome_loader::load_genome(path)?,
                 battle: BattleConfig::default(),
                 label: path.display().to_string(),
                 task: Task::Fight,
@@ -120,7 +120,7 @@ pub fn resolve(
             }
             Ok(ReplaySource {
                 task,
-                genome: crate::cli::load_genome(&path)?,
+                genome: crate::genome_loader::load_genome(&path)?,
                 battle: cfg.battle.clone(),
                 label: format!(
                     "{}{} best {name}",

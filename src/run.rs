@@ -753,7 +753,7 @@ fn record_in_background(
     append(&gen_path, &row).map_err(|e| io_err(&gen_path, e))?;
     ledger.generations = fnv1a_extend(ledger.generations, row.as_bytes());
     let timing_path = dir.join(TIMING_FILE);
-    let peak_kb = crate::cli::peak_memory_bytes().map_or(0, |b| b / 1024);
+    let peak_kb = crate::memory::peak_memory_bytes().map_or(0, |b| b / 1024);
     append(
         &timing_path,
         &format!(
