@@ -1022,17 +1022,17 @@ fn replay(a: ReplayArgs) -> Result<(), UserError> {
 fn evaluate(a: EvaluateArgs) -> Result<(), UserError> {
     let threads = init_threads(a.threads);
     let source = match (&a.genome, &a.run) {
-        (Some(g), _) => crate::fresh::Source::Genome(g),
-        (None, Some(r)) => crate::fresh::Source::Run(r),
+        (Some(g), _) => crate::check::Source::Genome(g),
+        (None, Some(r)) => crate::check::Source::Run(r),
         (None, None) => unreachable!("clap requires --genome or --run"),
     };
-    let req = crate::fresh::Request {
+    let req = crate::check::Request {
         speed: a.level,
         episodes: a.episodes,
         task: a.task,
         seed: a.seed,
     };
-    let check = crate::fresh::check_source(source, req, threads > 1)?;
+    let check = crate::check::check_source(source, req, threads > 1)?;
     if a.json {
         outln!(
             "{}",
@@ -1040,8 +1040,8 @@ fn evaluate(a: EvaluateArgs) -> Result<(), UserError> {
         );
     } else {
         match source {
-            crate::fresh::Source::Genome(p) => outln!("{}", p.display()),
-            crate::fresh::Source::Run(p) => outln!("{}: its parents", p.display()),
+            crate::check::Source::Genome(p) => outln!("{}", p.display()),
+            crate::check::Source::Run(p) => outln!("{}: its parents", p.display()),
         }
         print_fresh_check(&check);
     }

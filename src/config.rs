@@ -170,6 +170,10 @@ pub enum DiversityDistance {
     Nearest,
 }
 
+/// Fresh evaluations per final parent in a run's fresh check (`fresh_episodes`), and per genome
+/// in `mmevo evaluate --genome`, when none are asked for.
+pub const DEFAULT_FRESH_EPISODES: usize = 10;
+
 /// The name of the diversity objective in records.
 pub const DIVERSITY_OBJECTIVE: &str = "diversity";
 
@@ -236,7 +240,7 @@ fn default_population() -> usize {
     52
 }
 fn default_fresh_episodes() -> usize {
-    crate::fresh::DEFAULT_FRESH_EPISODES
+    DEFAULT_FRESH_EPISODES
 }
 fn default_evaluations() -> usize {
     3
