@@ -159,14 +159,14 @@ pub struct InspectArgs {
 #[derive(Args, Debug)]
 pub struct ExperimentArgs {
     /// The configurations (RON), one condition each.
-    #[arg(required = true)]
+    #[arg(required_unless_present = "status")]
     pub configs: Vec<PathBuf>,
     /// Runs per configuration: seeds 1..=runs (at most 100,000).
-    #[arg(long, value_parser = between::<1, 100_000>)]
-    pub runs: usize,
+    #[arg(long, value_parser = between::<1, 100_000>, required_unless_present = "status")]
+    pub runs: Option<usize>,
     /// The experiment's folder: runs go to OUT/<config file stem>/seed-<k>.
-    #[arg(long)]
-    pub out: PathBuf,
+    #[arg(long, required_unless_present = "status")]
+    pub out: Option<PathBuf>,
     /// Runs played at once, each on one thread (0: one per core; at most 1024).
     #[arg(long, default_value_t = 0, value_parser = at_most::<1024>)]
     pub jobs: usize,
@@ -176,6 +176,45 @@ pub struct ExperimentArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Play only the I-th run of the plan (from 0: each condition's seeds 1..=runs, conditions
+    /// in the order given), resuming it if it has a checkpoint. Processes with different
+    /// indices may share one --out: each locks only its run's folder.
+    #[arg(long, value_name = "I", conflicts_with_all = ["slurm", "status"])]
+    pub index: Option<usize>,
+    /// Submit the runs not yet finished to Slurm as a job array (one task a run, one CPU a
+    /// task), writing OUT/slurm/experiment.sbatch, and print the job id.
+    #[arg(long, conflicts_with = "status")]
+    pub slurm: bool,
+    /// With --slurm: the partition.
+    #[arg(long, requires = "slurm")]
+    pub partition: Option<String>,
+    /// With --slurm: each task's time limit (HH:MM:SS); a task killed at it leaves a
+    /// checkpoint, and submitting again resumes it.
+    #[arg(long, requires = "slurm", value_name = "HH:MM:SS")]
+    pub time: Option<String>,
+    /// With --slurm: memory per run (sbatch --mem), e.g. 500M.
+    #[arg(long, requires = "slurm", value_name = "M")]
+    pub mem_per_run: Option<String>,
+    /// With --slurm: at most K tasks at once (%K).
+    #[arg(long, requires = "slurm", value_name = "K", value_parser = between::<1, 1_000_000>)]
+    pub max_running: Option<usize>,
+    /// With --slurm: a further sbatch option for the script (repeatable), e.g.
+    /// --sbatch-arg=--account=lab.
+    #[arg(
+        long,
+        requires = "slurm",
+        value_name = "ARG",
+        allow_hyphen_values = true
+    )]
+    pub sbatch_arg: Vec<String>,
+    /// With --slurm: write the script only, submit nothing.
+    #[arg(long, requires = "slurm")]
+    pub dry_run: bool,
+    /// The runs of the experiment in DIR, per condition: finished, running (generation and
+    /// speed), stopped and not started, from the run folders alone; and the Slurm states of
+    /// its submitted tasks when squeue is there.
+    #[arg(long, value_name = "DIR")]
+    pub status: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -927,19 +966,59 @@ fn bench(a: BenchArgs) -> Result<(), UserError> {
 
 fn experiment(a: ExperimentArgs) -> Result<(), UserError> {
     use crate::experiment::{ExperimentOptions, RunStatus, run_experiment};
+    if let Some(dir) = &a.status {
+        return experiment_status(dir);
+    }
+    let (Some(runs), Some(out)) = (a.runs, a.out.clone()) else {
+        unreachable!("clap requires --runs and --out without --status")
+    };
     let opts = ExperimentOptions {
-        runs: a.runs as u32,
+        runs: runs as u32,
         jobs: a.jobs,
         generations: a.generations,
-        progress: !a.quiet,
+        progress: !a.quiet && a.index.is_none(),
+        index: a.index,
     };
-    let o = run_experiment(&a.configs, &a.out, &opts)?;
+    let out = out.as_path();
+    if a.slurm {
+        let s = crate::cluster::SlurmOptions {
+            partition: a.partition.clone(),
+            time: a.time.clone(),
+            mem_per_run: a.mem_per_run.clone(),
+            max_running: a.max_running,
+            sbatch_args: a.sbatch_arg.clone(),
+            dry_run: a.dry_run,
+        };
+        let subs = crate::cluster::submit(&a.configs, out, &opts, &s)?;
+        if subs.is_empty() {
+            outln!(
+                "every run of the experiment in {} has finished: nothing to submit",
+                out.display()
+            );
+        }
+        for sub in &subs {
+            match &sub.job_id {
+                Some(id) => outln!(
+                    "submitted job {id}: {} tasks ({})",
+                    sub.indices.len(),
+                    sub.script.display()
+                ),
+                None => outln!(
+                    "wrote {} ({} tasks; --dry-run: not submitted)",
+                    sub.script.display(),
+                    sub.indices.len()
+                ),
+            }
+        }
+        return Ok(());
+    }
+    let o = run_experiment(&a.configs, out, &opts)?;
     outln!(
         "{} runs in {:.1} s with {} jobs; experiment folder {}",
         o.runs.len(),
         o.seconds,
         o.jobs,
-        a.out.display()
+        out.display()
     );
     outln!(
         "  {:<24} {:>5} {:>9} {:>8} {:>8} {:>7}",
@@ -977,7 +1056,64 @@ fn experiment(a: ExperimentArgs) -> Result<(), UserError> {
             failures.join("\n  ")
         )));
     }
-    outln!("report: mmevo report {}", a.out.display());
+    outln!("report: mmevo report {}", out.display());
+    Ok(())
+}
+
+/// `mmevo experiment --status DIR`.
+fn experiment_status(dir: &Path) -> Result<(), UserError> {
+    use crate::cluster::RunStanding;
+    let conditions = crate::cluster::standing(dir)?;
+    outln!(
+        "  {:<24} {:>5} {:>9} {:>9} {:>8} {:>8} {:>12}",
+        "condition",
+        "runs",
+        "finished",
+        "successes",
+        "running",
+        "stopped",
+        "not started"
+    );
+    let mut running = Vec::new();
+    for c in &conditions {
+        let count = |f: &dyn Fn(&RunStanding) -> bool| c.runs.iter().filter(|r| f(&r.1)).count();
+        outln!(
+            "  {:<24} {:>5} {:>9} {:>9} {:>8} {:>8} {:>12}",
+            shown_name(&c.name),
+            c.runs.len(),
+            count(&|s| matches!(s, RunStanding::Finished { .. })),
+            count(&|s| matches!(s, RunStanding::Finished { success: true, .. })),
+            count(&|s| matches!(s, RunStanding::Running { .. })),
+            count(&|s| matches!(s, RunStanding::Stopped { .. })),
+            count(&|s| *s == RunStanding::NotStarted)
+        );
+        for (rel, s) in &c.runs {
+            match s {
+                RunStanding::Running { generation, speed } => {
+                    running.push(format!("{rel}: running, generation {generation}, speed {speed}"))
+                }
+                RunStanding::Stopped { generation, speed } => running.push(format!(
+                    "{rel}: stopped at generation {generation}, speed {speed} (resumes when played again)"
+                )),
+                _ => {}
+            }
+        }
+    }
+    for r in running {
+        outln!("  {r}");
+    }
+    if let Some(states) = crate::cluster::slurm_states(dir) {
+        let mut by: std::collections::BTreeMap<&str, usize> = Default::default();
+        for (_, st) in &states {
+            *by.entry(st.as_str()).or_default() += 1;
+        }
+        if by.is_empty() {
+            outln!("  slurm: no task of the submitted jobs is pending or running");
+        } else {
+            let list: Vec<String> = by.iter().map(|(s, n)| format!("{n} {s}")).collect();
+            outln!("  slurm tasks: {}", list.join(", "));
+        }
+    }
     Ok(())
 }
 

@@ -72,7 +72,15 @@ pub struct ExperimentOptions {
     pub generations: Option<u32>,
     /// Show the overall progress bar.
     pub progress: bool,
+    /// Play only this run of the plan (0-based, conditions in order, seeds 1..=runs within
+    /// each), resuming it if it has a checkpoint; the experiment's folder is not locked (only
+    /// the run's folder is), so processes with different indices share it.
+    pub index: Option<usize>,
 }
+
+/// The lock file taken while an experiment's index (`experiment.ron`) is merged and written:
+/// waited for, and held only for that.
+pub const INDEX_LOCK_FILE: &str = ".mmevo-index.lock";
 
 /// What became of one run.
 #[derive(Clone, Debug, PartialEq)]
@@ -342,6 +350,121 @@ fn last_generation(dir: &Path) -> Option<u64> {
         .checked_sub(1)
 }
 
+/// Merges this command's conditions into `DIR/experiment.ron` and writes it, holding
+/// [`INDEX_LOCK_FILE`] so that processes playing single runs of the experiment (`--index`)
+/// write it one at a time.
+fn write_index(
+    dir: &Path,
+    conditions: &[Condition],
+    generations: Option<u32>,
+) -> Result<Experiment, UserError> {
+    let _index_lock = run::wait_for_lock(dir, INDEX_LOCK_FILE)?;
+    // An experiment killed while it wrote its index left the index's temporary file.
+    run::remove_stale_temporaries_of(dir, EXPERIMENT_FILE);
+    let experiment = merge(dir, conditions.to_vec(), generations)?;
+    experiment.write(dir)?;
+    Ok(experiment)
+}
+
+/// Plans the experiment and writes its index (`DIR/experiment.ron`) without playing a run, as
+/// a submission to a cluster does before its tasks start.
+pub fn write_index_of(
+    configs: &[PathBuf],
+    dir: &Path,
+    opts: &ExperimentOptions,
+) -> Result<Experiment, UserError> {
+    let (conditions, _) = plan(configs, dir, opts)?;
+    std::fs::create_dir_all(dir)
+        .map_err(|e| UserError::in_file(dir, format!("cannot create the folder: {e}")))?;
+    write_index(dir, &conditions, opts.generations)
+}
+
+/// The planned runs of an experiment, in the order `--index` counts them: each condition's
+/// seeds `1..=runs`, conditions in the order given. Returns (condition folder, seed, run
+/// folder, finished) for each.
+pub fn planned_runs(
+    configs: &[PathBuf],
+    dir: &Path,
+    opts: &ExperimentOptions,
+) -> Result<Vec<(String, u64, PathBuf, bool)>, UserError> {
+    let (conditions, jobs) = plan(configs, dir, opts)?;
+    Ok(jobs
+        .into_iter()
+        .map(|j| {
+            (
+                conditions[j.condition].folder.clone(),
+                j.seed,
+                j.dir,
+                j.finished,
+            )
+        })
+        .collect())
+}
+
+/// `--index`: plays the `index`-th run of the plan and nothing else.
+fn run_one(
+    configs: &[PathBuf],
+    dir: &Path,
+    opts: &ExperimentOptions,
+    index: usize,
+    t0: Instant,
+) -> Result<ExperimentOutcome, UserError> {
+    let (conditions, jobs) = plan(configs, dir, opts)?;
+    let Some(job) = jobs.get(index) else {
+        return Err(UserError(format!(
+            "--index {index}: the experiment has {} runs ({} conditions x {} seeds), numbered \
+             0 to {}",
+            jobs.len(),
+            conditions.len(),
+            opts.runs,
+            jobs.len().saturating_sub(1)
+        )));
+    };
+    std::fs::create_dir_all(dir)
+        .map_err(|e| UserError::in_file(dir, format!("cannot create the folder: {e}")))?;
+    let experiment = write_index(dir, &conditions, opts.generations)?;
+    let run_opts = RunOptions {
+        parallel: false,
+        progress: false,
+        ..RunOptions::default()
+    };
+    let status = if job.finished {
+        RunStatus::Skipped
+    } else {
+        let r = if job.resume {
+            run::resume(&job.dir, &run_opts)
+        } else {
+            run::start(&job.cfg, &job.dir, &run_opts)
+        };
+        match r {
+            Ok(o) if o.finished => {
+                if job.resume {
+                    RunStatus::Resumed
+                } else {
+                    RunStatus::Started
+                }
+            }
+            Ok(_) => RunStatus::Failed("stopped before the end".into()),
+            Err(e) => RunStatus::Failed(e.0),
+        }
+    };
+    let brief = read_summary_brief(&job.dir);
+    Ok(ExperimentOutcome {
+        experiment,
+        conditions,
+        runs: vec![RunResult {
+            condition: job.condition,
+            seed: job.seed,
+            dir: job.dir.clone(),
+            status,
+            success: brief.map(|b| b.0),
+            generations: brief.map(|b| b.1),
+        }],
+        jobs: 1,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}
+
 /// Runs (or continues) an experiment in `dir`.
 pub fn run_experiment(
     configs: &[PathBuf],
@@ -359,6 +482,9 @@ pub fn run_experiment(
             "is a file, not a folder: --out names the folder that holds the experiment's runs",
         ));
     }
+    if let Some(index) = opts.index {
+        return run_one(configs, dir, opts, index, t0);
+    }
     let existed = dir.join(EXPERIMENT_FILE).exists();
     let mut lock = None;
     if existed {
@@ -371,10 +497,7 @@ pub fn run_experiment(
         lock = Some(run::lock_folder(dir, "experiment")?);
     }
     let _lock = lock;
-    // An experiment killed while it wrote its index left the index's temporary file.
-    run::remove_stale_temporaries_of(dir, EXPERIMENT_FILE);
-    let experiment = merge(dir, conditions.clone(), opts.generations)?;
-    experiment.write(dir)?;
+    let experiment = write_index(dir, &conditions, opts.generations)?;
 
     let n_jobs = if opts.jobs == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())

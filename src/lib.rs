@@ -3,6 +3,7 @@
 
 pub mod check;
 pub mod cli;
+pub mod cluster;
 pub mod load;
 
 pub use mmevo_systems as world;

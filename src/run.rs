@@ -496,6 +496,44 @@ fn lock_run(dir: &Path) -> Result<Option<FolderLock>, UserError> {
     lock_folder(dir, "run")
 }
 
+/// Waits for the lock file `name` in `dir` (created if missing) and holds it: for short
+/// critical sections several processes pass through in turn, such as writing an experiment's
+/// index. `None` on a file system without locks.
+pub fn wait_for_lock(dir: &Path, name: &str) -> Result<Option<FolderLock>, UserError> {
+    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+    let path = dir.join(name);
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(|e| io_err(&path, e))?;
+    match file.lock() {
+        Ok(()) => Ok(Some(FolderLock(file))),
+        Err(e) if e.kind() == std::io::ErrorKind::Unsupported => Ok(None),
+        Err(e) => Err(UserError::in_file(&path, format!("cannot lock: {e}"))),
+    }
+}
+
+/// Whether a process holds the lock of the run folder `dir` now (it is being played). Takes
+/// nothing and creates nothing.
+pub fn is_being_played(dir: &Path) -> bool {
+    let Ok(file) = std::fs::OpenOptions::new()
+        .write(true)
+        .open(dir.join(LOCK_FILE))
+    else {
+        return false;
+    };
+    match file.try_lock() {
+        Ok(()) => {
+            let _ = file.unlock();
+            false
+        }
+        Err(std::fs::TryLockError::WouldBlock) => true,
+        Err(_) => false,
+    }
+}
+
 /// [`lock_run`] for a folder holding `what` (`run` or `experiment`), named in the messages.
 pub fn lock_folder(dir: &Path, what: &str) -> Result<Option<FolderLock>, UserError> {
     if dir.exists() && !dir.is_dir() {

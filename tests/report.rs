@@ -347,6 +347,7 @@ fn a_report_builds_from_a_tiny_real_experiment_and_reruns_skip_and_resume() {
         jobs: 2,
         generations: None,
         progress: false,
+        index: None,
     };
     let out = run_experiment(&cfgs, &exp, &opts).unwrap();
     assert_eq!(out.runs.len(), 4);
@@ -443,6 +444,7 @@ fn experiment_index_keeps_conditions_run_by_earlier_commands() {
         jobs: 1,
         generations: Some(1),
         progress: false,
+        index: None,
     };
     run_experiment(std::slice::from_ref(&a), &exp, &opts).unwrap();
     run_experiment(
