@@ -3,7 +3,7 @@
 //! sixteen directions. Every path gives the same bits (tested); this shows what each is worth.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use mmevo::cli::evolved_size_network;
+use mmevo::bench::evolved_size_network;
 use mmevo::world::sensors::{BLOCK, Block, battle_block_on, ray_rotations};
 use mmevo::world::wide::{self, WIDE};
 use mmevo::world::{

@@ -2,7 +2,7 @@
 //! whole episode, and a whole batch as `mmevo bench` plays it (small worlds, one per thread).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use mmevo::cli::evolved_size_network;
+use mmevo::bench::evolved_size_network;
 use mmevo::world::{Batch, BattleConfig, EpisodeSpec, N_INPUTS, Task, init_threads, run_batch};
 use std::sync::Arc;
 

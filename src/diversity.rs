@@ -24,8 +24,8 @@
 //! it off.
 
 use crate::config::{Diversity, DiversityDistance, RunConfig};
-use crate::evaluate::{DIVERSITY_STREAM, derive_seed};
 use crate::genome::Genome;
+use crate::seeds::{DIVERSITY_STREAM, derive_seed};
 use mmevo_systems::{CompiledNetwork, FieldError, N_INPUTS, sanitize};
 use rand::{Rng, SeedableRng};
 

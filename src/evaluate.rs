@@ -11,58 +11,7 @@ use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use std::sync::Arc;
 
-/// SplitMix64's finaliser: a good 64-bit mix.
-#[inline]
-pub fn mix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-/// The seed of a generator derived from (run seed, generation, index) by a hash.
-#[inline]
-pub fn derive_seed(seed: u64, generation: u32, index: u64) -> u64 {
-    mix(mix(mix(seed) ^ generation as u64) ^ index)
-}
-
-/// Indices reserved for generators that are not episodes'.
-pub const SHUFFLE_STREAM: u64 = u64::MAX;
-pub const MUTATION_STREAM: u64 = u64::MAX - 1;
-pub const INIT_STREAM: u64 = u64::MAX - 2;
-/// The behavioural-diversity syllabus (see `diversity`).
-pub const DIVERSITY_STREAM: u64 = u64::MAX - 3;
-/// The fresh check's episodes and teams (see `fresh`): a stream of its own, so no fresh episode
-/// is a training trial.
-pub const FRESH_STREAM: u64 = u64::MAX - 4;
-
-/// Where a batch's generators come from: episode `e` of the batch plays with
-/// `derive_seed(seed, generation, e)` and the teams are shuffled by
-/// `derive_seed(seed, generation, SHUFFLE_STREAM)`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct TrialSeeds {
-    pub seed: u64,
-    pub generation: u32,
-}
-
-impl TrialSeeds {
-    /// A training generation's trials.
-    pub fn training(cfg: &RunConfig, generation: u32) -> Self {
-        TrialSeeds {
-            seed: cfg.seed,
-            generation,
-        }
-    }
-
-    /// The fresh check after `generation` of a run of `seed`: derived through
-    /// [`FRESH_STREAM`], so its episodes and shuffles are none of the run's.
-    pub fn fresh(seed: u64, generation: u32) -> Self {
-        TrialSeeds {
-            seed: derive_seed(seed, generation, FRESH_STREAM),
-            generation: 0,
-        }
-    }
-}
+use crate::seeds::{SHUFFLE_STREAM, TrialSeeds, derive_seed};
 
 /// A generation's evaluation.
 #[derive(Clone, Debug, Default)]

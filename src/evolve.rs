@@ -3,9 +3,10 @@
 
 use crate::config::{Children, GoalRaise, Parents, RunConfig, Selection, Teams};
 use crate::diversity::pool_diversity;
-use crate::evaluate::{INIT_STREAM, MUTATION_STREAM, derive_seed, evaluate};
+use crate::evaluate::evaluate;
 use crate::genome::{Genome, Innovations};
 use crate::nsga2::{self, Points};
+use crate::seeds::{INIT_STREAM, MUTATION_STREAM, derive_seed};
 use mmevo_systems::{FieldError, N_INPUTS, ObjectiveSpec};
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};

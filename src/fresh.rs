@@ -7,8 +7,9 @@
 //! whose fresh means miss its goals by far is a defect of the method, not a result.
 
 use crate::config::{RunConfig, Teams};
-use crate::evaluate::{Execution, TrialSeeds, evaluate_seeded};
+use crate::evaluate::{Execution, evaluate_seeded};
 use crate::genome::Genome;
+use crate::seeds::TrialSeeds;
 use mmevo_systems::FieldError;
 use serde::{Deserialize, Serialize};
 

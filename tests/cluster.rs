@@ -403,3 +403,157 @@ fn an_experiment_played_by_slurm_is_the_same_bytes_as_one_played_locally() {
     assert_eq!(code, 0, "{err}");
     assert_eq!(experiment_files(&remote2), experiment_files(&local2));
 }
+
+/// Without Slurm: every index of the plan played by its own process, two at a time on one
+/// folder, gives the local experiment's bytes; a dry run's script lists only the runs not yet
+/// finished; bad indices and folders are refused with exit code 2.
+#[test]
+fn indices_played_by_separate_processes_make_the_local_experiment() {
+    let work = tmp("index");
+    std::fs::create_dir_all(&work).unwrap();
+    let a = work.join("a.ron");
+    let b = work.join("b.ron");
+    std::fs::write(
+        &a,
+        "(name: \"a\", generations: 3, population: 8, teams: homogeneous, selection: nsga2, \
+         battle: (steps: 50, goals: (time_alive: 40.0)))",
+    )
+    .unwrap();
+    std::fs::write(
+        &b,
+        "(name: \"b\", generations: 3, population: 8, teams: subpopulations, selection: nsga2, \
+         battle: (steps: 50, goals: (time_alive: 40.0)))",
+    )
+    .unwrap();
+    let (a, b) = (a.to_str().unwrap(), b.to_str().unwrap());
+    let local = work.join("local");
+    let (code, _, err) = mmevo(&[
+        "experiment",
+        a,
+        b,
+        "--runs",
+        "2",
+        "--out",
+        local.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let shared = work.join("shared");
+    let s = shared.to_str().unwrap();
+    // Index 1 first, alone; then a dry run sees three runs left.
+    let (code, _, err) = mmevo(&[
+        "experiment",
+        a,
+        b,
+        "--runs",
+        "2",
+        "--out",
+        s,
+        "--index",
+        "1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let (code, out, err) = mmevo(&[
+        "experiment",
+        a,
+        b,
+        "--runs",
+        "2",
+        "--out",
+        s,
+        "--slurm",
+        "--dry-run",
+        "--max-running",
+        "3",
+        "--time",
+        "00:05:00",
+        "--sbatch-arg=--account=lab",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("3 tasks") && out.contains("not submitted"),
+        "{out}"
+    );
+    let script = std::fs::read_to_string(shared.join("slurm/experiment.sbatch")).unwrap();
+    for line in [
+        "#SBATCH --array=0,2-3%3",
+        "#SBATCH --cpus-per-task=1",
+        "#SBATCH --time=00:05:00",
+        "#SBATCH --account=lab",
+        "--index $(( 0 + SLURM_ARRAY_TASK_ID ))",
+    ] {
+        assert!(script.contains(line), "{line} not in:\n{script}");
+    }
+    assert!(script.contains(&format!("--out '{s}'")), "{script}");
+    // The other indices, two processes at once on the same folder.
+    let play = |i: &str| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_mmevo"))
+            .args(["experiment", a, b, "--runs", "2", "--out", s, "--index", i])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    for pair in [["0", "2"], ["3", "1"]] {
+        let mut children: Vec<Child> = pair.iter().map(|i| play(i)).collect();
+        for c in children.iter_mut() {
+            assert!(c.wait().unwrap().success());
+        }
+    }
+    for d in [&local, &shared] {
+        let (code, _, err) = mmevo(&["report", d.to_str().unwrap()]);
+        assert_eq!(code, 0, "{err}");
+    }
+    assert_eq!(experiment_files(&shared), experiment_files(&local));
+    let (code, status, _) = mmevo(&["experiment", "--status", s]);
+    assert_eq!(code, 0);
+    assert!(
+        status
+            .lines()
+            .any(|l| l.contains(" a ") && l.contains(" 2 ")),
+        "{status}"
+    );
+    for (args, says) in [
+        (
+            vec![
+                "experiment",
+                a,
+                b,
+                "--runs",
+                "2",
+                "--out",
+                s,
+                "--index",
+                "4",
+            ],
+            "numbered 0 to 3",
+        ),
+        (
+            vec!["experiment", "--status", work.to_str().unwrap()],
+            "not an experiment's folder",
+        ),
+        (
+            vec!["experiment", a, "--runs", "2", "--out", s, "--dry-run"],
+            "--slurm",
+        ),
+        (
+            vec![
+                "experiment",
+                a,
+                "--runs",
+                "2",
+                "--out",
+                s,
+                "--index",
+                "0",
+                "--slurm",
+            ],
+            "cannot be used with",
+        ),
+    ] {
+        let (code, _, err) = mmevo(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&work);
+}

@@ -7,9 +7,10 @@ mod common;
 
 use common::{mmevo, tmp};
 use mmevo::config::{Parents, RunConfig};
-use mmevo::evaluate::{TrialSeeds, derive_seed, evaluate, evaluate_seeded};
+use mmevo::evaluate::{evaluate, evaluate_seeded};
 use mmevo::evolve::{GenerationReport, RunState, mean_scores};
 use mmevo::genome::Genome;
+use mmevo::seeds::{TrialSeeds, derive_seed};
 use mmevo_systems::init_threads;
 use std::collections::HashSet;
 use std::path::Path;
@@ -166,7 +167,7 @@ fn fresh_episodes_are_no_training_trials_episodes() {
         for e in 0..1_248u64 {
             training.insert(derive_seed(seed, g, e));
         }
-        training.insert(derive_seed(seed, g, mmevo::evaluate::SHUFFLE_STREAM));
+        training.insert(derive_seed(seed, g, mmevo::seeds::SHUFFLE_STREAM));
     }
     for g in [0u32, 1, 154, 999, 1000] {
         let f = TrialSeeds::fresh(seed, g);

@@ -1,21 +1,13 @@
-//! A report of an experiment (experiments.md, "What a report shows"), made from the run folders
-//! alone: nothing is re-run. `analyse` reads the folders; `write_report` writes `report.md` and
-//! its figures (each as SVG and PNG).
-//!
-//! Only runs that ended (their `summary.json` exists) count; runs still going or stopped are
-//! listed in the report and left out of every figure and test.
+//! Reading an experiment's run folders: every file checked against its configuration, every
+//! number against what a run can write, and the conditions' data and tests computed from them.
 
 use crate::config::RunConfig;
 use crate::experiment::{EXPERIMENT_FILE, Experiment, seed_of};
-use crate::figures::{FONT, Figure, colour, panels, pe, write_both};
 use crate::load::present;
-use crate::load::{UserError, read_text, write_atomic};
+use crate::load::{UserError, read_text};
 use crate::run;
 use crate::stats::{self, ChiTest, MedianTest};
-use plotters::coord::Shift;
-use plotters::prelude::*;
 use serde::Deserialize;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// What a run's `summary.json` says about its levels.
@@ -49,7 +41,7 @@ impl RunSummary {
 }
 
 #[derive(Deserialize)]
-struct SummaryFile {
+pub(crate) struct SummaryFile {
     success: bool,
     generations_run: u32,
     levels: Vec<LevelFile>,
@@ -58,7 +50,7 @@ struct SummaryFile {
 }
 
 #[derive(Deserialize)]
-struct LevelFile {
+pub(crate) struct LevelFile {
     beaten_at: Option<u32>,
     /// The level's speed (as `mmevo run` writes it; checked against the config when there).
     #[serde(default)]
@@ -205,7 +197,7 @@ pub struct Analysis {
     pub conditions: Vec<ConditionData>,
 }
 
-fn parse_summary(path: &Path, cfg: &RunConfig) -> Result<RunSummary, UserError> {
+pub(crate) fn parse_summary(path: &Path, cfg: &RunConfig) -> Result<RunSummary, UserError> {
     let text = read_text(path)?;
     let s: SummaryFile = serde_json::from_str(&text)
         .map_err(|e| UserError::in_file(path, format!("not a run summary: {e}")))?;
@@ -236,7 +228,7 @@ fn parse_summary(path: &Path, cfg: &RunConfig) -> Result<RunSummary, UserError> 
 /// stops at the generation cap at the latest, levels are beaten one after another (at most one
 /// per generation, so at strictly rising generations, none after one not beaten), no level
 /// after the generations run, and `success` says whether every level was beaten.
-fn check_summary(path: &Path, s: &RunSummary, cfg: &RunConfig) -> Result<(), UserError> {
+pub(crate) fn check_summary(path: &Path, s: &RunSummary, cfg: &RunConfig) -> Result<(), UserError> {
     let bad = |field: &str, what: String| {
         Err(UserError::in_file(
             path,
@@ -334,7 +326,7 @@ fn check_summary(path: &Path, s: &RunSummary, cfg: &RunConfig) -> Result<(), Use
 /// A generation's level is the number of levels beaten before it (the last level once every
 /// one is beaten), so with the run's summary (`ended`) each row's level must be that count of
 /// its `beaten_at`; without one, levels rise by at most one a row and never fall.
-fn parse_generations(
+pub(crate) fn parse_generations(
     path: &Path,
     cfg: &RunConfig,
     ended: Option<&RunSummary>,
@@ -496,17 +488,17 @@ fn parse_generations(
 
 /// The largest magnitude a score or mean of a run can have: objectives count damage and steps,
 /// so anything near it was not written by a run (and would overflow the figures' axes).
-const MAX_SCORE: f64 = 1e15;
-const PLAUSIBLE: &str = "at most 1e15 in magnitude";
+pub(crate) const MAX_SCORE: f64 = 1e15;
+pub(crate) const PLAUSIBLE: &str = "at most 1e15 in magnitude";
 
 /// Whether `v` can be a value a run wrote: finite and within [`MAX_SCORE`] (never NaN).
-fn plausible(v: f64) -> bool {
+pub(crate) fn plausible(v: f64) -> bool {
     v.abs() <= MAX_SCORE
 }
 
 /// Reads `parents/scores.csv`: the header `parent,<objectives...>` as the run writes it, then
 /// one row per parent, numbered 0, 1, ... in order, `population` rows.
-fn parse_scores(
+pub(crate) fn parse_scores(
     path: &Path,
     objectives: &[String],
     population: usize,
@@ -720,7 +712,7 @@ pub fn read_run(root: &Path, rel: &str) -> Result<Option<(RunConfig, RunRecord)>
 }
 
 /// Conditions found by looking: every sub-folder of `dir` holding `seed-<k>` run folders.
-fn scan(dir: &Path) -> Result<Experiment, UserError> {
+pub(crate) fn scan(dir: &Path) -> Result<Experiment, UserError> {
     let mut conditions = Vec::new();
     let entries = std::fs::read_dir(dir)
         .map_err(|e| UserError::in_file(dir, format!("cannot read the folder: {e}")))?;
@@ -881,7 +873,7 @@ pub fn analyse(dir: &Path) -> Result<Analysis, UserError> {
 }
 
 /// A run listed in an experiment must be a folder `<condition>/seed-<k>` inside it, listed once.
-fn check_run_place(
+pub(crate) fn check_run_place(
     dir: &Path,
     rel: &str,
     condition: &str,
@@ -923,7 +915,7 @@ fn check_run_place(
 /// A run's configuration must be that of the condition's first run, its seed aside, and its
 /// seed the `k` of its folder `seed-<k>`: a run copied in from elsewhere is refused, naming the
 /// first field that differs.
-fn check_same_condition(
+pub(crate) fn check_same_condition(
     dir: &Path,
     rel: &str,
     condition: &str,
@@ -966,7 +958,11 @@ fn check_same_condition(
 }
 
 /// The path of the first field where `a` and `b` differ (`None` when they are equal).
-fn first_difference(a: &serde_json::Value, b: &serde_json::Value, at: String) -> Option<String> {
+pub(crate) fn first_difference(
+    a: &serde_json::Value,
+    b: &serde_json::Value,
+    at: String,
+) -> Option<String> {
     use serde_json::Value;
     let join = |k: &str| {
         if at.is_empty() {
@@ -1025,7 +1021,7 @@ pub fn pair_tests(an: &Analysis, a: usize, b: usize) -> PairTests {
 }
 
 impl Analysis {
-    fn n_levels(&self) -> usize {
+    pub(crate) fn n_levels(&self) -> usize {
         self.conditions
             .iter()
             .map(|c| c.levels.len())
@@ -1033,7 +1029,7 @@ impl Analysis {
             .unwrap_or(0)
     }
 
-    fn cap(&self) -> u32 {
+    pub(crate) fn cap(&self) -> u32 {
         self.conditions
             .iter()
             .map(|c| c.cap)
@@ -1043,7 +1039,7 @@ impl Analysis {
     }
 
     /// The label of level `l`: its speed when every condition agrees on it.
-    fn level_label(&self, l: usize) -> String {
+    pub(crate) fn level_label(&self, l: usize) -> String {
         let speeds: Vec<Option<f32>> = self
             .conditions
             .iter()
@@ -1057,7 +1053,7 @@ impl Analysis {
     }
 
     /// The objectives every condition has, in the first condition's order.
-    fn shared_objectives(&self) -> Vec<String> {
+    pub(crate) fn shared_objectives(&self) -> Vec<String> {
         let with_runs: Vec<&ConditionData> = self
             .conditions
             .iter()
@@ -1072,860 +1068,5 @@ impl Analysis {
             .filter(|o| with_runs.iter().all(|c| c.objectives.contains(o)))
             .cloned()
             .collect()
-    }
-}
-
-// ---------------------------------------------------------------------------------------------
-// Figures
-
-fn axis_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for v in values.filter(|v| v.is_finite()) {
-        lo = lo.min(v);
-        hi = hi.max(v);
-    }
-    if !lo.is_finite() {
-        return 0.0..1.0;
-    }
-    if hi - lo < 1e-9 {
-        return lo - 1.0..hi + 1.0;
-    }
-    // Halves first, so the padding cannot overflow, whatever the values.
-    let pad = 0.1 * (0.5 * hi - 0.5 * lo);
-    (lo - pad).max(-f64::MAX)..(hi + pad).min(f64::MAX)
-}
-
-fn title<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    text: &str,
-) -> Result<DrawingArea<DB, Shift>, String> {
-    root.fill(&WHITE).map_err(pe)?;
-    let (top, rest) = root.split_vertically(36);
-    top.draw(&Text::new(
-        text.to_string(),
-        (12, 8),
-        (FONT, 20).into_font().style(FontStyle::Bold),
-    ))
-    .map_err(pe)?;
-    Ok(rest)
-}
-
-/// A title, then a legend of the conditions' colours in one row; returns the area below.
-fn title_and_legend<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    text: &str,
-    an: &Analysis,
-    dots: bool,
-) -> Result<DrawingArea<DB, Shift>, String> {
-    let rest = title(root, text)?;
-    let (strip, rest) = rest.split_vertically(26);
-    let mut x = 60i32;
-    for (i, c) in an.conditions.iter().enumerate() {
-        let col = colour(i);
-        if dots {
-            strip
-                .draw(&Circle::new((x + 9, 12), 5, col.filled()))
-                .map_err(pe)?;
-        } else {
-            strip
-                .draw(&PathElement::new(
-                    vec![(x, 12), (x + 20, 12)],
-                    col.stroke_width(3),
-                ))
-                .map_err(pe)?;
-        }
-        let label = format!("{} ({} runs)", c.name, c.ended().len());
-        strip
-            .draw(&Text::new(label.clone(), (x + 26, 4), (FONT, 14)))
-            .map_err(pe)?;
-        let (w, _) = strip
-            .estimate_text_size(&label, &(FONT, 14).into_text_style(&strip))
-            .map_err(pe)?;
-        x += 26 + w as i32 + 30;
-    }
-    Ok(rest)
-}
-
-/// Figure: runs that beat each speed by generation (the source's Figures 3 and 4).
-pub struct BeatenFigure<'a>(pub &'a Analysis);
-
-impl Figure for BeatenFigure<'_> {
-    fn size(&self) -> (u32, u32) {
-        let rows = self.0.n_levels().div_ceil(3).max(1) as u32;
-        (1200, 62 + 300 * rows)
-    }
-
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
-        let an = self.0;
-        let area = title_and_legend(root, "Runs that beat each speed, by generation", an, false)?;
-        let cap = an.cap();
-        let y_max = an
-            .conditions
-            .iter()
-            .map(|c| c.ended().len())
-            .max()
-            .unwrap_or(1)
-            .max(1) as f64;
-        for (l, panel) in panels(&area, an.n_levels(), 3).iter().enumerate() {
-            let mut chart = ChartBuilder::on(panel)
-                .caption(an.level_label(l), (FONT, 16))
-                .margin(10)
-                .x_label_area_size(36)
-                .y_label_area_size(44)
-                .build_cartesian_2d(0f64..cap as f64, 0f64..y_max * 1.05)
-                .map_err(pe)?;
-            chart
-                .configure_mesh()
-                .light_line_style(LIGHT)
-                .bold_line_style(BOLD)
-                .x_labels(6)
-                .y_labels((y_max as usize + 1).min(11))
-                .x_label_formatter(&tick)
-                .y_label_formatter(&|v| format!("{v:.0}"))
-                .x_desc("generation")
-                .y_desc("runs")
-                .label_style((FONT, 12))
-                .draw()
-                .map_err(pe)?;
-            for (i, c) in an.conditions.iter().enumerate() {
-                if l >= c.levels.len() || c.ended().is_empty() {
-                    continue;
-                }
-                let curve = c.beaten_curve(l, cap);
-                // A step line: one point at each change.
-                let mut pts = vec![(0.0, curve[0] as f64)];
-                for g in 1..curve.len() {
-                    if curve[g] != curve[g - 1] {
-                        pts.push((g as f64, curve[g - 1] as f64));
-                        pts.push((g as f64, curve[g] as f64));
-                    }
-                }
-                pts.push((cap as f64, *curve.last().unwrap_or(&0) as f64));
-                let col = colour(i);
-                chart
-                    .draw_series(LineSeries::new(pts, col.stroke_width(2)))
-                    .map_err(pe)?;
-            }
-        }
-        Ok(())
-    }
-}
-
-/// The colour of level `l` of `n`: a discrete viridis ramp, light (slow) to dark (fast).
-fn level_colour(l: usize, n: usize) -> RGBColor {
-    const RAMP: [RGBColor; 6] = [
-        RGBColor(253, 231, 37),
-        RGBColor(122, 209, 81),
-        RGBColor(34, 168, 132),
-        RGBColor(42, 120, 142),
-        RGBColor(65, 68, 135),
-        RGBColor(68, 1, 84),
-    ];
-    if n <= RAMP.len() {
-        // Spread the used colours over the whole ramp.
-        let k = if n <= 1 {
-            0
-        } else {
-            l * (RAMP.len() - 1) / (n - 1)
-        };
-        return RAMP[k.min(RAMP.len() - 1)];
-    }
-    let t = l as f64 / (n - 1) as f64 * (RAMP.len() - 1) as f64;
-    let (i, f) = (t.floor() as usize, t.fract());
-    let (a, b) = (RAMP[i.min(5)], RAMP[(i + 1).min(5)]);
-    let lerp = |x: u8, y: u8| (x as f64 + (y as f64 - x as f64) * f).round() as u8;
-    RGBColor(lerp(a.0, b.0), lerp(a.1, b.1), lerp(a.2, b.2))
-}
-
-/// Mesh lines: faint minor, light major.
-const LIGHT: RGBColor = RGBColor(246, 246, 246);
-const BOLD: RGBColor = RGBColor(222, 222, 222);
-
-/// An axis label with no more decimals than the tick spacing needs.
-fn tick(v: &f64) -> String {
-    let a = v.abs();
-    if a >= 100.0 || v.fract().abs() < 1e-9 {
-        format!("{v:.0}")
-    } else if a >= 1.0 {
-        format!("{v:.1}")
-    } else {
-        format!("{v:.2}")
-    }
-}
-
-/// Figure: generations spent at each speed, one stacked bar per run (Figures 5 and 6).
-pub struct SpeedsFigure<'a>(pub &'a Analysis);
-
-impl Figure for SpeedsFigure<'_> {
-    fn size(&self) -> (u32, u32) {
-        let n = self.0.conditions.len().max(1) as u32;
-        (1200, 36 + 260 * n)
-    }
-
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
-        let an = self.0;
-        let area = title(
-            root,
-            "Generations spent at each speed (one bar per run; unfinished runs reach the cap)",
-        )?;
-        let cap = an.cap() as f64;
-        let n_levels = an.n_levels();
-        let (w, _) = area.dim_in_pixel();
-        let (area, legend) = area.split_horizontally(w.saturating_sub(130));
-        for l in 0..n_levels {
-            let y = 40 + 22 * l as i32;
-            legend
-                .draw(&Rectangle::new(
-                    [(8, y - 7), (24, y + 7)],
-                    level_colour(l, n_levels).filled(),
-                ))
-                .map_err(pe)?;
-            legend
-                .draw(&Text::new(an.level_label(l), (30, y - 7), (FONT, 13)))
-                .map_err(pe)?;
-        }
-        for (i, panel) in panels(&area, an.conditions.len(), 1).iter().enumerate() {
-            let c = &an.conditions[i];
-            let runs = c.ended();
-            let n = runs.len().max(1);
-            let seeds: Vec<u64> = runs.iter().map(|r| r.seed).collect();
-            let fmt = move |x: &f64| {
-                let k = x.floor();
-                if k >= 0.0 && (k as usize) < seeds.len() && (x - k - 0.5).abs() < 0.26 {
-                    seeds[k as usize].to_string()
-                } else {
-                    String::new()
-                }
-            };
-            let mut chart = ChartBuilder::on(panel)
-                .caption(
-                    format!(
-                        "{} ({} of {} runs succeeded)",
-                        c.name,
-                        c.successes(),
-                        runs.len()
-                    ),
-                    (FONT, 16),
-                )
-                .margin(10)
-                .x_label_area_size(36)
-                .y_label_area_size(50)
-                .build_cartesian_2d(0f64..n as f64, 0f64..cap * 1.05)
-                .map_err(pe)?;
-            chart
-                .configure_mesh()
-                .disable_x_mesh()
-                .light_line_style(LIGHT)
-                .bold_line_style(BOLD)
-                .x_labels(4 * n + 1)
-                .y_labels(6)
-                .x_label_formatter(&fmt)
-                .y_label_formatter(&tick)
-                .x_desc("run (seed)")
-                .y_desc("generations")
-                .label_style((FONT, 11))
-                .draw()
-                .map_err(pe)?;
-            for l in 0..n_levels {
-                let col = level_colour(l, n_levels);
-                let bars: Vec<Rectangle<(f64, f64)>> = runs
-                    .iter()
-                    .enumerate()
-                    .filter_map(|(k, r)| {
-                        let spent = generations_at_levels(r.summary.as_ref()?);
-                        let y0: u32 = spent.iter().take(l).sum();
-                        let h = *spent.get(l)?;
-                        (h > 0).then(|| {
-                            Rectangle::new(
-                                [
-                                    (k as f64 + 0.12, y0 as f64),
-                                    (k as f64 + 0.88, (y0 + h) as f64),
-                                ],
-                                col.filled(),
-                            )
-                        })
-                    })
-                    .collect();
-                chart.draw_series(bars).map_err(pe)?;
-            }
-        }
-        Ok(())
-    }
-}
-
-/// Figure: each objective's parents' mean over generations, averaged over runs, per condition.
-pub struct ObjectivesFigure<'a>(pub &'a Analysis);
-
-impl Figure for ObjectivesFigure<'_> {
-    fn size(&self) -> (u32, u32) {
-        let rows = self.0.shared_objectives().len().div_ceil(3).max(1) as u32;
-        (1200, 62 + 340 * rows)
-    }
-
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
-        let an = self.0;
-        let area = title_and_legend(
-            root,
-            "Objective means over generations (mean over runs of the parents' mean)",
-            an,
-            false,
-        )?;
-        let objs = an.shared_objectives();
-        let cap = an.cap() as f64;
-        for (j, panel) in panels(&area, objs.len(), 3).iter().enumerate() {
-            let series: Vec<Vec<(f64, f64)>> = an
-                .conditions
-                .iter()
-                .map(|c| match c.objectives.iter().position(|o| *o == objs[j]) {
-                    Some(k) => c
-                        .objective_means(k)
-                        .into_iter()
-                        .map(|(g, m, _)| (g as f64, m))
-                        .collect(),
-                    None => Vec::new(),
-                })
-                .collect();
-            let yr = axis_range(series.iter().flatten().map(|p| p.1));
-            let mut chart = ChartBuilder::on(panel)
-                .caption(objs[j].clone(), (FONT, 16))
-                .margin(10)
-                .x_label_area_size(36)
-                .y_label_area_size(56)
-                .build_cartesian_2d(0f64..cap, yr)
-                .map_err(pe)?;
-            chart
-                .configure_mesh()
-                .light_line_style(LIGHT)
-                .bold_line_style(BOLD)
-                .x_labels(6)
-                .y_labels(8)
-                .x_label_formatter(&tick)
-                .y_label_formatter(&tick)
-                .x_desc("generation")
-                .y_desc("mean")
-                .label_style((FONT, 12))
-                .draw()
-                .map_err(pe)?;
-            for (i, pts) in series.into_iter().enumerate() {
-                if pts.is_empty() {
-                    continue;
-                }
-                let col = colour(i);
-                chart
-                    .draw_series(LineSeries::new(pts, col.stroke_width(2)))
-                    .map_err(pe)?;
-            }
-        }
-        Ok(())
-    }
-}
-
-/// Indices of the points no other point dominates (every objective maximised).
-pub fn non_dominated(points: &[Vec<f64>]) -> Vec<usize> {
-    let dominates = |a: &[f64], b: &[f64]| {
-        a.iter().zip(b).all(|(x, y)| x >= y) && a.iter().zip(b).any(|(x, y)| x > y)
-    };
-    (0..points.len())
-        .filter(|&i| !points.iter().any(|q| dominates(q, &points[i])))
-        .collect()
-}
-
-/// Figure: the final parents' scores, pairwise, per condition; the pooled non-dominated points
-/// of each condition drawn large.
-pub struct ParetoFigure<'a>(pub &'a Analysis);
-
-impl ParetoFigure<'_> {
-    fn pairs(&self) -> Vec<(usize, usize)> {
-        let n = self.0.shared_objectives().len();
-        (0..n)
-            .flat_map(|a| (a + 1..n).map(move |b| (a, b)))
-            .collect()
-    }
-}
-
-impl Figure for ParetoFigure<'_> {
-    fn size(&self) -> (u32, u32) {
-        let rows = self.pairs().len().div_ceil(3).max(1) as u32;
-        (1200, 62 + 380 * rows)
-    }
-
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
-        let an = self.0;
-        let area = title_and_legend(
-            root,
-            "Final parents' scores (small: every final parent; large: each condition's non-dominated set)",
-            an,
-            true,
-        )?;
-        let objs = an.shared_objectives();
-        let pairs = self.pairs();
-        // Per condition: its points in shared-objective order, and its non-dominated set.
-        let data: Vec<(Vec<Vec<f64>>, Vec<usize>)> = an
-            .conditions
-            .iter()
-            .map(|c| {
-                let idx: Vec<usize> = objs
-                    .iter()
-                    .filter_map(|o| c.objectives.iter().position(|x| x == o))
-                    .collect();
-                let pts: Vec<Vec<f64>> = c
-                    .final_points()
-                    .into_iter()
-                    .map(|p| idx.iter().map(|&k| p[k]).collect())
-                    .collect();
-                let front = non_dominated(&pts);
-                (pts, front)
-            })
-            .collect();
-        for (k, panel) in panels(&area, pairs.len(), 3).iter().enumerate() {
-            let (a, b) = pairs[k];
-            let xr = axis_range(data.iter().flat_map(|d| d.0.iter().map(|p| p[a])));
-            let yr = axis_range(data.iter().flat_map(|d| d.0.iter().map(|p| p[b])));
-            let mut chart = ChartBuilder::on(panel)
-                .margin(10)
-                .x_label_area_size(40)
-                .y_label_area_size(56)
-                .build_cartesian_2d(xr, yr)
-                .map_err(pe)?;
-            chart
-                .configure_mesh()
-                .light_line_style(LIGHT)
-                .bold_line_style(BOLD)
-                .x_labels(6)
-                .y_labels(8)
-                .x_label_formatter(&tick)
-                .y_label_formatter(&tick)
-                .x_desc(objs[a].clone())
-                .y_desc(objs[b].clone())
-                .label_style((FONT, 12))
-                .draw()
-                .map_err(pe)?;
-            for (i, (pts, front)) in data.iter().enumerate() {
-                if pts.is_empty() {
-                    continue;
-                }
-                let col = colour(i);
-                chart
-                    .draw_series(
-                        pts.iter()
-                            .map(|p| Circle::new((p[a], p[b]), 2, col.mix(0.35).filled())),
-                    )
-                    .map_err(pe)?;
-                chart
-                    .draw_series(
-                        front
-                            .iter()
-                            .map(|&f| Circle::new((pts[f][a], pts[f][b]), 4, col.filled())),
-                    )
-                    .map_err(pe)?;
-            }
-        }
-        Ok(())
-    }
-}
-
-// ---------------------------------------------------------------------------------------------
-// report.md
-
-fn fmt_num(x: f64) -> String {
-    if x.is_infinite() {
-        "never".into()
-    } else if x.fract() == 0.0 {
-        format!("{x:.0}")
-    } else {
-        format!("{x:.1}")
-    }
-}
-
-fn fmt_p(p: f64) -> String {
-    if p < 0.0001 {
-        format!("{p:.1e}")
-    } else {
-        format!("{p:.4}")
-    }
-}
-
-/// Text for a Markdown table cell: its `|` escaped, line breaks (which would end the row) as
-/// spaces.
-fn md(text: &str) -> String {
-    text.replace('|', "\\|").replace(['\r', '\n'], " ")
-}
-
-/// Text inside a Markdown heading: line breaks (which would end the heading and start a
-/// paragraph) as spaces, and every `#` escaped, so no name can end in what Markdown takes for
-/// the heading's closing `#`s.
-fn heading(text: &str) -> String {
-    text.replace(['\r', '\n'], " ").replace('#', "\\#")
-}
-
-fn cells(t: &stats::Table2x2, row: usize) -> String {
-    format!("{} / {}", t.cells[row][0], t.cells[row][1])
-}
-
-/// The median-test table of a pair of conditions, as Markdown.
-pub fn pair_table(an: &Analysis, t: &PairTests) -> String {
-    let (a, b) = (md(&an.conditions[t.a].name), md(&an.conditions[t.b].name));
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "| level | median | {a}: above / not | {b}: above / not | chi^2(1, n) | p | phi | effect size |"
-    );
-    let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- | --- | --- |");
-    for (l, m) in t.levels.iter().enumerate() {
-        let label = an.level_label(l);
-        match &m.test {
-            Ok(c) => {
-                let _ = writeln!(
-                    s,
-                    "| {label} | {} | {} | {} | chi^2(1, {}) = {:.3} | {} | {:.3} | {} |",
-                    fmt_num(m.median),
-                    cells(&m.table, 0),
-                    cells(&m.table, 1),
-                    c.n,
-                    c.chi2,
-                    fmt_p(c.p),
-                    c.phi,
-                    c.effect
-                );
-            }
-            Err(why) => {
-                let (ca, cb) = if m.median.is_finite() {
-                    (cells(&m.table, 0), cells(&m.table, 1))
-                } else {
-                    ("-".to_string(), "-".to_string())
-                };
-                let _ = writeln!(
-                    s,
-                    "| {label} | {} | {ca} | {cb} | {why} | | | |",
-                    fmt_num(m.median),
-                );
-            }
-        }
-    }
-    let e = &t.end;
-    let (ea, eb) = (
-        format!(
-            "finished {} / not {}",
-            e.table.cells[0][0], e.table.cells[0][1]
-        ),
-        format!(
-            "finished {} / not {}",
-            e.table.cells[1][0], e.table.cells[1][1]
-        ),
-    );
-    match &e.test {
-        Ok(c) => {
-            let _ = writeln!(
-                s,
-                "| End | | {ea} | {eb} | chi^2(1, {}) = {:.3} | {} | {:.3} | {} |",
-                c.n,
-                c.chi2,
-                fmt_p(c.p),
-                c.phi,
-                c.effect
-            );
-        }
-        Err(why) => {
-            let _ = writeln!(s, "| End | | {ea} | {eb} | {why} | | | |");
-        }
-    }
-    s
-}
-
-/// The files a report wrote.
-#[derive(Clone, Debug)]
-pub struct ReportFiles {
-    pub dir: PathBuf,
-    pub markdown: PathBuf,
-    pub figures: Vec<PathBuf>,
-}
-
-/// `report.md`'s text.
-/// The fresh checks: per condition and objective, the recorded and the fresh means of the
-/// final parents averaged over the runs, and in how many runs each meets its goal; then every
-/// run whose fresh mean misses a goal that its recorded mean claims.
-fn fresh_section(s: &mut String, an: &Analysis) {
-    let _ = writeln!(s, "\n## Fresh checks\n");
-    let _ = writeln!(
-        s,
-        "Each run's final parents played again on fresh episodes (seeds no training trial \
-         used) at the last level it played (`summary.json`, `fresh_check`). Per objective: the \
-         mean over the runs of the parents' recorded mean and of their fresh mean, and in how \
-         many runs each meets the goal (at the run's last level).\n"
-    );
-    let _ = writeln!(
-        s,
-        "| condition | objective | runs checked | recorded mean | fresh mean | recorded meets goal | fresh meets goal |"
-    );
-    let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- | --- |");
-    let mut flagged = Vec::new();
-    for c in &an.conditions {
-        let checks: Vec<(&RunRecord, &crate::fresh::FreshCheck)> = c
-            .ended()
-            .into_iter()
-            .filter_map(|r| Some((r, r.summary.as_ref()?.fresh.as_ref()?)))
-            .collect();
-        if checks.is_empty() {
-            let _ = writeln!(s, "| {} | - | 0 | - | - | - | - |", md(&c.name));
-            continue;
-        }
-        for (j, o) in checks[0].1.objectives.iter().enumerate() {
-            let of: Vec<&crate::fresh::ObjectiveCheck> = checks
-                .iter()
-                .filter_map(|(_, f)| f.objectives.get(j))
-                .collect();
-            let n = of.len() as f64;
-            let recorded: Vec<f64> = of.iter().filter_map(|o| o.recorded_mean).collect();
-            let _ = writeln!(
-                s,
-                "| {} | {} | {} | {} | {} | {} | {} |",
-                md(&c.name),
-                md(&o.name),
-                of.len(),
-                if recorded.is_empty() {
-                    "-".to_string()
-                } else {
-                    fmt_num(recorded.iter().sum::<f64>() / recorded.len() as f64)
-                },
-                fmt_num(of.iter().map(|o| o.fresh_mean).sum::<f64>() / n),
-                of.iter()
-                    .filter(|o| o.recorded_meets_goal == Some(true))
-                    .count(),
-                of.iter().filter(|o| o.fresh_meets_goal).count()
-            );
-        }
-        for (r, f) in checks {
-            let unheld = f.unheld_claims();
-            if !unheld.is_empty() {
-                let what: Vec<String> = f
-                    .objectives
-                    .iter()
-                    .filter(|o| unheld.contains(&o.name.as_str()))
-                    .map(|o| {
-                        format!(
-                            "{} recorded {} but fresh {} [{}, {}] against the goal {}",
-                            o.name,
-                            fmt_num(o.recorded_mean.unwrap_or(f64::NAN)),
-                            fmt_num(o.fresh_mean),
-                            fmt_num(o.fresh_ci95[0]),
-                            fmt_num(o.fresh_ci95[1]),
-                            fmt_num(o.goal)
-                        )
-                    })
-                    .collect();
-                flagged.push(format!(
-                    "- **{}** {}{}: {}",
-                    md(&c.name),
-                    md(&r.folder),
-                    if r.summary.as_ref().is_some_and(|s| s.success) {
-                        " (a success)"
-                    } else {
-                        ""
-                    },
-                    md(&what.join("; "))
-                ));
-            }
-        }
-    }
-    if flagged.is_empty() {
-        let _ = writeln!(
-            s,
-            "\nNo run's fresh mean misses a goal that its recorded mean meets."
-        );
-    } else {
-        let _ = writeln!(
-            s,
-            "\n**Flagged: {} runs whose fresh mean misses a goal their recorded mean claims**:\n",
-            flagged.len()
-        );
-        for f in flagged {
-            let _ = writeln!(s, "{f}");
-        }
-    }
-}
-
-pub fn markdown(an: &Analysis) -> String {
-    let mut s = String::new();
-    let total: usize = an.conditions.iter().map(|c| c.runs.len()).sum();
-    let _ = writeln!(s, "# Report: {}\n", heading(&an.dir.display().to_string()));
-    let _ = writeln!(
-        s,
-        "Made by `mmevo report` from the run folders alone (nothing was re-run): {total} runs in {} conditions. \
-         Only runs that ended (`summary.json` written) count in the figures and tests.\n",
-        an.conditions.len()
-    );
-    let with_runs: Vec<&ConditionData> = an
-        .conditions
-        .iter()
-        .filter(|c| !c.runs.is_empty())
-        .collect();
-    if with_runs.windows(2).any(|w| w[0].levels != w[1].levels) {
-        let _ = writeln!(
-            s,
-            "**The conditions' levels differ**, so levels are compared by their place in each \
-             condition's list (level 1, level 2, ...), not by speed:\n"
-        );
-        for c in &with_runs {
-            let speeds: Vec<String> = c.levels.iter().map(|v| v.to_string()).collect();
-            let _ = writeln!(s, "- {}: {}", md(&c.name), speeds.join(", "));
-        }
-        let _ = writeln!(s);
-    }
-    let _ = writeln!(s, "## Success counts\n");
-    let _ = writeln!(
-        s,
-        "| condition | folder | runs ended | successes | successes that hold on fresh episodes | not finished by the cap | median generations (ended runs) | still running or stopped |"
-    );
-    let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- | --- | --- |");
-    for c in &an.conditions {
-        let ended = c.ended();
-        let gens: Vec<f64> = ended
-            .iter()
-            .filter_map(|r| r.summary.as_ref().map(|s| s.generations_run as f64))
-            .collect();
-        let holds = ended
-            .iter()
-            .filter(|r| r.summary.as_ref().is_some_and(|s| s.success_holds()))
-            .count();
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {} | {} | {} | {} | {} |",
-            md(&c.name),
-            md(&c.folder),
-            ended.len(),
-            c.successes(),
-            holds,
-            ended.len() - c.successes(),
-            stats::median(&gens).map_or("-".into(), fmt_num),
-            c.unfinished().len() + c.missing.len()
-        );
-    }
-    let n_levels = an.n_levels();
-    let _ = writeln!(s, "\n### Runs that beat each level\n");
-    let mut head = String::from("| condition |");
-    let mut rule = String::from("| --- |");
-    for l in 0..n_levels {
-        let _ = write!(head, " {} |", an.level_label(l));
-        rule.push_str(" --- |");
-    }
-    let _ = writeln!(s, "{head}\n{rule}");
-    for c in &an.conditions {
-        let _ = write!(s, "| {} |", md(&c.name));
-        for l in 0..n_levels {
-            if l < c.levels.len() && !c.ended().is_empty() {
-                let beaten = c.times(l).iter().filter(|t| t.is_finite()).count();
-                let _ = write!(s, " {beaten} of {} |", c.ended().len());
-            } else {
-                s.push_str(" - |");
-            }
-        }
-        s.push('\n');
-    }
-    let unfinished: Vec<String> = an
-        .conditions
-        .iter()
-        .flat_map(|c| {
-            c.unfinished()
-                .into_iter()
-                .map(|r| r.folder.clone())
-                .chain(c.missing.iter().map(|m| format!("{m} (not started)")))
-        })
-        .collect();
-    if !unfinished.is_empty() {
-        let _ = writeln!(
-            s,
-            "\nNot counted (no `summary.json` yet; continue them with `mmevo experiment` or `mmevo run --resume`): {}",
-            unfinished.join(", ")
-        );
-    }
-    fresh_section(&mut s, an);
-    let _ = writeln!(s, "\n## Runs that beat each speed, by generation\n");
-    let _ = writeln!(
-        s,
-        "![Runs that beat each speed, by generation](beaten.png)\n"
-    );
-    let _ = writeln!(s, "(SVG: [beaten.svg](beaten.svg))\n");
-    let _ = writeln!(s, "## Generations spent at each speed\n");
-    let _ = writeln!(s, "![Generations spent at each speed](speeds.png)\n");
-    let _ = writeln!(s, "(SVG: [speeds.svg](speeds.svg))\n");
-    let _ = writeln!(s, "## Median tests\n");
-    let _ = writeln!(
-        s,
-        "Per level, for a pair of conditions: the time to beat the level (the generation at which it was beaten), \
-         runs that never beat it counted above any median. Both conditions are pooled and their grand median found; \
-         the 2x2 table counts each condition's runs above it and not above it (equal counts as not above). \
-         chi^2(1, n) is Pearson's statistic without continuity correction, p its upper tail in the chi-squared \
-         distribution with one degree of freedom, phi = sqrt(chi^2 / n), and the effect size small below 0.3, \
-         medium below 0.5, large from 0.5. \"Could not calculate\" when more than half of the pooled runs never \
-         beat the level; when exactly half never did, the median shows as \"never\" and every run that beat \
-         the level counts as not above it. \"End\" is a plain chi-squared test of finished (every level beaten) vs not finished.\n"
-    );
-    for a in 0..an.conditions.len() {
-        for b in a + 1..an.conditions.len() {
-            let t = pair_tests(an, a, b);
-            let _ = writeln!(
-                s,
-                "### {} vs {}\n",
-                heading(&an.conditions[a].name),
-                heading(&an.conditions[b].name)
-            );
-            s.push_str(&pair_table(an, &t));
-            s.push('\n');
-        }
-    }
-    let _ = writeln!(s, "## Objective means over generations\n");
-    let _ = writeln!(
-        s,
-        "Per generation, the mean over the runs that recorded it of the parents' mean score (`generations.csv`). \
-         Runs that succeeded stop early, so late generations average fewer runs.\n"
-    );
-    let _ = writeln!(s, "![Objective means](objectives.png)\n");
-    let _ = writeln!(s, "(SVG: [objectives.svg](objectives.svg))\n");
-    let _ = writeln!(s, "## Final Pareto fronts\n");
-    let _ = writeln!(
-        s,
-        "Pairwise scatter of every ended run's final parents' scores (`parents/scores.csv`); large points are each \
-         condition's non-dominated set over all objectives, pooled over its runs. Runs that did not finish were \
-         scored against a slower opponent than those that did.\n"
-    );
-    let _ = writeln!(s, "![Final Pareto fronts](pareto.png)\n");
-    let _ = writeln!(s, "(SVG: [pareto.svg](pareto.svg))");
-    s
-}
-
-/// Writes `report.md` and the figures into `out`.
-pub fn write_report(an: &Analysis, out: &Path) -> Result<ReportFiles, UserError> {
-    std::fs::create_dir_all(out)
-        .map_err(|e| UserError::in_file(out, format!("cannot create the folder: {e}")))?;
-    write_both(&BeatenFigure(an), out, "beaten")?;
-    write_both(&SpeedsFigure(an), out, "speeds")?;
-    write_both(&ObjectivesFigure(an), out, "objectives")?;
-    write_both(&ParetoFigure(an), out, "pareto")?;
-    let md = out.join("report.md");
-    write_atomic(&md, markdown(an).as_bytes())
-        .map_err(|e| UserError::in_file(&md, format!("cannot write: {e}")))?;
-    let figures = ["beaten", "speeds", "objectives", "pareto"]
-        .iter()
-        .flat_map(|n| [out.join(format!("{n}.svg")), out.join(format!("{n}.png"))])
-        .collect();
-    Ok(ReportFiles {
-        dir: out.to_path_buf(),
-        markdown: md,
-        figures,
-    })
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn table_cells_escape_bars_and_cannot_break_a_row() {
-        assert_eq!(super::md("a|b\nc\r\nd"), "a\\|b c  d");
-        assert_eq!(super::md("plain"), "plain");
-    }
-
-    #[test]
-    fn heading_text_has_no_line_breaks_and_no_closing_hashes() {
-        assert_eq!(super::heading("a\nb\r\n# c ##"), "a b  \\# c \\#\\#");
-        assert_eq!(super::heading("plain"), "plain");
     }
 }
