@@ -3,7 +3,7 @@
 //!
 //! Each stage copies the fields it reads from sixteen rows into a block ([`DecideBlock`],
 //! [`MoveBlock`], [`StrikeBlock`]: one array per field, one lane per episode), runs a kernel on
-//! the block on the widest vectors the processor has ([`crate::wide`]), and copies the results
+//! the block on the widest vectors the processor has ([`crate::fast::wide`]), and copies the results
 //! back (`in_blocks`). The decide and move kernels do the operations of the scalar rules
 //! ([`crate::fighter_action`], [`crate::prey_action`], [`crate::move_body`]) lane by lane, each
 //! choice computed both ways and selected after, so every lane gets the scalar rule's bits
@@ -20,11 +20,12 @@
 //! Kernels use plain loops, not `array::map` or `array::from_fn`: a closure the compiler leaves
 //! out of line is compiled without the kernel's vector features.
 
-use crate::components::{Swing, TeamBrain};
-use crate::config::BattleConfig;
-use crate::lanes::{self, Lanes, Mask, Wm, Wv};
-use crate::table::EpisodeRow;
-use crate::wide::{NARROW, multiversion};
+use crate::base::components::{Swing, TeamBrain};
+use crate::base::config::BattleConfig;
+use crate::base::table::EpisodeRow;
+use crate::fast::lanes::{self, Lanes, Mask, Wm, Wv};
+use crate::fast::wide::{NARROW, multiversion};
+use crate::rules::contact::strike_row;
 use bevy_ecs::prelude::*;
 use std::f32::consts::FRAC_PI_2;
 
@@ -124,7 +125,7 @@ fn not(m: Wm<ROWS>) -> Wm<ROWS> {
     Wm(r)
 }
 
-/// `crate::opponents::nearest_of` in every lane: of the monsters in `candidates` (alive, and in
+/// `crate::rules::opponents::nearest_of` in every lane: of the monsters in `candidates` (alive, and in
 /// front if asked), the nearest (ties: the lowest slot; a NaN distance never beats the best, and
 /// the first candidate is taken whatever its distance). Returns whether there was one and its
 /// bearing.
@@ -183,7 +184,7 @@ fn decide_lanes(cfg: &BattleConfig, b: &mut DecideBlock) {
 }
 
 multiversion! {
-    /// `decide_lanes` on `path` (see [`crate::wide`]).
+    /// `decide_lanes` on `path` (see [`crate::fast::wide`]).
     pub fn decide_block(cfg: &BattleConfig, b: &mut DecideBlock) {
         decide_lanes(cfg, b)
     }
@@ -192,7 +193,7 @@ multiversion! {
 /// The decide stage on one thread: every episode's opponent decides, sixteen at a time.
 pub(crate) fn decide_rows<'w>(
     cfg: &BattleConfig,
-    path: crate::wide::Path,
+    path: crate::fast::wide::Path,
     rows: impl Iterator<Item = Mut<'w, EpisodeRow>>,
 ) {
     in_blocks(
@@ -201,7 +202,7 @@ pub(crate) fn decide_rows<'w>(
         |b, l, row| b.put(l, row),
         |b| decide_block(path, cfg, b),
         |b, l, mut row| {
-            row.opponent_action = crate::components::Action {
+            row.opponent_action = crate::base::components::Action {
                 turn: b.turn[l],
                 thrust: b.thrust[l],
                 mode: 0,
@@ -281,13 +282,13 @@ impl MoveBlock {
     }
 
     /// Lane `l`'s moved agents into `row`: the living monsters and the opponent, with their
-    /// knockback counters and the fighter's swing ([`crate::motion::steer`] and
-    /// [`crate::opponents::advance_swing`] in the rest).
+    /// knockback counters and the fighter's swing ([`crate::rules::motion::steer`] and
+    /// [`crate::rules::opponents::advance_swing`] in the rest).
     #[inline(always)]
     fn take(&self, l: usize, cfg: &BattleConfig, row: &mut EpisodeRow) {
         self.take_agents(l, row);
         let o = &mut row.opponent;
-        let swing = crate::opponents::swing_after_move(cfg, o, o.invulnerable);
+        let swing = crate::rules::bat::swing_after_move(cfg, o, o.invulnerable);
         (o.swing_phase, o.sweep) = (swing.phase, swing.sweep);
     }
 
@@ -310,7 +311,7 @@ impl MoveBlock {
     }
 }
 
-/// Every agent's move in a block ([`crate::motion::steer`], then the stride along the new
+/// Every agent's move in a block ([`crate::rules::motion::steer`], then the stride along the new
 /// heading): pushed agents go backward at the knockback speed keeping their heading; the others
 /// turn by their clamped turn and go by their clamped thrust (a non-finite wish counts as 0).
 #[inline(always)]
@@ -332,7 +333,7 @@ fn move_lanes(cfg: &BattleConfig, b: &mut MoveBlock) {
         let pushed = Wm(b.pushed[a]);
         let heading = pushed.select(Wv(b.heading[a]), lanes::wrap(Wv(turned)));
         b.heading[a] = heading.0;
-        let (sin, cos) = crate::math::sin_cos_lanes(heading.0);
+        let (sin, cos) = crate::base::math::sin_cos_lanes(heading.0);
         for l in 0..ROWS {
             let back = b.pushed[a][l] != 0;
             let len = if back { cfg.knockback_speed } else { length[l] };
@@ -344,7 +345,7 @@ fn move_lanes(cfg: &BattleConfig, b: &mut MoveBlock) {
 }
 
 multiversion! {
-    /// `move_lanes` on `path` (see [`crate::wide`]).
+    /// `move_lanes` on `path` (see [`crate::fast::wide`]).
     pub fn move_block(cfg: &BattleConfig, b: &mut MoveBlock) {
         move_lanes(cfg, b)
     }
@@ -353,7 +354,7 @@ multiversion! {
 /// The move stage on one thread: every episode's agents move, sixteen episodes at a time.
 pub(crate) fn move_rows<'w>(
     cfg: &BattleConfig,
-    path: crate::wide::Path,
+    path: crate::fast::wide::Path,
     rows: impl Iterator<Item = (Mut<'w, EpisodeRow>, &'w TeamBrain)>,
 ) {
     in_blocks(
@@ -429,7 +430,7 @@ impl StrikeBlock {
 
 /// The strike filter: lanes where some monster that can be hit is within a contact hit's reach
 /// of an opponent in control, or where the bat sweeps and might meet one. It never misses a hit
-/// ([`crate::combat::strike_one`] decides them): a contact needs `dist2 < (2 r)^2`, as here;
+/// ([`crate::rules::contact::strike_one`] decides them): a contact needs `dist2 < (2 r)^2`, as here;
 /// a bat hit needs `d <= r`, or `d <= bat_length + r` and the bearing within the sweep widened
 /// by `asin(r / d)`, which is at most `(pi / 2) (r / d)` (asin is convex on [0, 1]); the filter
 /// widens by that bound, grown by a margin far above the rounding of either side.
@@ -472,7 +473,7 @@ fn strike_filter_lanes(cfg: &BattleConfig, b: &mut StrikeBlock) {
 }
 
 multiversion! {
-    /// `strike_filter_lanes` on `path` (see [`crate::wide`]).
+    /// `strike_filter_lanes` on `path` (see [`crate::fast::wide`]).
     pub fn strike_filter(cfg: &BattleConfig, b: &mut StrikeBlock) {
         strike_filter_lanes(cfg, b)
     }
@@ -480,11 +481,11 @@ multiversion! {
 
 /// The strike stage on one thread, sixteen episodes at a time: the filter
 /// ([`strike_filter`]) finds the episodes where a hit may land, and those strike one by one
-/// ([`crate::combat::strike_row`]); in the others nothing happens this step but their events
+/// ([`crate::rules::contact::strike_row`]); in the others nothing happens this step but their events
 /// are cleared, as the strike would find them.
 pub(crate) fn strike_rows<'w>(
     cfg: &BattleConfig,
-    path: crate::wide::Path,
+    path: crate::fast::wide::Path,
     rows: impl Iterator<Item = Mut<'w, EpisodeRow>>,
 ) {
     in_blocks(
@@ -494,9 +495,9 @@ pub(crate) fn strike_rows<'w>(
         |b| strike_filter(path, cfg, b),
         |b, l, mut row| {
             if b.maybe[l] != 0 {
-                crate::combat::strike_row_fast(path, cfg, &mut row);
+                strike_row_fast(path, cfg, &mut row);
             } else {
-                row.events = crate::components::StepEvents::default();
+                row.events = crate::base::components::StepEvents::default();
             }
         },
     );
@@ -515,7 +516,7 @@ pub struct ActBlock {
     /// the row.
     pub swing: [Swing; ROWS],
     /// The configuration's bat angles, for the sweep.
-    angles: crate::config::BatAngles,
+    angles: crate::base::config::BatAngles,
 }
 
 /// The act stage's block, made once for the world's configuration and kept from one step to
@@ -523,7 +524,7 @@ pub struct ActBlock {
 /// blocks), so a step does not clear about 5 KB again.
 impl bevy_ecs::world::FromWorld for ActBlock {
     fn from_world(world: &mut bevy_ecs::world::World) -> Self {
-        ActBlock::new(&world.resource::<crate::Config>().0)
+        ActBlock::new(&world.resource::<crate::base::resources::Config>().0)
     }
 }
 
@@ -553,7 +554,7 @@ impl ActBlock {
             self.decide.alive[j][l] = if m.alive { u32::MAX } else { 0 };
         }
         // The swing as the move will advance it.
-        self.swing[l] = crate::opponents::swing_after_move(cfg, o, o.knockback > 0);
+        self.swing[l] = crate::rules::bat::swing_after_move(cfg, o, o.knockback > 0);
         let angles = self.angles;
         (s.sweeping[l], s.from[l], s.to[l]) = match self.swing[l].sweep {
             Some((f, t)) => (u32::MAX, angles.angle(f), angles.angle(t)),
@@ -568,11 +569,11 @@ impl ActBlock {
     pub fn take(
         &self,
         l: usize,
-        path: crate::wide::Path,
+        path: crate::fast::wide::Path,
         cfg: &BattleConfig,
         row: &mut EpisodeRow,
     ) {
-        row.opponent_action = crate::components::Action {
+        row.opponent_action = crate::base::components::Action {
             turn: self.decide.turn[l],
             thrust: self.decide.thrust[l],
             mode: 0,
@@ -581,9 +582,9 @@ impl ActBlock {
         let o = &mut row.opponent;
         (o.swing_phase, o.sweep) = (self.swing[l].phase, self.swing[l].sweep);
         if self.strike.maybe[l] != 0 {
-            crate::combat::strike_row_fast(path, cfg, row);
+            strike_row_fast(path, cfg, row);
         } else {
-            row.events = crate::components::StepEvents::default();
+            row.events = crate::base::components::StepEvents::default();
         }
     }
 }
@@ -614,19 +615,39 @@ fn act_lanes(cfg: &BattleConfig, b: &mut ActBlock) {
 }
 
 multiversion! {
-    /// `act_lanes` on `path` (see [`crate::wide`]).
+    /// `act_lanes` on `path` (see [`crate::fast::wide`]).
     pub fn act_block(cfg: &BattleConfig, b: &mut ActBlock) {
         act_lanes(cfg, b)
     }
 }
 
+multiversion! {
+    /// [`strike_row`] compiled for `path` (with the rules it calls inlined), so that its
+    /// `mul_add`s are FMA instructions where the processor has them; the same bits on every
+    /// path.
+    fn strike_row_on(cfg: &BattleConfig, row: &mut EpisodeRow) {
+        strike_row(cfg, row)
+    }
+}
+
+/// [`strike_row`] on `path`: the one-thread step strikes the episodes its filter lets through
+/// with it. Out of line, so the dispatch does not grow the callers' loops.
+#[inline(never)]
+pub(crate) fn strike_row_fast(
+    path: crate::fast::wide::Path,
+    cfg: &BattleConfig,
+    row: &mut EpisodeRow,
+) {
+    strike_row_on(path, cfg, row)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::components::{Action, Body, Knockback};
-    use crate::config::Task;
-    use crate::table::{MonsterView, OpponentView};
-    use crate::wide::available_paths;
+    use crate::base::components::{Action, Body, Knockback};
+    use crate::base::config::Task;
+    use crate::base::table::{MonsterView, OpponentView};
+    use crate::fast::wide::available_paths;
     use rand::{Rng, SeedableRng};
 
     /// A row with agents mostly close together (so "in front", ties and reach vary), sometimes
@@ -894,7 +915,7 @@ mod tests {
     }
 
     fn test_brain() -> TeamBrain {
-        use crate::components::{ModeUsage, MonsterRng, TeamState};
+        use crate::base::components::{ModeUsage, MonsterRng, TeamState};
         TeamBrain {
             nets: [0; 4],
             state: TeamState::Lanes(Vec::new()),

@@ -1,13 +1,18 @@
 //! The batch: many episodes in one `World`, stepped stage by stage until the last one ends.
 
-use crate::brain::Networks;
-use crate::combat::{draw_heading, start_heading, start_pos};
-use crate::components::*;
-use crate::config::{BattleConfig, FieldError, Task, check_level_speed};
-use crate::network::CompiledNetwork;
-use crate::table::{EndReason, EpisodeRow, MonsterView, OpponentView};
-use crate::trace::{Frame, MonsterFrame, OpponentFrame, Trace, TraceEvent};
-use crate::{Config, N_INPUTS, Parallel};
+use crate::base::N_INPUTS;
+use crate::base::components::*;
+use crate::base::config::{BattleConfig, FieldError, Task, check_level_speed};
+use crate::base::episode::{EpisodeOutcome, EpisodeSpec};
+use crate::base::resources::{Config, Parallel};
+use crate::base::table::{EpisodeRow, MonsterView, OpponentView};
+use crate::base::trace::Trace;
+use crate::fast::arena::{InputReads, Networks};
+use crate::fast::sense::{BATTLE_SENSORS, Rays, blocks_cover};
+use crate::rules::network::CompiledNetwork;
+use crate::rules::sensors::ray_rotations;
+use crate::rules::start::{draw_heading, start_heading, start_pos};
+use crate::stages::{self, Finished, Traces, act, trace_inputs};
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{
     IntoScheduleConfigs, ScheduleConfigs, ScheduleLabel, SingleThreadedExecutor,
@@ -17,33 +22,6 @@ use glam::Vec2;
 use rand::SeedableRng;
 use std::sync::Arc;
 use std::time::Instant;
-
-/// One episode to play: a task, the opponent's level speed, the network index of each of the
-/// 4 team slots, and the seed of its own generator.
-#[derive(Clone, Debug, PartialEq)]
-pub struct EpisodeSpec {
-    pub task: Task,
-    pub level_speed: f32,
-    pub networks: [u32; 4],
-    pub seed: u64,
-    pub trace: bool,
-}
-
-/// What an episode produced.
-#[derive(Clone, Debug, PartialEq)]
-pub struct EpisodeOutcome {
-    pub task: Task,
-    pub steps_run: u32,
-    pub end: EndReason,
-    /// In the order of [`Task::objectives`].
-    pub objectives: Vec<f32>,
-    pub damage_dealt: i32,
-    pub damage_taken: [i32; 4],
-    pub time_alive: [u32; 4],
-    pub mode_usage: [Vec<u32>; 4],
-    pub non_finite_outputs: u32,
-    pub trace: Option<Trace>,
-}
 
 /// Counters of a batch run, like rapier's per-stage timings.
 #[derive(Clone, Debug, Default)]
@@ -61,20 +39,6 @@ pub struct BatchStats {
     pub bytes_per_episode: usize,
 }
 
-#[derive(Resource, Default)]
-struct Finished {
-    outcomes: Vec<Option<EpisodeOutcome>>,
-    running: usize,
-    monster_steps: u64,
-}
-
-#[derive(Resource, Default)]
-struct Traces {
-    traces: Vec<Option<Trace>>,
-    /// Traces still being recorded.
-    active: usize,
-}
-
 #[derive(Clone, Debug, PartialEq, Eq, Hash, ScheduleLabel)]
 struct StageLabel(&'static str);
 
@@ -88,22 +52,21 @@ struct Stage {
 /// The systems of one step, stage by stage, in the order of battle.md ("One step, in order"),
 /// in one place. The fused schedule and the timed stages are both built from this list.
 fn step_systems() -> Vec<(&'static str, ScheduleConfigs<ScheduleSystem>)> {
-    use crate::{brain, combat, motion, opponents, sensors};
     vec![
         // 1. Sense, from the start-of-step state in the rows.
-        ("sense", sensors::sense.into_configs()),
+        ("sense", stages::sense.into_configs()),
         // 2. Think.
-        ("think", brain::think.into_configs()),
+        ("think", stages::think.into_configs()),
         ("trace_inputs", trace_inputs.into_configs()),
         // 3. Decide the opponent's action from the same state.
-        ("decide", opponents::decide.into_configs()),
+        ("decide", stages::decide.into_configs()),
         // 4. Move every agent; the fighter's swing advances.
-        ("move", motion::move_agents.into_configs()),
+        ("move", stages::move_agents.into_configs()),
         // 5-7. Bat and contact hits, opponent respawn; the hits land on monsters, and respawn
         // resets them.
-        ("strike", combat::strike.into_configs()),
+        ("strike", stages::strike.into_configs()),
         // 7-9. Deaths, end checks, flags for the next step.
-        ("settle", settle.into_configs()),
+        ("settle", stages::settle.into_configs()),
     ]
 }
 
@@ -169,7 +132,7 @@ enum FusedStep {
     /// The stages in one schedule ([`fused_step`]).
     Schedule(Box<Schedule>),
     /// A world stepped on one thread whose sensors the blocks compute: the fused sense and
-    /// think ([`crate::brain::sense_think`]), the trace inputs if the world traces episodes,
+    /// think ([`stages::sense_think`]), the trace inputs if the world traces episodes,
     /// and the fused act ([`act`]), run one after the other without a schedule (each applies
     /// its commands as it ends), in the stages' order; a schedule's executor cost about 1% of a
     /// step in worlds of a small batch.
@@ -180,7 +143,7 @@ impl FusedStep {
     /// The fused systems for `world`, initialized.
     fn systems(world: &mut World, traced: bool) -> FusedStep {
         let mut systems: Vec<Box<dyn System<In = (), Out = ()>>> =
-            vec![Box::new(IntoSystem::into_system(crate::brain::sense_think))];
+            vec![Box::new(IntoSystem::into_system(stages::sense_think))];
         if traced {
             systems.push(Box::new(IntoSystem::into_system(trace_inputs)));
         }
@@ -189,298 +152,6 @@ impl FusedStep {
             system.initialize(world);
         }
         FusedStep::Systems(systems)
-    }
-}
-
-/// Deaths, damage accounting, end checks, traces; leaves each row holding the next step's start
-/// state. Ended episodes give their results and are despawned, so they stop costing time.
-fn settle(
-    mut commands: Commands,
-    mut q: Query<(Entity, &EpisodeId, &mut EpisodeRow, &TeamBrain)>,
-    mut finished: ResMut<Finished>,
-    mut traces: ResMut<Traces>,
-    cfg: Res<Config>,
-) {
-    let mut ended = Ended {
-        commands: &mut commands,
-        finished: &mut finished,
-        traces: &mut traces,
-    };
-    let mut monster_steps = 0u64;
-    for (e, ep, mut row, team) in &mut q {
-        monster_steps += settle_row(&cfg.0, e, ep.0 as usize, &mut row, team, &mut ended);
-    }
-    ended.finished.monster_steps += monster_steps;
-}
-
-/// Where [`settle_row`] leaves what ended: the despawns, the outcomes, the traces.
-struct Ended<'a, 'w, 's> {
-    commands: &'a mut Commands<'w, 's>,
-    finished: &'a mut Finished,
-    traces: &'a mut Traces,
-}
-
-/// [`settle`] for the episode in row `i`, entity `e`; returns its monster-steps of this step
-/// (its monsters alive at the start of the settle). Inlined into its two callers, the settle
-/// stage and the fused act stage (a call a row measured 0.7% of a step, one thread, 10k).
-#[inline(always)]
-fn settle_row(
-    cfg: &BattleConfig,
-    e: Entity,
-    i: usize,
-    row: &mut EpisodeRow,
-    team: &TeamBrain,
-    ended: &mut Ended,
-) -> u64 {
-    let finished = &mut *ended.finished;
-    let mut monster_steps = 0;
-    for s in 0..4 {
-        let m = &mut row.monsters[s];
-        if !m.alive {
-            continue;
-        }
-        monster_steps += 1;
-        if m.hp <= 0 {
-            m.alive = false;
-            row.death_step[s] = Some(row.steps_run);
-            row.events.deaths[s] = true;
-            let out = finished.outcomes[i].get_or_insert_with(|| blank_outcome(row.task));
-            take_record(out, s, row.damage_taken[s], team);
-        }
-    }
-    if row.events.contact.is_some() {
-        row.damage_dealt += cfg.damage;
-    }
-    row.steps_run += 1;
-    let alive = row.monsters.iter().filter(|m| m.alive).count();
-    let prey = !row.opponent.has_bat;
-    debug_assert_eq!(prey, row.task == Task::Flight);
-    row.end = if alive == 0 && !prey {
-        Some(EndReason::AllDead)
-    } else if prey && escaped(cfg, &row.opponent.pos, &row.monsters) {
-        row.events.escape = true;
-        Some(EndReason::Escape)
-    } else if row.steps_run >= cfg.steps {
-        Some(EndReason::Time)
-    } else {
-        None
-    };
-    row.running = row.end.is_none();
-    let traces = &mut *ended.traces;
-    // Most batches trace nothing: the traces are not looked at then.
-    if traces.active > 0
-        && let Some(tr) = traces.traces[i].as_mut()
-    {
-        let frame = tr.frames.last_mut().expect("trace frame of this step");
-        frame.events = step_events(&row.events);
-        if !row.running {
-            tr.frames.push(state_frame(row));
-        }
-    }
-    let Some(end) = row.end else {
-        return monster_steps;
-    };
-    finished.running -= 1;
-    let out = finished.outcomes[i].get_or_insert_with(|| blank_outcome(row.task));
-    for s in 0..4 {
-        if row.monsters[s].alive {
-            take_record(out, s, row.damage_taken[s], team);
-        }
-        out.time_alive[s] = row.death_step[s].unwrap_or(cfg.steps);
-    }
-    ended.commands.entity(e).despawn();
-    out.steps_run = row.steps_run;
-    out.end = end;
-    out.damage_dealt = row.damage_dealt;
-    out.objectives = objectives(row.task, out);
-    if let Some(mut tr) = traces.traces[i].take() {
-        tr.steps_run = out.steps_run;
-        tr.end = end.name().to_string();
-        for (spec, v) in row.task.objectives(cfg).iter().zip(&out.objectives) {
-            tr.objectives
-                .insert(spec.name.clone(), serde_json::json!(*v));
-        }
-        out.trace = Some(tr);
-        traces.active -= 1;
-    }
-    monster_steps
-}
-
-/// The stages from decide to settle in one pass, for a world stepped on one thread: sixteen
-/// episodes at a time are copied into one block ([`crate::act::ActBlock`]), decide, move and
-/// pass the strike filter in vector lanes, and are copied back; then each strikes if a hit may
-/// land, and is settled. The same operations on each episode, in the same order, as the stages
-/// one by one, and episodes are independent, so the same bits (tested); each episode's fields
-/// are copied into lanes once instead of three times.
-fn act(
-    mut commands: Commands,
-    mut q: Query<(Entity, &EpisodeId, &mut EpisodeRow, &TeamBrain)>,
-    mut finished: ResMut<Finished>,
-    mut traces: ResMut<Traces>,
-    cfg: Res<Config>,
-    vectors: Res<crate::Vectors>,
-    mut block: Local<crate::act::ActBlock>,
-) {
-    use crate::act::{act_block, in_blocks};
-    let cfg = &cfg.0;
-    let path = vectors.0;
-    let mut ended = Ended {
-        commands: &mut commands,
-        finished: &mut finished,
-        traces: &mut traces,
-    };
-    let mut monster_steps = 0u64;
-    in_blocks(
-        &mut *block,
-        q.iter_mut(),
-        |b, l, (_, _, row, team)| b.put(l, cfg, row, team),
-        |b| act_block(path, cfg, b),
-        |b, l, (e, ep, mut row, team)| {
-            b.take(l, path, cfg, &mut row);
-            monster_steps += settle_row(cfg, e, ep.0 as usize, &mut row, team, &mut ended);
-        },
-    );
-    ended.finished.monster_steps += monster_steps;
-}
-
-fn take_record(out: &mut EpisodeOutcome, slot: usize, damage_taken: i32, team: &TeamBrain) {
-    out.damage_taken[slot] = damage_taken;
-    out.mode_usage[slot] = team.mode_usage.slot(slot).to_vec();
-    out.non_finite_outputs += team.non_finite_outputs[slot];
-}
-
-/// The Flight escape rule: the prey is not strictly inside the living monsters' box grown by the margin.
-pub fn escaped(cfg: &BattleConfig, prey: &Vec2, monsters: &[MonsterView; 4]) -> bool {
-    let mut lo = Vec2::splat(f32::INFINITY);
-    let mut hi = Vec2::splat(f32::NEG_INFINITY);
-    let mut any = false;
-    for m in monsters.iter().filter(|m| m.alive) {
-        lo = lo.min(m.pos);
-        hi = hi.max(m.pos);
-        any = true;
-    }
-    if !any {
-        return true;
-    }
-    let g = cfg.escape_margin;
-    let inside = prey.x > lo.x - g && prey.x < hi.x + g && prey.y > lo.y - g && prey.y < hi.y + g;
-    !inside
-}
-
-fn blank_outcome(task: Task) -> EpisodeOutcome {
-    EpisodeOutcome {
-        task,
-        steps_run: 0,
-        end: EndReason::Time,
-        objectives: Vec::new(),
-        damage_dealt: 0,
-        damage_taken: [0; 4],
-        time_alive: [0; 4],
-        mode_usage: Default::default(),
-        non_finite_outputs: 0,
-        trace: None,
-    }
-}
-
-/// The per-trial objectives (battle.md), in the task's order.
-pub fn objectives(task: Task, out: &EpisodeOutcome) -> Vec<f32> {
-    match task {
-        Task::Fight => {
-            let taken: i32 = out.damage_taken.iter().sum();
-            let alive: u32 = out.time_alive.iter().sum();
-            vec![
-                out.damage_dealt as f32,
-                -(taken as f32) / 4.0,
-                alive as f32 / 4.0,
-            ]
-        }
-        Task::Flight => vec![out.damage_dealt as f32],
-    }
-}
-
-fn step_events(ev: &StepEvents) -> Vec<TraceEvent> {
-    let mut out = Vec::new();
-    let e = |kind: &str, slot: Option<u8>| TraceEvent {
-        kind: kind.to_string(),
-        slot,
-    };
-    for (s, &hit) in ev.bat_hit.iter().enumerate() {
-        if hit {
-            out.push(e("bat_hit", Some(s as u8)));
-        }
-    }
-    if let Some(s) = ev.contact {
-        out.push(e("contact_hit", Some(s)));
-    }
-    for (s, &d) in ev.deaths.iter().enumerate() {
-        if d {
-            out.push(e("monster_death", Some(s as u8)));
-        }
-    }
-    if ev.respawn {
-        out.push(e("respawn", None));
-    }
-    if ev.escape {
-        out.push(e("escape", None));
-    }
-    out
-}
-
-fn state_frame(row: &EpisodeRow) -> Frame {
-    let o = &row.opponent;
-    Frame {
-        t: row.steps_run,
-        opponent: OpponentFrame {
-            x: o.pos.x,
-            y: o.pos.y,
-            heading: o.heading,
-            hp: o.hp,
-            knockback: o.knockback,
-            swing_phase: o.swing_phase,
-        },
-        monsters: row
-            .monsters
-            .iter()
-            .enumerate()
-            .map(|(s, m)| MonsterFrame {
-                slot: s as u8,
-                alive: m.alive,
-                x: m.pos.x,
-                y: m.pos.y,
-                heading: m.heading,
-                hp: m.hp,
-                knockback: m.knockback,
-                inputs: None,
-                outputs: None,
-                mode: None,
-            })
-            .collect(),
-        events: Vec::new(),
-    }
-}
-
-/// Opens this step's trace frame: the start-of-step state and what each monster sensed and chose.
-fn trace_inputs(
-    teams: Query<(&EpisodeId, &TeamSenses, &TeamBrain, &EpisodeRow), With<Traced>>,
-    nets: Res<Networks>,
-    mut traces: ResMut<Traces>,
-) {
-    if traces.active == 0 {
-        return;
-    }
-    for (ep, senses, brain, row) in &teams {
-        let Some(tr) = traces.traces[ep.0 as usize].as_mut() else {
-            continue;
-        };
-        let mut f = state_frame(row);
-        for slot in (0..4).filter(|&s| row.monsters[s].alive) {
-            let m = &mut f.monsters[slot];
-            let net = &nets.nets[brain.nets[slot] as usize];
-            m.inputs = Some(senses.slot(slot).to_vec());
-            m.outputs = Some(brain.reported_outputs(net, slot));
-            m.mode = Some(brain.actions[slot].mode);
-        }
-        tr.frames.push(f);
     }
 }
 
@@ -669,24 +340,24 @@ impl Batch {
             monster_steps: 0,
         });
         world.insert_resource(Config(cfg.clone()));
-        world.insert_resource(crate::sensors::Rays(crate::sensors::ray_rotations(cfg)));
+        world.insert_resource(Rays(ray_rotations(cfg)));
         let networks = Networks::new(networks);
-        world.insert_resource(crate::sensors::InputReads::new(
+        world.insert_resource(InputReads::new(
             episodes.iter().map(|e| (e.networks, e.trace)),
             &networks,
         ));
         world.insert_resource(networks);
-        world.insert_resource(crate::Vectors(crate::wide::path()));
+        world.insert_resource(crate::fast::wide::Vectors(crate::fast::wide::path()));
         // Below a few hundred episodes the work per stage is smaller than the cost of handing
         // it to other threads (a generation of 52 homogeneous genomes ran 1.8 times slower on
         // 2 threads than on 1), so small worlds step on one thread. Results are the same.
         let on_pool = parallel && episodes.len() >= MIN_PARALLEL_EPISODES;
         world.insert_resource(Parallel(on_pool));
-        world.insert_resource(crate::brain::HeldGroups::default());
-        world.insert_resource(crate::brain::GroupOrder::new(
+        world.insert_resource(crate::fast::think::HeldGroups::default());
+        world.insert_resource(crate::fast::think::GroupOrder::new(
             episodes.iter().map(|e| (e.networks, e.trace)),
         ));
-        let fuse = !on_pool && crate::sensors::blocks_cover(&crate::sensors::BATTLE_SENSORS);
+        let fuse = !on_pool && blocks_cover(&BATTLE_SENSORS);
         let fused = if fuse {
             FusedStep::systems(&mut world, active > 0)
         } else {
@@ -715,15 +386,15 @@ impl Batch {
     }
 
     /// Runs the world's vector kernels on `path` instead of the widest path this processor
-    /// has (see [`crate::wide`]). Every path gives the same bits (tested), so only the speed
-    /// changes. Panics if the processor does not run `path` ([`crate::wide::runs`]).
-    pub fn on_path(mut self, path: crate::wide::Path) -> Batch {
+    /// has (see [`crate::fast::wide`]). Every path gives the same bits (tested), so only the speed
+    /// changes. Panics if the processor does not run `path` ([`crate::fast::wide::runs`]).
+    pub fn on_path(mut self, path: crate::fast::wide::Path) -> Batch {
         assert!(
-            crate::wide::runs(path),
+            crate::fast::wide::runs(path),
             "this processor does not run the {} path",
             path.name()
         );
-        self.world.insert_resource(crate::Vectors(path));
+        self.world.insert_resource(crate::fast::wide::Vectors(path));
         self
     }
 
@@ -746,7 +417,7 @@ impl Batch {
             return;
         }
         // The stages read every team's node values from its brain.
-        crate::brain::flush_held(&mut self.world);
+        crate::fast::think::flush_held(&mut self.world);
         for st in &mut self.stages {
             let t = Instant::now();
             st.schedule.run(&mut self.world);
@@ -783,7 +454,7 @@ impl Batch {
     }
 
     /// Component and table bytes per episode, networks' shared arrays aside (brain state included,
-    /// and the most the fused stage's held rows took, `brain::HeldGroups`, spread over the
+    /// and the most the fused stage's held rows took, `fast::think::HeldGroups`, spread over the
     /// episodes).
     fn bytes_per_episode(&self) -> usize {
         use std::mem::size_of;
@@ -798,7 +469,7 @@ impl Batch {
         } else {
             // A slot's node values, and its mode counts unless they fit in its brain.
             let counts = |modes: usize| {
-                if 4 * modes > crate::components::ModeUsage::INLINE {
+                if 4 * modes > crate::base::components::ModeUsage::INLINE {
                     modes * 4
                 } else {
                     0
@@ -812,10 +483,10 @@ impl Batch {
         4 * mean_state
             + episode
             + size_of::<Option<EpisodeOutcome>>()
-            // Its place in the sense-and-think groups' order (`brain::GroupOrder`).
+            // Its place in the sense-and-think groups' order (`fast::think::GroupOrder`).
             + size_of::<(u32, u32, bool)>()
             + size_of::<u32>()
-            + self.world.resource::<crate::brain::HeldGroups>().peak_bytes / self.episodes.max(1)
+            + self.world.resource::<crate::fast::think::HeldGroups>().peak_bytes / self.episodes.max(1)
     }
 }
 
@@ -836,7 +507,7 @@ pub const MAX_WORLD_EPISODES: usize = 256;
 /// Plays a batch to the end; outcomes in the order of `episodes`. The batch is played as worlds
 /// of at most [`MAX_WORLD_EPISODES`] episodes ([`world_sizes`]), each cut between two then
 /// moved by up to a quarter of that to where the networks change ([`align_cuts`]). With
-/// `parallel`, the worlds are shared out to the threads of [`crate::init_threads`], each world
+/// `parallel`, the worlds are shared out to the threads of [`crate::base::resources::init_threads`], each world
 /// stepping on one thread (see [`run_batch_in_worlds`]).
 pub fn run_batch(
     cfg: &BattleConfig,
@@ -938,7 +609,7 @@ pub fn run_batch_in_worlds(
     parallel: bool,
     world_episodes: usize,
 ) -> Result<(Vec<EpisodeOutcome>, BatchStats), FieldError> {
-    let path = crate::wide::path();
+    let path = crate::fast::wide::path();
     run_batch_on(
         cfg,
         networks,
@@ -952,7 +623,7 @@ pub fn run_batch_in_worlds(
 
 /// [`run_batch_in_worlds`], with each stage timed if `timed` ([`Batch::timed`]; otherwise
 /// `BatchStats::stage_seconds` is empty), and every world's kernels on `path`
-/// ([`Batch::on_path`]; the widest path this processor has is [`crate::wide::path`]). The
+/// ([`Batch::on_path`]; the widest path this processor has is [`crate::fast::wide::path`]). The
 /// outcomes are the same bits either way, and on every path (tested). Panics if the processor
 /// does not run `path`.
 ///
@@ -971,14 +642,14 @@ pub fn run_batch_on(
     parallel: bool,
     world_episodes: usize,
     timed: bool,
-    path: crate::wide::Path,
+    path: crate::fast::wide::Path,
 ) -> Result<(Vec<EpisodeOutcome>, BatchStats), FieldError> {
     // Every episode is checked before any is played.
     validate(cfg, &networks, episodes)?;
     let threads = if parallel { batch_threads() } else { 1 };
     let sizes = world_sizes(episodes.len(), world_episodes, threads);
     // Episodes of the same networks go to the same worlds, side by side, so the think stage
-    // finds teams to activate together (`brain::think`). The sort is stable, and the outcomes
+    // finds teams to activate together (`stages::think`). The sort is stable, and the outcomes
     // are put back in the batch's order below.
     let mut order: Vec<usize> = (0..episodes.len()).collect();
     order.sort_by_key(|&i| episodes[i].networks);
@@ -1071,6 +742,6 @@ pub fn run_batch_on(
     // Back to the batch's order, in place: `played[k]` belongs at `order[k]`, so the batch's
     // outcomes are never held twice.
     let mut dest = order;
-    crate::move_to(&mut played, &mut dest);
+    crate::base::order::move_to(&mut played, &mut dest);
     Ok((played, total))
 }

@@ -40,14 +40,14 @@ pub fn ray_end(pos: Vec2, facing: Vec2, r: Vec2, len: f32) -> Vec2 {
 /// Direction of travel for a heading.
 #[inline]
 pub fn unit(heading: f32) -> Vec2 {
-    let (s, c) = crate::math::sin_cos(heading);
+    let (s, c) = crate::base::math::sin_cos(heading);
     Vec2::new(c, s)
 }
 
-/// Angle of the vector `d` (atan2 of its components, by the engine's fast [`crate::math::atan2`]).
+/// Angle of the vector `d` (atan2 of its components, by the engine's fast [`crate::base::math::atan2`]).
 #[inline]
 pub fn angle_of(d: Vec2) -> f32 {
-    crate::math::atan2(d.y, d.x)
+    crate::base::math::atan2(d.y, d.x)
 }
 
 /// `bearing(A, q)`: where point `q` lies as seen by an agent at `pos` facing `heading`.

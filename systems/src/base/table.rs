@@ -7,8 +7,8 @@
 //! order once despawns have moved entities around. With the row as the component, every stage
 //! is one query over one dense column, in order (see `docs/performance.md`, "The world step").
 
-use crate::components::{Action, Body, Knockback, StepEvents};
-use crate::config::Task;
+use crate::base::components::{Action, Body, Knockback, StepEvents};
+use crate::base::config::Task;
 use bevy_ecs::prelude::*;
 use glam::Vec2;
 

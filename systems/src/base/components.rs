@@ -1,7 +1,7 @@
 //! Components of the Battle world, and the values its rules work on.
 //!
 //! Each episode is one entity: [`Team`], [`EpisodeId`], [`TeamSenses`], [`TeamBrain`], its
-//! [`EpisodeRow`](crate::EpisodeRow) (the four monsters and the opponent), [`Fighter`] or
+//! [`EpisodeRow`](crate::base::table::EpisodeRow) (the four monsters and the opponent), [`Fighter`] or
 //! [`Prey`], and [`Traced`] if its trace is recorded. The rules' functions (`move_body`,
 //! `strike_one`, `take_hit_one`, ...) take an agent's state as the plain values below
 //! ([`Body`], [`Health`], [`Knockback`], [`Action`], [`Swing`], [`MonsterRecord`]); the stages
@@ -64,17 +64,17 @@ pub struct Team;
 /// The 38 sensor values of each of a team's four monsters for this step, interleaved:
 /// `0[i][slot]` is input `i` of the monster in `slot` (a dead monster's lane is left as it was).
 #[derive(Component, Clone, Copy, Debug, PartialEq)]
-pub struct TeamSenses(pub [[f32; 4]; crate::N_INPUTS]);
+pub struct TeamSenses(pub [[f32; 4]; crate::base::N_INPUTS]);
 
 impl Default for TeamSenses {
     fn default() -> Self {
-        TeamSenses([[0.0; 4]; crate::N_INPUTS])
+        TeamSenses([[0.0; 4]; crate::base::N_INPUTS])
     }
 }
 
 impl TeamSenses {
     /// The inputs of the monster in `slot`.
-    pub fn slot(&self, slot: usize) -> [f32; crate::N_INPUTS] {
+    pub fn slot(&self, slot: usize) -> [f32; crate::base::N_INPUTS] {
         self.0.map(|lane| lane[slot])
     }
 }
@@ -164,16 +164,6 @@ impl ModeUsage {
     }
 }
 
-impl TeamBrain {
-    /// The outputs the trace reports for the monster in `slot`.
-    pub fn reported_outputs(&self, net: &crate::CompiledNetwork, slot: usize) -> Vec<f32> {
-        match &self.state {
-            TeamState::Lanes(s) => net.reported_outputs(crate::network::Lane(s, slot)),
-            TeamState::Slots(s) => net.reported_outputs(&s[slot]),
-        }
-    }
-}
-
 /// What a monster accumulates over its trial: the damage it took (kept in its episode's row).
 /// (What its network did, steps per mode and non-finite outputs, is counted on its team's
 /// [`TeamBrain`].)
@@ -217,7 +207,7 @@ impl MonsterRng {
 /// SplitMix64's finaliser over the episode seed and the slot, so the four monsters' streams
 /// and the episode's own are unrelated.
 pub fn monster_seed(episode_seed: u64, slot: usize) -> u64 {
-    use crate::math::mix64;
+    use crate::base::math::mix64;
     // The constant keeps slot seeds away from seeds an evaluator may derive the same way.
     mix64(mix64(episode_seed ^ 0x6D6F_6E73_7465_7221) ^ slot as u64)
 }

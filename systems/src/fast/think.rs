@@ -1,64 +1,12 @@
 //! The think stage: every living monster's network is activated and a mode chosen.
 
-use crate::components::{Action, EpisodeId, Team, TeamBrain, TeamSenses, TeamState};
-use crate::network::{
-    Choices, CompiledNetwork, GroupInputs, GroupScratch, LANES, Lane, NetCode, NodeValues,
-};
-use crate::table::EpisodeRow;
-use crate::{Parallel, each_mut};
+use crate::base::components::{Action, EpisodeId, Team, TeamBrain, TeamSenses, TeamState};
+use crate::base::table::EpisodeRow;
+use crate::fast::arena::Networks;
+use crate::fast::group::{Choices, GroupInputs, GroupScratch};
+use crate::rules::motion::sanitize;
+use crate::rules::network::{LANES, Lane, NetCode, NodeValues};
 use bevy_ecs::prelude::*;
-use std::sync::Arc;
-
-/// The compiled networks of the batch, shared by every agent that uses them. Their code is
-/// packed into one arena in index order, so agents that run in spawn order stream through it.
-#[derive(Resource, Clone)]
-pub struct Networks {
-    pub nets: Arc<Vec<CompiledNetwork>>,
-    arena: Vec<u32>,
-    offsets: Vec<usize>,
-    /// Each network's [`CompiledNetwork::input_reads`].
-    reads: Vec<u64>,
-}
-
-impl Networks {
-    pub fn new(nets: Arc<Vec<CompiledNetwork>>) -> Self {
-        let mut arena = Vec::with_capacity(nets.iter().map(|n| n.code_words().len()).sum());
-        let mut offsets = Vec::with_capacity(nets.len());
-        for n in nets.iter() {
-            offsets.push(arena.len());
-            arena.extend_from_slice(n.code_words());
-        }
-        let reads = nets.iter().map(|n| n.input_reads()).collect();
-        Networks {
-            nets,
-            arena,
-            offsets,
-            reads,
-        }
-    }
-
-    /// The inputs network `i` reads, as bits ([`CompiledNetwork::input_reads`]).
-    #[inline]
-    pub fn reads(&self, i: u32) -> u64 {
-        self.reads[i as usize]
-    }
-
-    /// The code of network `i`.
-    #[inline]
-    pub fn code(&self, i: u32) -> NetCode<'_> {
-        NetCode(&self.arena[self.offsets[i as usize]..])
-    }
-}
-
-/// A non-finite output counts as 0; outputs are clamped to [-1, 1].
-#[inline]
-pub fn sanitize(x: f32) -> (f32, bool) {
-    if x.is_finite() {
-        (x.clamp(-1.0, 1.0), false)
-    } else {
-        (0.0, true)
-    }
-}
 
 /// One monster's think: activate, arbitrate (drawing from the monster's generator under softmax
 /// arbitration), write the action. Returns the action, with the mode that produced it, and the
@@ -71,13 +19,13 @@ pub fn think_one(
     task_index: usize,
     rng: &mut impl rand::Rng,
 ) -> (Action, u32) {
-    crate::wide::activate_one_on(crate::wide::path(), net, state, inputs);
+    crate::fast::wide::activate_one_on(crate::fast::wide::path(), net, state, inputs);
     act(net, &*state, task_index, rng)
 }
 
 /// Writes the action of lane `slot` from its activated state: arbitration, sanitising.
 #[inline]
-fn act(
+pub(crate) fn act(
     net: NetCode<'_>,
     state: impl NodeValues,
     task_index: usize,
@@ -105,14 +53,14 @@ pub fn think_team(nets: &Networks, row: &EpisodeRow, senses: &TeamSenses, brain:
     reset_on_respawn(row, brain);
     if let TeamState::Lanes(s) = &mut brain.state {
         let net = nets.code(brain.nets[0]);
-        crate::wide::activate_team_on(crate::wide::path(), net, s, &senses.0);
+        crate::fast::wide::activate_team_on(crate::fast::wide::path(), net, s, &senses.0);
     }
     choose_actions(nets, row, senses, brain);
 }
 
 /// On the step after the opponent's respawn, every node value goes back to zero.
 #[inline]
-fn reset_on_respawn(row: &EpisodeRow, brain: &mut TeamBrain) {
+pub(crate) fn reset_on_respawn(row: &EpisodeRow, brain: &mut TeamBrain) {
     if row.events.respawn {
         match &mut brain.state {
             TeamState::Lanes(s) => s.fill([0.0; LANES]),
@@ -123,7 +71,12 @@ fn reset_on_respawn(row: &EpisodeRow, brain: &mut TeamBrain) {
 
 /// The rest of a team's think once a shared-network team is activated (a team of mixed
 /// networks activates slot by slot here): each living monster's mode and action.
-fn choose_actions(nets: &Networks, row: &EpisodeRow, senses: &TeamSenses, brain: &mut TeamBrain) {
+pub(crate) fn choose_actions(
+    nets: &Networks,
+    row: &EpisodeRow,
+    senses: &TeamSenses,
+    brain: &mut TeamBrain,
+) {
     let task_index = row.task.index();
     let TeamBrain {
         nets: slots,
@@ -159,7 +112,7 @@ fn choose_actions(nets: &Networks, row: &EpisodeRow, senses: &TeamSenses, brain:
 /// ([`GroupScratch::choose`]; the team's slots are lanes `base..base + 4`): the same actions
 /// and counts.
 #[inline]
-fn take_choices(row: &EpisodeRow, brain: &mut TeamBrain, c: &Choices, base: usize) {
+pub(crate) fn take_choices(row: &EpisodeRow, brain: &mut TeamBrain, c: &Choices, base: usize) {
     for slot in (0..4).filter(|&s| row.monsters[s].alive) {
         take_choice(row, brain, c, base + slot, slot);
     }
@@ -167,7 +120,13 @@ fn take_choices(row: &EpisodeRow, brain: &mut TeamBrain, c: &Choices, base: usiz
 
 /// [`take_choices`] for one living monster, the one in `slot`, from lane `l` of the choices.
 #[inline]
-fn take_choice(row: &EpisodeRow, brain: &mut TeamBrain, c: &Choices, l: usize, slot: usize) {
+pub(crate) fn take_choice(
+    row: &EpisodeRow,
+    brain: &mut TeamBrain,
+    c: &Choices,
+    l: usize,
+    slot: usize,
+) {
     let a = Action {
         turn: c.turn[l],
         thrust: c.thrust[l],
@@ -188,13 +147,13 @@ fn take_choice(row: &EpisodeRow, brain: &mut TeamBrain, c: &Choices, l: usize, s
 /// The monster in `slot` drives with `a`, which replaced `bad` non-finite outputs; its mode and
 /// those outputs count only in steps it is in control.
 #[inline]
-fn chosen(
+pub(crate) fn chosen(
     row: &EpisodeRow,
     slot: usize,
     a: Action,
     bad: u32,
     actions: &mut [Action; 4],
-    mode_usage: &mut crate::components::ModeUsage,
+    mode_usage: &mut crate::base::components::ModeUsage,
     non_finite_outputs: &mut [u32; 4],
 ) {
     actions[slot] = a;
@@ -206,17 +165,17 @@ fn chosen(
 
 /// How many whole shared-network teams the think stage activates in one loop (the fused
 /// stage's groups of living monsters hold up to 64 monsters, of any number of teams).
-pub const THINK_GROUP: usize = crate::wide::WIDE / LANES;
+pub const THINK_GROUP: usize = crate::fast::wide::WIDE / LANES;
 
 /// A team waiting in the think stage for others of its network.
-struct Waiting<'a> {
-    net: u32,
-    row: &'a EpisodeRow,
-    senses: &'a TeamSenses,
-    brain: &'a mut TeamBrain,
+pub(crate) struct Waiting<'a> {
+    pub(crate) net: u32,
+    pub(crate) row: &'a EpisodeRow,
+    pub(crate) senses: &'a TeamSenses,
+    pub(crate) brain: &'a mut TeamBrain,
 }
 
-fn lane_state(brain: &mut TeamBrain) -> &mut [[f32; LANES]] {
+pub(crate) fn lane_state(brain: &mut TeamBrain) -> &mut [[f32; LANES]] {
     match &mut brain.state {
         TeamState::Lanes(s) => s,
         TeamState::Slots(_) => unreachable!("only shared-network teams wait to be grouped"),
@@ -224,8 +183,8 @@ fn lane_state(brain: &mut TeamBrain) -> &mut [[f32; LANES]] {
 }
 
 /// Activates up to [`THINK_GROUP`] teams of one network together.
-fn activate_together<'a>(
-    path: crate::wide::Path,
+pub(crate) fn activate_together<'a>(
+    path: crate::fast::wide::Path,
     net: NetCode<'_>,
     group: &mut [Waiting<'a>],
     scratch: &mut GroupScratch,
@@ -243,67 +202,14 @@ fn activate_together<'a>(
     net.activate_group(path, &mut states[..n], &inputs[..n], scratch);
 }
 
-/// The think stage: every team with a monster alive. (The untimed step of a world on one thread
-/// runs it fused with the sense stage, [`sense_think`].) Stepped on one thread, teams whose four
-/// slots share a network are activated [`THINK_GROUP`] at a time with others of the same
-/// network ([`NetCode::activate_group`]); each team's values are those of [`think_team`], bit
-/// for bit, whatever its group (tested), so the grouping is only a matter of speed.
-pub fn think(
-    mut q: Query<(&TeamSenses, &mut TeamBrain, &EpisodeRow), With<Team>>,
-    nets: Res<Networks>,
-    par: Res<Parallel>,
-    vectors: Res<crate::Vectors>,
-    mut scratch: Local<GroupScratch>,
-) {
-    let nets = &*nets;
-    if par.0 {
-        each_mut!(q, par, |(senses, mut brain, row)| {
-            think_team(nets, row, senses, &mut brain);
-        });
-        return;
-    }
-    let mut waiting: Vec<Waiting<'_>> = Vec::with_capacity(q.iter().len());
-    for (senses, brain, row) in q.iter_mut() {
-        let brain = brain.into_inner();
-        reset_on_respawn(row, brain);
-        match brain.state {
-            TeamState::Lanes(_) => waiting.push(Waiting {
-                net: brain.nets[0],
-                row,
-                senses,
-                brain,
-            }),
-            TeamState::Slots(_) => choose_actions(nets, row, senses, brain),
-        }
-    }
-    // Teams of one network side by side. Which teams of a network share a group changes no
-    // result, so the sort need not be stable.
-    waiting.sort_unstable_by_key(|w| w.net);
-    let mut rest = &mut waiting[..];
-    while !rest.is_empty() {
-        let net = rest[0].net;
-        let same = rest
-            .iter()
-            .take(THINK_GROUP)
-            .take_while(|w| w.net == net)
-            .count();
-        let (group, tail) = rest.split_at_mut(same);
-        activate_together(vectors.0, nets.code(net), group, &mut scratch);
-        for w in group.iter_mut() {
-            choose_actions(nets, w.row, w.senses, w.brain);
-        }
-        rest = tail;
-    }
-}
-
 /// The world's shared-network teams in the order the fused sense-and-think stage groups them:
 /// by network, then by episode row; made once, with the world.
 #[derive(Resource)]
 pub struct GroupOrder {
     /// (network, episode row, traced) of each shared-network team.
-    order: Vec<(u32, u32, bool)>,
+    pub(crate) order: Vec<(u32, u32, bool)>,
     /// Each episode row's place in `order` (`u32::MAX`: a team of mixed networks).
-    place: Vec<u32>,
+    pub(crate) place: Vec<u32>,
 }
 
 impl GroupOrder {
@@ -327,14 +233,14 @@ impl GroupOrder {
 }
 
 /// A team of the fused stage, in [`GroupOrder`]: its row, whether traced, its senses and brain.
-type Member<'a> = (&'a EpisodeRow, bool, &'a mut TeamSenses, &'a mut TeamBrain);
+pub(crate) type Member<'a> = (&'a EpisodeRow, bool, &'a mut TeamSenses, &'a mut TeamBrain);
 
 /// `v` emptied and given another item type of the same size and alignment, keeping its
 /// allocation: the standard library collects a vector's `into_iter().map(..)` in place. With
 /// it a list of items that borrow one step's data (as [`sense_think`]'s list does) is kept from
 /// step to step as an empty vector of the same items with other lifetimes, not allocated and
 /// freed each step (a world-step's fixed cost, which small batches pay most).
-fn recycle<T, U>(mut v: Vec<T>) -> Vec<U> {
+pub(crate) fn recycle<T, U>(mut v: Vec<T>) -> Vec<U> {
     v.clear();
     v.into_iter()
         .map(|_| unreachable!("the vector is empty"))
@@ -345,14 +251,14 @@ fn recycle<T, U>(mut v: Vec<T>) -> Vec<U> {
 /// `first_team` on (team `g` of the block in lanes `4 * (first_team + g)..`), into the senses
 /// of the block's traced teams (a trace reads them there).
 #[inline(always)]
-fn put_traced_senses(
+pub(crate) fn put_traced_senses(
     inputs: &GroupInputs,
     first_team: usize,
     block: &mut [(u32, Member<'_>, u32)],
 ) {
     for (g, m) in block.iter_mut().enumerate() {
         if m.1.1 {
-            crate::sensors::put_lanes(inputs.rows(), first_team + g, m.1.2);
+            crate::fast::sense::put_lanes(inputs.rows(), first_team + g, m.1.2);
         }
     }
 }
@@ -373,26 +279,26 @@ pub struct HeldGroups {
     /// the plans every step, and moving their bookkeeping by value (memmove) cost the source's
     /// homogeneous configuration (three teams a network) 2.5% of its simulation.
     #[allow(clippy::vec_box)]
-    groups: Vec<Box<Held>>,
+    pub(crate) groups: Vec<Box<Held>>,
     /// The groups held the step before, while the step's are found: a second vector kept
     /// between steps, so neither list grows from nothing each step.
     #[allow(clippy::vec_box)]
-    last: Vec<Box<Held>>,
+    pub(crate) last: Vec<Box<Held>>,
     /// The allocation of [`sense_think`]'s list of teams, kept empty between steps
     /// ([`recycle`]).
-    list: Vec<(u32, Member<'static>, u32)>,
+    pub(crate) list: Vec<(u32, Member<'static>, u32)>,
     /// Rows and keys of groups that ended, to be used again.
     #[allow(clippy::vec_box)]
-    spare: Vec<Box<Held>>,
+    pub(crate) spare: Vec<Box<Held>>,
     /// Each group of the step in turn: how its rows are had.
-    plans: Vec<Plan>,
+    pub(crate) plans: Vec<Plan>,
     /// Each group of the step: its range of the list and its living monsters.
-    ranges: Vec<(usize, usize, usize)>,
-    key: Vec<(u32, u8)>,
+    pub(crate) ranges: Vec<(usize, usize, usize)>,
+    pub(crate) key: Vec<(u32, u8)>,
     /// The most bytes the rows of held and spare groups took after a step.
     pub peak_bytes: usize,
     /// Buffers of [`in_place_order`].
-    order_buffers: (Vec<u32>, Vec<usize>),
+    pub(crate) order_buffers: (Vec<u32>, Vec<usize>),
 }
 
 /// `items` sorted by `place` (distinct, each below `places`): the order a sort by place gives,
@@ -401,7 +307,7 @@ pub struct HeldGroups {
 /// sort of the fused stage's list cost 1.5% of a step in worlds of a small batch (despawns
 /// keep moving rows out of order, so the list is seldom sorted already). `buffers` are kept
 /// between calls.
-fn in_place_order<T>(
+pub(crate) fn in_place_order<T>(
     items: &mut [T],
     place: impl Fn(&T) -> u32,
     places: usize,
@@ -432,24 +338,24 @@ fn in_place_order<T>(
             rank += 1;
         }
     }
-    crate::move_to(items, dest);
+    crate::base::order::move_to(items, dest);
 }
 
 /// One held group: its key, its network's layout and its rows.
 #[derive(Default)]
-struct Held {
+pub(crate) struct Held {
     /// The group's teams (their places in [`GroupOrder`]) with the bits of their living slots.
-    key: Vec<(u32, u8)>,
+    pub(crate) key: Vec<(u32, u8)>,
     /// Rows before the node values: the network's inputs.
-    n_inputs: usize,
+    pub(crate) n_inputs: usize,
     /// Lanes of whole teams, four a team (else the living monsters, one a lane).
-    whole: bool,
-    rows: GroupScratch,
+    pub(crate) whole: bool,
+    pub(crate) rows: GroupScratch,
 }
 
 /// How a group of the step gets its rows ([`HeldGroups`]). Held rows are boxed, so a plan
 /// moves a pointer, not the rows' bookkeeping.
-enum Plan {
+pub(crate) enum Plan {
     /// The stage's one scratch: node values put in from the teams and taken back out.
     Scratch,
     /// The rows the same group had the step before, node values and all.
@@ -460,7 +366,7 @@ enum Plan {
 
 impl Held {
     /// Team `t` of the group's node values (rows `n_inputs..`) into `state`.
-    fn write_team(&mut self, t: usize, state: &mut [[f32; LANES]]) {
+    pub(crate) fn write_team(&mut self, t: usize, state: &mut [[f32; LANES]]) {
         let from = self.n_inputs;
         if self.whole {
             self.rows.take_team(t, from, &mut state[from..]);
@@ -481,7 +387,7 @@ impl Held {
     /// returns the group, now spare.
     /// `at` is a place in `list` at or before the group's first team, moved on past it: the
     /// groups are written back in group order, so the search goes through `list` once a step.
-    fn written_back(
+    pub(crate) fn written_back(
         mut self: Box<Self>,
         list: &mut [(u32, Member<'_>, u32)],
         at: &mut usize,
@@ -531,213 +437,12 @@ pub fn flush_held(world: &mut World) {
 /// changing every later group of the network. Below it, groups are formed afresh (fewer,
 /// fuller groups). 28 measures best against 16 and 40 (`docs/performance.md`, "Sensing and
 /// thinking in groups").
-const KEEP_LIVING: usize = 28;
+pub(crate) const KEEP_LIVING: usize = 28;
 
 /// The living slots of a row, one bit each.
 #[inline(always)]
-fn living_bits(row: &EpisodeRow) -> u8 {
+pub(crate) fn living_bits(row: &EpisodeRow) -> u8 {
     (0..4).fold(0, |b, s| b | u8::from(row.monsters[s].alive) << s)
-}
-
-/// The sense and think stages fused, group by group, for a world stepped on one thread whose
-/// sensors the blocks compute ([`crate::sensors::blocks_cover`]); the fused step runs it in
-/// place of [`crate::sensors::sense`] and [`think`], and the timed stages run those two (the
-/// same bits, tested). Sense reads only the start-of-step table, which think does not change,
-/// so sensing one group after another has thought changes nothing.
-///
-/// Why fused: a group of up to [`THINK_GROUP`] teams of one network is sensed four teams at a
-/// time ([`crate::sensors::battle_block_on`]) straight into the group's rows and activated at
-/// once, while those rows are still in the core's first-level cache. Stage by stage, the
-/// whole world's senses (608 bytes a team) are written in one pass and read back in the next,
-/// from the second-level cache. Teams of mixed networks are sensed in blocks into their
-/// [`TeamSenses`] and think slot by slot; traced teams also get their [`TeamSenses`] (the
-/// trace reports them).
-///
-/// The living only: a group with dead monsters holds the running teams of one network with
-/// up to 64 living monsters among them, sensed sixteen a block whatever their teams
-/// ([`crate::sensors::Block::reading_slots`]) and activated one a lane (its node values copied
-/// in and out slot by slot). A dead monster never comes back, and its inputs, node values and
-/// outputs are never read, so leaving it out changes nothing (tested on whole batches against
-/// the stages and the reference), and in Fight about a third of the lanes were dead. Groups of
-/// whole teams, and traced teams, keep four lanes a team.
-///
-/// Held rows: a group that is the same as the step before keeps its rows, node values and all
-/// ([`HeldGroups`]), so its node values are not copied in and out.
-#[allow(clippy::too_many_arguments)] // a system's parameters
-pub fn sense_think(
-    mut q: Query<(&EpisodeId, &mut TeamSenses, &mut TeamBrain, &EpisodeRow), With<Team>>,
-    cfg: Res<crate::Config>,
-    rays: Res<crate::sensors::Rays>,
-    vectors: Res<crate::Vectors>,
-    nets: Res<Networks>,
-    order: Res<GroupOrder>,
-    input_reads: Res<crate::sensors::InputReads>,
-    mut held: ResMut<HeldGroups>,
-    mut scratch: Local<GroupScratch>,
-    mut buffers: Local<Box<ThinkBuffers>>,
-) {
-    let cfg = &cfg.0;
-    let rays = &rays.0;
-    let path = vectors.0;
-    let nets = &*nets;
-    // Each running team with its network and its place in the group order; teams of mixed
-    // networks aside.
-    let mut list: Vec<(u32, Member<'_>, u32)> = recycle(std::mem::take(&mut held.list));
-    list.reserve(order.order.len());
-    let mut mixed: Vec<(u64, &EpisodeRow, &mut TeamSenses, &mut TeamBrain)> = Vec::new();
-    for (ep, senses, brain, row) in q.iter_mut() {
-        let senses = senses.into_inner();
-        let brain = brain.into_inner();
-        match order.place[ep.0 as usize] {
-            u32::MAX => mixed.push((input_reads.row(ep.0), row, senses, brain)),
-            at => {
-                let (net, _, traced) = order.order[at as usize];
-                list.push((net, (row, traced, senses, brain), at));
-            }
-        }
-    }
-    // In group order (the table's order but where despawns moved rows).
-    in_place_order(
-        &mut list,
-        |m| m.2,
-        order.order.len(),
-        &mut held.order_buffers,
-    );
-    let HeldGroups {
-        groups: held,
-        last,
-        list: list_buffer,
-        spare,
-        plans,
-        ranges,
-        key,
-        peak_bytes,
-        order_buffers: _,
-    } = &mut *held;
-    // The groups: running teams of one network, up to THINK_GROUP traced teams, or untraced
-    // teams with up to 64 living monsters among them.
-    let living = |m: &Member<'_>| m.0.monsters.iter().filter(|m| m.alive).count();
-    ranges.clear();
-    let mut i = 0;
-    let mut old = 0;
-    while i < list.len() {
-        let (net, traced) = (list[i].0, list[i].1.1);
-        // A group held the step before that started here ends where it ended, as long as it
-        // keeps at least KEEP_LIVING living monsters: groups then stay the same when a death
-        // elsewhere leaves room for one more team.
-        while old < held.len() && held[old].key[0].0 < list[i].2 {
-            old += 1;
-        }
-        let end = (old < held.len() && held[old].key[0].0 == list[i].2)
-            .then(|| held[old].key[held[old].key.len() - 1].0);
-        let mut j = i + 1;
-        let mut n_living = living(&list[i].1);
-        if let Some(end) = end {
-            while j < list.len() && list[j].0 == net && list[j].1.1 == traced && list[j].2 <= end {
-                n_living += living(&list[j].1);
-                j += 1;
-            }
-            if n_living >= KEEP_LIVING {
-                ranges.push((i, j, n_living));
-                i = j;
-                continue;
-            }
-        }
-        while j < list.len() && list[j].0 == net && list[j].1.1 == traced {
-            let more = living(&list[j].1);
-            if (traced && j - i == THINK_GROUP) || n_living + more > crate::wide::WIDE {
-                break;
-            }
-            n_living += more;
-            j += 1;
-        }
-        ranges.push((i, j, n_living));
-        i = j;
-    }
-    // Each group's rows: those it held the step before if it is the same group and no team of
-    // it saw the opponent respawn; else new ones. Groups held the step before and not again
-    // are written back to their teams first, before any group reads a team's node values.
-    plans.clear();
-    let mut at = 0;
-    std::mem::swap(held, last);
-    let mut last = last.drain(..).peekable();
-    for &(i, j, n_living) in ranges.iter() {
-        let (net, traced) = (list[i].0, list[i].1.1);
-        if traced || !nets.code(net).group_chooses() {
-            plans.push(Plan::Scratch);
-            continue;
-        }
-        key.clear();
-        key.extend(list[i..j].iter().map(|m| (m.2, living_bits(m.1.0))));
-        let first = list[i].2;
-        while let Some(h) = last.next_if(|h| h.key[0].0 < first) {
-            spare.push(h.written_back(&mut list, &mut at));
-        }
-        let mut same = None;
-        if let Some(h) = last.next_if(|h| h.key[0].0 == first) {
-            let respawn = list[i..j].iter().any(|m| m.1.0.events.respawn);
-            if h.key == *key && !respawn {
-                same = Some(h);
-            } else {
-                spare.push(h.written_back(&mut list, &mut at));
-            }
-        }
-        plans.push(match same {
-            Some(h) => Plan::Held(h),
-            None => {
-                // Spare rows of the width the group needs, if there are any.
-                let whole = n_living == LANES * (j - i);
-                let width = GroupScratch::width_for(if whole { LANES * (j - i) } else { n_living });
-                let mut h = match spare.iter().rposition(|h| h.rows.width() == width) {
-                    Some(k) => spare.swap_remove(k),
-                    None => spare.pop().unwrap_or_default(),
-                };
-                h.key.clone_from(key);
-                Plan::New(h)
-            }
-        });
-    }
-    for h in last {
-        spare.push(h.written_back(&mut list, &mut at));
-    }
-    // On the step after the opponent's respawn, node values go back to zero (groups with such
-    // a team were written back above and are not held).
-    for m in list.iter_mut() {
-        reset_on_respawn(m.1.0, m.1.3);
-    }
-    for m in mixed.iter_mut() {
-        reset_on_respawn(m.1, m.3);
-    }
-    let Some(filler) = list.first().map(|m| m.1.0) else {
-        sense_mixed(cfg, rays, path, nets, &mut mixed);
-        *list_buffer = recycle(list);
-        return;
-    };
-    let mut thinker = GroupThinker::new(cfg, rays, path, nets, filler, &mut buffers);
-    for (&(i, j, n_living), plan) in ranges.iter().zip(plans.drain(..)) {
-        let group = &mut list[i..j];
-        match plan {
-            Plan::Scratch => {
-                thinker.think(&mut scratch, group, n_living, true, true);
-            }
-            Plan::Held(mut h) => {
-                thinker.think(&mut h.rows, group, n_living, false, false);
-                held.push(h);
-            }
-            Plan::New(mut h) => {
-                (h.n_inputs, h.whole) = thinker.think(&mut h.rows, group, n_living, true, false);
-                held.push(h);
-            }
-        }
-    }
-    sense_mixed(cfg, rays, path, nets, &mut mixed);
-    *list_buffer = recycle(list);
-    let bytes = held
-        .iter()
-        .chain(spare.iter())
-        .map(|h| h.rows.bytes())
-        .sum();
-    *peak_bytes = (*peak_bytes).max(bytes);
 }
 
 /// The buffers of [`GroupThinker`] that borrow nothing: kept from step to step in the system,
@@ -745,16 +450,16 @@ pub fn sense_think(
 pub struct ThinkBuffers {
     // A group's living monsters, as (team in the group, slot), with room for the slots of the
     // last team written past them.
-    lane_at: [(usize, usize); crate::wide::WIDE + 3],
-    choices: Choices,
+    pub(crate) lane_at: [(usize, usize); crate::fast::wide::WIDE + 3],
+    pub(crate) choices: Choices,
     /// The input rows every group is sensed into and activated from.
-    inputs: GroupInputs,
+    pub(crate) inputs: GroupInputs,
 }
 
 impl Default for ThinkBuffers {
     fn default() -> Self {
         ThinkBuffers {
-            lane_at: [(0usize, 0usize); crate::wide::WIDE + 3],
+            lane_at: [(0usize, 0usize); crate::fast::wide::WIDE + 3],
             choices: Choices::default(),
             inputs: GroupInputs::default(),
         }
@@ -762,34 +467,34 @@ impl Default for ThinkBuffers {
 }
 
 /// The blocks and buffers of [`sense_think`]'s groups, kept for the whole stage.
-struct GroupThinker<'a, 'r, 'b> {
-    path: crate::wide::Path,
-    nets: &'a Networks,
+pub(crate) struct GroupThinker<'a, 'r, 'b> {
+    pub(crate) path: crate::fast::wide::Path,
+    pub(crate) nets: &'a Networks,
     // The blocks, of whole teams and of monsters from any teams, filled again for each block
     // in place.
-    teams: crate::sensors::Block<'a, { crate::sensors::BLOCK }>,
-    half_teams: crate::sensors::Block<'a, { crate::sensors::HALF_BLOCK }>,
-    quarter_teams: crate::sensors::Block<'a, { crate::sensors::QUARTER_BLOCK }>,
-    slots: crate::sensors::Block<'a, { crate::sensors::BLOCK }>,
-    half_slots: crate::sensors::Block<'a, { crate::sensors::HALF_BLOCK }>,
-    quarter_slots: crate::sensors::Block<'a, { crate::sensors::QUARTER_BLOCK }>,
+    pub(crate) teams: crate::fast::sense::Block<'a, { crate::fast::sense::BLOCK }>,
+    pub(crate) half_teams: crate::fast::sense::Block<'a, { crate::fast::sense::HALF_BLOCK }>,
+    pub(crate) quarter_teams: crate::fast::sense::Block<'a, { crate::fast::sense::QUARTER_BLOCK }>,
+    pub(crate) slots: crate::fast::sense::Block<'a, { crate::fast::sense::BLOCK }>,
+    pub(crate) half_slots: crate::fast::sense::Block<'a, { crate::fast::sense::HALF_BLOCK }>,
+    pub(crate) quarter_slots: crate::fast::sense::Block<'a, { crate::fast::sense::QUARTER_BLOCK }>,
     // A group's living monsters as (row, slot), beside `buf.lane_at`.
-    row_at: [(&'r EpisodeRow, usize); crate::wide::WIDE + 3],
-    buf: &'b mut ThinkBuffers,
+    pub(crate) row_at: [(&'r EpisodeRow, usize); crate::fast::wide::WIDE + 3],
+    pub(crate) buf: &'b mut ThinkBuffers,
 }
 
 impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
     // Inlined, so the blocks are made where they stay, not copied there.
     #[inline(always)]
-    fn new(
-        cfg: &'a crate::config::BattleConfig,
+    pub(crate) fn new(
+        cfg: &'a crate::base::config::BattleConfig,
         rays: &'a [glam::Vec2; 5],
-        path: crate::wide::Path,
+        path: crate::fast::wide::Path,
         nets: &'a Networks,
         filler: &'r EpisodeRow,
         buf: &'b mut ThinkBuffers,
     ) -> Self {
-        use crate::sensors::Block;
+        use crate::fast::sense::Block;
         GroupThinker {
             path,
             nets,
@@ -799,7 +504,7 @@ impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
             slots: Block::dead(cfg, rays),
             half_slots: Block::dead(cfg, rays),
             quarter_slots: Block::dead(cfg, rays),
-            row_at: [(filler, 0usize); crate::wide::WIDE + 3],
+            row_at: [(filler, 0usize); crate::fast::wide::WIDE + 3],
             buf,
         }
     }
@@ -808,7 +513,7 @@ impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
     /// taken back out if `take` (else they stay in `rows`, [`HeldGroups`]). Returns the
     /// network's inputs and whether the lanes are whole teams.
     #[inline(always)]
-    fn think(
+    pub(crate) fn think(
         &mut self,
         rows: &mut GroupScratch,
         group: &mut [(u32, Member<'r>, u32)],
@@ -816,7 +521,7 @@ impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
         put: bool,
         take: bool,
     ) -> (usize, bool) {
-        use crate::sensors::{BLOCK, HALF_BLOCK, QUARTER_BLOCK, battle_block_into_on};
+        use crate::fast::sense::{BLOCK, HALF_BLOCK, QUARTER_BLOCK, battle_block_into_on};
         const TEAMS: usize = BLOCK / 4;
         let (path, nets) = (self.path, self.nets);
         let (net, traced) = (group[0].0, group[0].1.1);
@@ -831,7 +536,7 @@ impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
             // Whole teams, four lanes each (a trace reports every slot's inputs).
             rows.prepare(group.len(), n_nodes);
             let reads = if traced {
-                crate::sensors::ALL_INPUTS
+                crate::fast::sense::ALL_INPUTS
             } else {
                 net_reads
             };
@@ -944,21 +649,21 @@ impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
 
 /// The fused stage's teams of mixed networks ([`sense_think`]): sensed in blocks into their
 /// senses, then slot by slot.
-fn sense_mixed(
-    cfg: &crate::config::BattleConfig,
+pub(crate) fn sense_mixed(
+    cfg: &crate::base::config::BattleConfig,
     rays: &[glam::Vec2; 5],
-    path: crate::wide::Path,
+    path: crate::fast::wide::Path,
     nets: &Networks,
     mixed: &mut [(u64, &EpisodeRow, &mut TeamSenses, &mut TeamBrain)],
 ) {
-    use crate::sensors::{BLOCK, Block, battle_block_on, put_lanes};
+    use crate::fast::sense::{BLOCK, Block, battle_block_on, put_lanes};
     const TEAMS: usize = BLOCK / 4;
     if mixed.is_empty() {
         // Most worlds have none: their block is not even cleared.
         return;
     }
     let mut teams = Block::<BLOCK>::dead(cfg, rays);
-    let mut out = [[0.0f32; BLOCK]; crate::N_INPUTS];
+    let mut out = [[0.0f32; BLOCK]; crate::base::N_INPUTS];
     for block in mixed.chunks_mut(TEAMS) {
         let n = block.len();
         let team_rows: [&EpisodeRow; TEAMS] = std::array::from_fn(|g| block[g.min(n - 1)].1);

@@ -1,19 +1,17 @@
-//! The 38 sensors. Each sensor is a function that writes a declared slice of a living monster's
-//! input vector from its own body and its episode's row (the start-of-step state). A sensor may
-//! also have a team version (four lanes), and the four Battle sensors have block versions that
-//! serve both: [`Block`] puts the monsters of four teams in sixteen lanes, and the sense stage
-//! runs the four sensors for a block at once, on the widest vectors the processor has. A new
+//! The sensors' fast forms, and the declarations that tie each sensor's rule
+//! ([`crate::rules::sensors`]) to them. A sensor may have a team version (four lanes), and the
+//! four Battle sensors have block versions that serve both: [`Block`] puts the monsters of four
+//! teams in sixteen lanes, and the sense stage runs the four sensors for a block at once, on the
+//! widest vectors the processor has. Every form gives the rule's bits (tested here). A new
 //! sensor needs only its one-monster function: added to [`BATTLE_SENSORS`], it makes the stage
 //! run team by team through the declarations ([`blocks_cover`]).
 
-use crate::components::{Body, EpisodeId, Team, TeamSenses};
-use crate::config::BattleConfig;
-use crate::geometry::{
-    bearing, dist2, ray_end, rotation, segment_meets_disc, segments_meet, unit, wrap,
-};
-use crate::lanes::{self, F4, Lanes, Mask, Wm, Wv};
-use crate::table::EpisodeRow;
-use crate::{Parallel, each_mut};
+use crate::base::N_INPUTS;
+use crate::base::components::{Body, TeamSenses};
+use crate::base::config::BattleConfig;
+use crate::base::table::EpisodeRow;
+use crate::fast::lanes::{self, F4, Lanes, Mask, Wm, Wv};
+use crate::rules::sensors::{flag_inputs, opponent_inputs, ray_inputs, teammate_inputs};
 use bevy_ecs::prelude::*;
 use glam::Vec2;
 use std::f32::consts::{FRAC_PI_2, PI};
@@ -41,14 +39,14 @@ pub struct TeamContext<'a> {
 
 /// A sensor: its name, the input indices it writes, and the function that writes them for one
 /// monster. `lanes`, if given, writes the same indices for all four slots of a team at once
-/// (lane per slot, see [`crate::lanes`]); for every living monster it must give exactly the
+/// (lane per slot, see [`crate::fast::lanes`]); for every living monster it must give exactly the
 /// bits of `sense` (tested), and the lanes of dead monsters are ignored. Without it the sense
 /// stage calls `sense` once per living monster.
 pub struct SensorDecl {
     pub name: &'static str,
     pub ranges: &'static [Range<usize>],
     pub sense: fn(&SenseContext, &mut [f32]),
-    pub lanes: Option<fn(&TeamContext, &mut [[f32; 4]; crate::N_INPUTS])>,
+    pub lanes: Option<fn(&TeamContext, &mut [[f32; 4]; N_INPUTS])>,
 }
 
 /// The Battle sensors in order; together they write every index 0..38 exactly once.
@@ -80,59 +78,13 @@ pub const BATTLE_SENSORS: [SensorDecl; 4] = [
     },
 ];
 
-#[inline]
-fn flag(b: bool) -> f32 {
-    if b { 1.0 } else { 0.0 }
-}
-
-/// Inputs 0-2 and 7-10: bias, the opponent's relative heading and angle, its state, bat range.
-pub fn opponent_inputs(cfg: &BattleConfig, row: &EpisodeRow, me: &Body, out: &mut [f32]) {
-    let opp = &row.opponent;
-    out[0] = 1.0;
-    out[1] = wrap(opp.heading - me.heading) / PI;
-    out[2] = bearing(me.pos, me.heading, opp.pos) / PI;
-    out[7] = flag(opp.knockback > 0);
-    out[8] = flag(bearing(opp.pos, opp.heading, me.pos).abs() < FRAC_PI_2);
-    let reach = cfg.bat_length + cfg.radius;
-    let d2 = dist2(me.pos, opp.pos);
-    out[9] = flag(opp.has_bat && d2 <= reach * reach);
-    out[10] = flag(opp.has_bat && d2 <= (2.0 * reach) * (2.0 * reach));
-}
-
-/// Inputs 3-6 and 19-22: hits of the previous step.
-pub fn flag_inputs(row: &EpisodeRow, slot: usize, out: &mut [f32]) {
-    let ev = &row.events;
-    out[3] = flag(ev.bat_hit.iter().any(|&h| h));
-    out[4] = flag(ev.bat_hit[slot]);
-    out[5] = flag(ev.contact.is_some());
-    out[6] = flag(ev.contact == Some(slot as u8));
-    for j in 0..4 {
-        let mate = j != slot && row.monsters[j].alive;
-        out[19 + j] = flag(mate && ev.contact == Some(j as u8));
-    }
-}
-
-/// Inputs 11-18: relative heading and angle of each living teammate, by slot.
-pub fn teammate_inputs(row: &EpisodeRow, slot: usize, me: &Body, out: &mut [f32]) {
-    for j in 0..4 {
-        let m = &row.monsters[j];
-        if j != slot && m.alive {
-            out[11 + j] = wrap(m.heading - me.heading) / PI;
-            out[15 + j] = bearing(me.pos, me.heading, m.pos) / PI;
-        } else {
-            out[11 + j] = 0.0;
-            out[15 + j] = 0.0;
-        }
-    }
-}
-
 /// Defines, for each `name => block`, `name(path, b, out)`: the sensor's block of one team
 /// compiled for the vector paths (so its `mul_add`s are FMA instructions where the processor
 /// has them; the same bits on every path).
 macro_rules! team_block_on {
     ($($name:ident => $block:ident),* $(,)?) => {$(
-        crate::wide::multiversion! {
-            fn $name(b: &Block<4>, out: &mut [[f32; 4]; crate::N_INPUTS]) {
+        crate::fast::wide::multiversion! {
+            fn $name(b: &Block<4>, out: &mut [[f32; 4]; N_INPUTS]) {
                 $block(b, out)
             }
         }
@@ -146,27 +98,27 @@ team_block_on!(
 );
 
 /// [`opponent_inputs`] for the four slots of a team.
-pub fn opponent_lanes(c: &TeamContext, out: &mut [[f32; 4]; crate::N_INPUTS]) {
+pub fn opponent_lanes(c: &TeamContext, out: &mut [[f32; 4]; N_INPUTS]) {
     opponent_team_on(
-        crate::wide::path(),
+        crate::fast::wide::path(),
         &Block::new(c.cfg, c.rays, &[c.row]),
         out,
     )
 }
 
 /// [`teammate_inputs`] for the four slots of a team.
-pub fn teammate_lanes(c: &TeamContext, out: &mut [[f32; 4]; crate::N_INPUTS]) {
+pub fn teammate_lanes(c: &TeamContext, out: &mut [[f32; 4]; N_INPUTS]) {
     teammate_team_on(
-        crate::wide::path(),
+        crate::fast::wide::path(),
         &Block::new(c.cfg, c.rays, &[c.row]),
         out,
     )
 }
 
 /// [`flag_inputs`] for the four slots of a team.
-pub fn flag_lanes(c: &TeamContext, out: &mut [[f32; 4]; crate::N_INPUTS]) {
+pub fn flag_lanes(c: &TeamContext, out: &mut [[f32; 4]; N_INPUTS]) {
     flag_team_on(
-        crate::wide::path(),
+        crate::fast::wide::path(),
         &Block::new(c.cfg, c.rays, &[c.row]),
         out,
     )
@@ -174,9 +126,9 @@ pub fn flag_lanes(c: &TeamContext, out: &mut [[f32; 4]; crate::N_INPUTS]) {
 
 /// [`ray_inputs`] for the four slots of a team. Lanes whose monster is dead are skipped like
 /// lanes with nothing in reach.
-pub fn ray_lanes(c: &TeamContext, out: &mut [[f32; 4]; crate::N_INPUTS]) {
+pub fn ray_lanes(c: &TeamContext, out: &mut [[f32; 4]; N_INPUTS]) {
     ray_team_on(
-        crate::wide::path(),
+        crate::fast::wide::path(),
         &Block::new(c.cfg, c.rays, &[c.row]),
         out,
     )
@@ -212,11 +164,11 @@ pub struct Block<'a, const W: usize> {
     /// with any value.
     reads: u64,
     /// `cfg`'s bat angles, for the bat's direction.
-    angles: crate::config::BatAngles,
+    angles: crate::base::config::BatAngles,
 }
 
 /// Every input of the Battle sensors read: what [`Block::new`] computes.
-pub const ALL_INPUTS: u64 = (1 << crate::N_INPUTS) - 1;
+pub const ALL_INPUTS: u64 = (1 << N_INPUTS) - 1;
 /// Inputs 23-27: the rays' opponent flags.
 const OPP_RAYS: u64 = 0x1f << 23;
 /// Inputs 28-32: the rays' teammate flags.
@@ -252,7 +204,7 @@ struct TeamFlags {
 
 impl TeamFlags {
     #[inline(always)]
-    fn of(angles: crate::config::BatAngles, row: &EpisodeRow) -> TeamFlags {
+    fn of(angles: crate::base::config::BatAngles, row: &EpisodeRow) -> TeamFlags {
         let opp = &row.opponent;
         let ev = &row.events;
         let mut team = 0;
@@ -294,8 +246,8 @@ impl<'a, const W: usize> Block<'a, W> {
     /// The block computing only the inputs whose bits are set in `reads` (bit `i` for input
     /// `i`; [`ALL_INPUTS`] is every input, as [`Block::new`] makes it): the inputs with clear
     /// bits are left as `out` held them, with whatever values it had. The sense stages pass the
-    /// inputs the block's networks read ([`InputReads`],
-    /// [`crate::network::CompiledNetwork::input_reads`]), so inputs no link leaves cost
+    /// inputs the block's networks read (`fast::arena::InputReads`,
+    /// [`crate::rules::network::CompiledNetwork::input_reads`]), so inputs no link leaves cost
     /// nothing; the inputs that are computed keep their bits.
     #[inline(always)]
     pub fn reading(
@@ -546,7 +498,7 @@ pub fn flag_block<const W: usize>(b: &Block<W>, out: &mut impl InputRows<W>) {
 /// is lane by lane, so the halves give the same bits (tested at every width, on every path).
 #[inline(always)]
 pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut impl InputRows<W>) {
-    use crate::lanes::P;
+    use crate::fast::lanes::P;
     let cfg = b.cfg;
     let me = P { x: b.x, y: b.y };
     let opp = P { x: b.ox, y: b.oy };
@@ -594,7 +546,7 @@ pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut impl InputRows<W>) {
         let (s, c) = if b.mates.is_none() {
             team_sin_cos(&b.bat.0)
         } else {
-            crate::math::sin_cos_lanes(b.bat.0)
+            crate::base::math::sin_cos_lanes(b.bat.0)
         };
         let len = Wv::splat(cfg.bat_length);
         P {
@@ -677,21 +629,21 @@ fn part_mask<const W: usize, const H: usize>(m: &Wm<W>, at: usize) -> Wm<H> {
 #[inline(always)]
 fn rays_of<const W: usize, const H: usize>(
     b: &Block<W>,
-    me: crate::lanes::P<Wv<H>>,
+    me: crate::fast::lanes::P<Wv<H>>,
     heading: Wv<H>,
-    opp: crate::lanes::P<Wv<H>>,
-    tip: crate::lanes::P<Wv<H>>,
+    opp: crate::fast::lanes::P<Wv<H>>,
+    tip: crate::fast::lanes::P<Wv<H>>,
     opp_near: Wm<H>,
     bat_near: Wm<H>,
     mates: &[Wm<H>; 4],
-    mate_at: &[crate::lanes::P<Wv<H>>; 4],
+    mate_at: &[crate::fast::lanes::P<Wv<H>>; 4],
     out: &mut impl InputRows<W>,
     at: usize,
 ) {
-    use crate::lanes::{P, segment_meets_disc, segments_meet};
+    use crate::fast::lanes::{P, segment_meets_disc, segments_meet};
     let cfg = b.cfg;
     // Every lane's facing, `unit(heading)`; lanes that see nothing drop theirs.
-    let (fy, fx) = crate::math::sin_cos_lanes(heading.0);
+    let (fy, fx) = crate::base::math::sin_cos_lanes(heading.0);
     let (fx, fy) = (Wv(fx), Wv(fy));
     let len = Wv::splat(cfg.ray_length);
     let (look_opp, look_bat) = (opp_near.any(), bat_near.any());
@@ -706,7 +658,7 @@ fn rays_of<const W: usize, const H: usize>(
             continue;
         }
         // The facing turned by the ray (`r`), times `ray_length`, added to the position, lane
-        // by lane, with the sums of products fused as [`crate::geometry::ray_end`] does.
+        // by lane, with the sums of products fused as [`crate::base::geometry::ray_end`] does.
         let (rx, ry) = (Wv::splat(r.x), Wv::splat(r.y));
         let end = P {
             x: fx.mul_add(rx, -(fy * ry)).mul_add(len, me.x),
@@ -736,7 +688,7 @@ fn rays_of<const W: usize, const H: usize>(
     }
 }
 
-/// [`crate::math::sin_cos`] of a value that is the same in the four lanes of each team (as the
+/// [`crate::base::math::sin_cos`] of a value that is the same in the four lanes of each team (as the
 /// bat's direction is): worked out once a team, four teams to a vector of four lanes, then
 /// given to the team's lanes.
 #[inline(always)]
@@ -747,7 +699,7 @@ fn team_sin_cos<const W: usize>(x: &[f32; W]) -> ([f32; W], [f32; W]) {
         for g in 0..4 {
             t[g] = x[(first + 4 * g).min(W - 1)];
         }
-        let (ts, tc) = crate::math::sin_cos_lanes(t);
+        let (ts, tc) = crate::base::math::sin_cos_lanes(t);
         for l in first..(first + 16).min(W) {
             (s[l], c[l]) = (ts[(l - first) / 4], tc[(l - first) / 4]);
         }
@@ -762,7 +714,7 @@ impl<const W: usize, T: std::ops::IndexMut<usize, Output = [f32; W]>> InputRows<
 
 /// The shared input rows of the think stage's groups: 64 lanes (the widest group) of each
 /// input.
-pub type WideInputs = [[f32; crate::wide::WIDE]; crate::N_INPUTS];
+pub type WideInputs = [[f32; crate::fast::wide::WIDE]; N_INPUTS];
 
 /// The `W` lanes from `at` on of the think stage's shared input rows ([`WideInputs`]): where
 /// [`battle_block_into_on`] writes a block's inputs, for its group to be activated from there
@@ -779,7 +731,7 @@ impl<'a, const W: usize> Inputs<'a, W> {
     #[inline(always)]
     pub fn new(rows: &'a mut WideInputs, at: usize) -> Self {
         assert!(
-            at + W <= crate::wide::WIDE,
+            at + W <= crate::fast::wide::WIDE,
             "a block's lanes inside the rows"
         );
         Inputs { rows, at }
@@ -815,7 +767,7 @@ fn battle_block<const W: usize>(b: &Block<W>, out: &mut impl InputRows<W>) {
 }
 
 /// Lanes of the sense stage's blocks: four teams.
-pub const BLOCK: usize = crate::wide::NARROW;
+pub const BLOCK: usize = crate::fast::wide::NARROW;
 
 /// Lanes of the sense stage's short blocks: two teams, or the last five to eight living
 /// monsters of a group (one AVX2 vector).
@@ -825,64 +777,21 @@ pub const HALF_BLOCK: usize = BLOCK / 2;
 /// monsters.
 pub const QUARTER_BLOCK: usize = BLOCK / 4;
 
-crate::wide::multiversion! {
+crate::fast::wide::multiversion! {
     /// All four Battle sensors for every lane of a block of `W` lanes ([`BLOCK`],
-    /// [`HALF_BLOCK`] or [`QUARTER_BLOCK`]), on `path` (see [`crate::wide`]; a path this
+    /// [`HALF_BLOCK`] or [`QUARTER_BLOCK`]), on `path` (see [`crate::fast::wide`]; a path this
     /// processor lacks falls back to the baseline). Every lane of a living monster gets the
     /// bits of its scalar sensors, on every path and at every width (tested).
-    pub fn battle_block_on<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; crate::N_INPUTS]) {
+    pub fn battle_block_on<const W: usize>(b: &Block<W>, out: &mut [[f32; W]; N_INPUTS]) {
         battle_block(b, out)
     }
 }
 
-crate::wide::multiversion! {
+crate::fast::wide::multiversion! {
     /// [`battle_block_on`] into lanes of the think stage's shared input rows: the same bits.
     pub fn battle_block_into_on<const W: usize>(b: &Block<W>, out: &mut Inputs<'_, W>) {
         battle_block(b, out)
     }
-}
-
-/// Inputs 23-37: what each of the 5 rays meets: the opponent, another monster, the bat.
-/// Objects too far for any ray to reach are skipped (the margin keeps rounding on the safe side).
-pub fn ray_inputs(
-    cfg: &BattleConfig,
-    rays: &[Vec2; 5],
-    row: &EpisodeRow,
-    slot: usize,
-    me: &Body,
-    out: &mut [f32],
-) {
-    let opp = &row.opponent;
-    let reach = cfg.ray_length + cfg.radius + 1.0;
-    let near = |p| dist2(me.pos, p) <= reach * reach;
-    let opp_near = near(opp.pos);
-    let bat_reach = cfg.ray_length + cfg.bat_length + 1.0;
-    let bat_near = opp.has_bat && dist2(me.pos, opp.pos) <= bat_reach * bat_reach;
-    let mut mates = [false; 4];
-    for (j, m) in row.monsters.iter().enumerate() {
-        mates[j] = j != slot && m.alive && near(m.pos);
-    }
-    out[23..38].fill(0.0);
-    if !opp_near && !bat_near && !mates.iter().any(|&m| m) {
-        return;
-    }
-    let bat_tip = opp.pos + unit(opp.heading + cfg.bat_angle(opp.swing_phase)) * cfg.bat_length;
-    let facing = unit(me.heading);
-    for (k, r) in rays.iter().enumerate() {
-        let end = ray_end(me.pos, facing, *r, cfg.ray_length);
-        out[23 + k] = flag(opp_near && segment_meets_disc(me.pos, end, opp.pos, cfg.radius));
-        let mate = mates
-            .iter()
-            .zip(&row.monsters)
-            .any(|(&near, m)| near && segment_meets_disc(me.pos, end, m.pos, cfg.radius));
-        out[28 + k] = flag(mate);
-        out[33 + k] = flag(bat_near && segments_meet(me.pos, end, opp.pos, bat_tip));
-    }
-}
-
-/// The rotations from a monster's heading to each of its rays.
-pub fn ray_rotations(cfg: &BattleConfig) -> [Vec2; 5] {
-    cfg.ray_angles().map(rotation)
 }
 
 /// [`ray_rotations`] of the world's configuration, worked out once with the world: the sense
@@ -890,28 +799,6 @@ pub fn ray_rotations(cfg: &BattleConfig) -> [Vec2; 5] {
 /// the small worlds of a small batch feel most).
 #[derive(Resource, Clone, Copy)]
 pub struct Rays(pub [Vec2; 5]);
-
-/// All 38 inputs of one monster at once.
-pub fn all_inputs(
-    cfg: &BattleConfig,
-    row: &EpisodeRow,
-    slot: usize,
-    me: &Body,
-) -> [f32; crate::N_INPUTS] {
-    let mut out = [0.0; crate::N_INPUTS];
-    let rays = ray_rotations(cfg);
-    let ctx = SenseContext {
-        cfg,
-        rays: &rays,
-        row,
-        slot,
-        me,
-    };
-    for sensor in &BATTLE_SENSORS {
-        (sensor.sense)(&ctx, &mut out);
-    }
-    out
-}
 
 /// One team's senses: every declared sensor for each living monster of `row`, from the
 /// monsters' views in the row (their start-of-step state). Sensors with a lane version run once
@@ -931,7 +818,7 @@ pub fn sense_team_with(
     if blocks_cover(sensors) {
         // The four Battle sensors of one team: one block of four lanes, built once.
         battle_block_on(
-            crate::wide::path(),
+            crate::fast::wide::path(),
             &Block::new(cfg, rays, &[row]),
             &mut senses.0,
         );
@@ -977,7 +864,7 @@ pub fn sense_team_with(
             slot,
             me: &me,
         };
-        let mut out = [0.0; crate::N_INPUTS];
+        let mut out = [0.0; N_INPUTS];
         for sensor in sensors.iter().filter(|s| s.lanes.is_none()) {
             (sensor.sense)(&ctx, &mut out);
             for r in sensor.ranges {
@@ -986,40 +873,6 @@ pub fn sense_team_with(
                 }
             }
         }
-    }
-}
-
-/// The inputs each episode row's team reads, as bits ([`Block::reading`]): the union of the
-/// inputs its networks read ([`crate::brain::Networks::reads`]), or every input when the
-/// episode is traced (its trace reports them all). Made once, with the world; the blocks of the
-/// sense stages compute the union over their teams.
-#[derive(Resource)]
-pub struct InputReads(Vec<u64>);
-
-impl InputReads {
-    /// The reads of a world whose episode rows run teams of these networks, traced or not.
-    pub fn new(
-        episodes: impl IntoIterator<Item = ([u32; 4], bool)>,
-        nets: &crate::brain::Networks,
-    ) -> Self {
-        InputReads(
-            episodes
-                .into_iter()
-                .map(|(team, traced)| {
-                    if traced {
-                        ALL_INPUTS
-                    } else {
-                        team.iter().fold(0, |r, &n| r | nets.reads(n))
-                    }
-                })
-                .collect(),
-        )
-    }
-
-    /// The inputs row `row`'s team reads.
-    #[inline]
-    pub fn row(&self, row: u32) -> u64 {
-        self.0[row as usize]
     }
 }
 
@@ -1034,74 +887,10 @@ pub fn blocks_cover(sensors: &[SensorDecl]) -> bool {
             .eq(["opponent", "flags", "teammates", "rays"])
 }
 
-/// The sense stage: every declared sensor, for every living monster. (The untimed step of a
-/// world on one thread runs it fused with the think stage, `brain::sense_think`.) Stepped on
-/// one thread, the blocks compute only the inputs some team of the block reads
-/// ([`InputReads`]); the others are left with any value, and no network reads them. (On the
-/// pool every input is computed, team by team: making that path read less changed the code the
-/// compiler made for the one-thread blocks and cost them about 5%, for a path that only a world
-/// stepped on the pool takes.) Stepped on one thread, the
-/// Battle sensors run for four teams at a time ([`battle_block_on`], on the widest vectors the
-/// processor has), as long as [`BATTLE_SENSORS`] holds just them ([`blocks_cover`]); otherwise,
-/// and on the pool, team by team ([`sense_team`]). Both give the same bits (tested).
-pub fn sense(
-    mut q: Query<(&EpisodeId, &mut TeamSenses, &EpisodeRow), With<Team>>,
-    cfg: Res<crate::Config>,
-    rays: Res<Rays>,
-    par: Res<Parallel>,
-    vectors: Res<crate::Vectors>,
-    reads: Res<InputReads>,
-) {
-    let cfg = &cfg.0;
-    let rays = &rays.0;
-    if par.0 {
-        each_mut!(q, par, |(_, mut senses, row)| {
-            sense_team(cfg, rays, row, &mut senses);
-        });
-        return;
-    }
-    if !blocks_cover(&BATTLE_SENSORS) {
-        // A sensor the blocks do not compute: team by team, through the declarations.
-        for (_, mut senses, row) in q.iter_mut() {
-            sense_team(cfg, rays, row, &mut senses);
-        }
-        return;
-    }
-    const TEAMS: usize = BLOCK / 4;
-    let path = vectors.0;
-    let mut out = [[0.0f32; BLOCK]; crate::N_INPUTS];
-    // Filled again for each block, in place.
-    let mut b = Block::<BLOCK>::dead(cfg, rays);
-    let mut it = q.iter_mut();
-    loop {
-        let mut block: [Option<(&EpisodeRow, Mut<TeamSenses>)>; TEAMS] = Default::default();
-        let mut n = 0;
-        let mut block_reads = 0;
-        for slot in &mut block {
-            let Some((ep, senses, row)) = it.next() else {
-                break;
-            };
-            *slot = Some((row, senses));
-            block_reads |= reads.row(ep.0);
-            n += 1;
-        }
-        if n == 0 {
-            break;
-        }
-        let team_rows: [&EpisodeRow; TEAMS] =
-            std::array::from_fn(|g| block[g.min(n - 1)].as_ref().expect("filled").0);
-        b.refill_teams(&team_rows[..n], block_reads);
-        battle_block_on(path, &b, &mut out);
-        for (g, entry) in block.iter_mut().take(n).enumerate() {
-            put_lanes(&out, g, &mut entry.as_mut().expect("filled").1);
-        }
-    }
-}
-
 /// Lanes `4 * g..4 * g + 4` of a block's inputs (team `g` of the block), into that team's senses.
 #[inline]
 pub(crate) fn put_lanes<const W: usize>(
-    out: &[[f32; W]; crate::N_INPUTS],
+    out: &[[f32; W]; N_INPUTS],
     g: usize,
     senses: &mut TeamSenses,
 ) {
@@ -1113,9 +902,10 @@ pub(crate) fn put_lanes<const W: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::components::StepEvents;
-    use crate::config::Task;
-    use crate::table::{MonsterView, OpponentView};
+    use crate::base::components::StepEvents;
+    use crate::base::config::Task;
+    use crate::base::table::{MonsterView, OpponentView};
+    use crate::rules::sensors::{all_inputs, ray_rotations};
     use rand::{Rng, SeedableRng};
 
     #[test]
@@ -1123,14 +913,14 @@ mod tests {
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(41);
         let cfg = BattleConfig::default();
         let rays = ray_rotations(&cfg);
-        for &path in crate::wide::available_paths() {
+        for &path in crate::fast::wide::available_paths() {
             for _ in 0..50 {
                 let rows: Vec<EpisodeRow> = (0..4).map(|_| random_row(&mut rng)).collect();
                 let refs: Vec<&EpisodeRow> = rows.iter().collect();
                 let block = Block::<BLOCK>::new(&cfg, &rays, &refs);
-                let mut own = [[0.0f32; BLOCK]; crate::N_INPUTS];
+                let mut own = [[0.0f32; BLOCK]; N_INPUTS];
                 battle_block_on(path, &block, &mut own);
-                let mut wide: Box<WideInputs> = Box::new([[f32::NAN; crate::wide::WIDE]; _]);
+                let mut wide: Box<WideInputs> = Box::new([[f32::NAN; crate::fast::wide::WIDE]; _]);
                 battle_block_into_on(path, &block, &mut Inputs::new(&mut wide, 32));
                 for (i, row) in wide.iter().enumerate() {
                     for (l, v) in row.iter().enumerate() {
@@ -1223,7 +1013,7 @@ mod tests {
                     "the per-monster path differs for slot {slot}"
                 );
                 scalar_checked += 1;
-                for i in 0..crate::N_INPUTS {
+                for i in 0..N_INPUTS {
                     assert_eq!(
                         got[i].to_bits(),
                         want[i].to_bits(),
@@ -1296,11 +1086,11 @@ mod tests {
         let mut refilled = Block::<W>::dead(cfg, rays);
         refilled.refill_teams(&before, ALL_INPUTS);
         refilled.refill_teams(rows, reads);
-        for (&path, b) in crate::wide::available_paths()
+        for (&path, b) in crate::fast::wide::available_paths()
             .iter()
             .flat_map(|p| [(p, &fresh), (p, &refilled)])
         {
-            let mut out = [[f32::NAN; W]; crate::N_INPUTS];
+            let mut out = [[f32::NAN; W]; N_INPUTS];
             battle_block_on(path, b, &mut out);
             for (g, row) in rows.iter().enumerate() {
                 for slot in (0..4).filter(|&s| row.monsters[s].alive) {
@@ -1309,7 +1099,7 @@ mod tests {
                         heading: row.monsters[slot].heading,
                     };
                     let want = all_inputs(cfg, row, slot, &me);
-                    for i in (0..crate::N_INPUTS).filter(|i| reads >> i & 1 != 0) {
+                    for i in (0..N_INPUTS).filter(|i| reads >> i & 1 != 0) {
                         assert_eq!(
                             out[i][4 * g + slot].to_bits(),
                             want[i].to_bits(),
@@ -1345,11 +1135,11 @@ mod tests {
         refilled.refill_slots(&before, ALL_INPUTS);
         refilled.refill_slots(refs, reads);
         let fresh = Block::<W>::reading_slots(cfg, rays, refs, reads);
-        for (&path, b) in crate::wide::available_paths()
+        for (&path, b) in crate::fast::wide::available_paths()
             .iter()
             .flat_map(|p| [(p, &fresh), (p, &refilled)])
         {
-            let mut out = [[f32::NAN; W]; crate::N_INPUTS];
+            let mut out = [[f32::NAN; W]; N_INPUTS];
             battle_block_on(path, b, &mut out);
             for (l, &(row, slot)) in refs.iter().enumerate() {
                 if !row.monsters[slot].alive {
@@ -1357,7 +1147,7 @@ mod tests {
                 }
                 let me = row.monsters[slot].body();
                 let want = all_inputs(cfg, row, slot, &me);
-                for i in (0..crate::N_INPUTS).filter(|i| reads >> i & 1 != 0) {
+                for i in (0..N_INPUTS).filter(|i| reads >> i & 1 != 0) {
                     assert_eq!(
                         out[i][l].to_bits(),
                         want[i].to_bits(),
@@ -1374,7 +1164,7 @@ mod tests {
     #[test]
     fn block_sensors_give_every_living_monster_the_bits_of_its_scalar_sensors_on_every_path() {
         let (checked, _) = blocks_match_the_scalar_sensors(19, |_, _| ALL_INPUTS);
-        assert!(checked > 30_000 * crate::N_INPUTS as u64, "{checked}");
+        assert!(checked > 30_000 * N_INPUTS as u64, "{checked}");
     }
 
     #[test]
@@ -1384,7 +1174,7 @@ mod tests {
         // inputs read get exactly the scalar bits whatever else is skipped.
         let (checked, fired) = blocks_match_the_scalar_sensors(29, |case, rng| match case % 6 {
             0 => 0,
-            1 => 1 << rng.random_range(0..crate::N_INPUTS),
+            1 => 1 << rng.random_range(0..N_INPUTS),
             2 => [OPP_RAYS, MATE_RAYS, BAT_RAYS][rng.random_range(0..3)],
             3 => ALL_INPUTS,
             _ => rng.random::<u64>() & rng.random::<u64>(),
@@ -1444,7 +1234,7 @@ mod tests {
         assert_eq!(Block::<BLOCK>::new(&cfg, &rays, &rows).reads, ALL_INPUTS);
         let all = Block::<BLOCK>::reading(&cfg, &rays, &rows, u64::MAX);
         assert_eq!(all.reads, ALL_INPUTS);
-        assert_eq!(ALL_INPUTS.count_ones() as usize, crate::N_INPUTS);
+        assert_eq!(ALL_INPUTS.count_ones() as usize, N_INPUTS);
         assert_eq!(
             OPP_RAYS | MATE_RAYS | BAT_RAYS,
             ALL_INPUTS & !((1 << 23) - 1)

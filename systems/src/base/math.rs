@@ -7,7 +7,7 @@
 //! sum rounded once), as are the network's weighted sums and a few sums of products in the
 //! geometry. A fused multiply-add is exactly defined by IEEE 754, so it gives the
 //! same bits everywhere: the vector kernels run it as the processor's FMA instruction (their
-//! AVX2 and AVX-512 paths require FMA, [`crate::wide`]); code compiled without FMA calls the C
+//! AVX2 and AVX-512 paths require FMA, `fast::wide`); code compiled without FMA calls the C
 //! library's correctly rounded `fmaf`, which is slower but gives the same bits. It made a step
 //! about 6% faster on the AVX2 path (fewer instructions, one rounding instead of two).
 
@@ -62,7 +62,7 @@ const TANH_Q: [f32; 4] = [
 
 /// [`tanh`] of four values at once, bit for bit the same as four calls (tested): four calls.
 /// The approximant's steps are `mul_add`s, which SSE2 lacks, and the vector kernels of
-/// [`crate::wide`] do the many-lane work.
+/// `fast::wide` do the many-lane work.
 #[inline]
 pub fn tanh_lanes(x: [f32; 4]) -> [f32; 4] {
     [tanh(x[0]), tanh(x[1]), tanh(x[2]), tanh(x[3])]

@@ -334,7 +334,7 @@ impl Mask for M4 {
 
 /// `W` lanes of `f32` as a plain array: every operation is a loop the compiler turns into
 /// vector instructions of whatever width the enclosing function is compiled for
-/// ([`crate::wide`]).
+/// ([`crate::fast::wide`]).
 #[derive(Clone, Copy, Debug)]
 pub struct Wv<const W: usize>(pub [f32; W]);
 
@@ -484,7 +484,7 @@ impl<const W: usize> Wm<W> {
     }
 }
 
-/// [`crate::math::atan2`] lane by lane: the same operations, every lane computing both sides
+/// [`crate::base::math::atan2`] lane by lane: the same operations, every lane computing both sides
 /// of each choice and selecting after.
 #[inline(always)]
 pub fn atan2<L: Lanes>(y: L, x: L) -> L {
@@ -511,8 +511,8 @@ pub fn atan2_both<L: Lanes>(y: L, x: L) -> (L, L) {
     let z2 = z * z;
     let c = L::splat;
     // Horner's rule with one rounding a step, as the scalar `atan2` does.
-    let mut p = c(crate::math::ATAN_POLY[0]);
-    for &k in &crate::math::ATAN_POLY[1..] {
+    let mut p = c(crate::base::math::ATAN_POLY[0]);
+    for &k in &crate::base::math::ATAN_POLY[1..] {
         p = z2.mul_add(p, c(k));
     }
     let mut a = z * p;
@@ -524,7 +524,7 @@ pub fn atan2_both<L: Lanes>(y: L, x: L) -> (L, L) {
     (origin.select(zero, there), origin.select(zero, back))
 }
 
-/// [`crate::geometry::wrap`] lane by lane. Angles already in (-pi, pi] come back unchanged
+/// [`crate::base::geometry::wrap`] lane by lane. Angles already in (-pi, pi] come back unchanged
 /// (checked for all lanes at once). Otherwise, for angles within 8 turns, the scalar function's
 /// two loops (subtract a turn while above pi, then add one while at or below -pi) run as one
 /// masked step each, which covers every difference of two wrapped angles: if every lane then
@@ -547,10 +547,10 @@ pub fn wrap<L: Lanes>(a: L) -> L {
             return x;
         }
     }
-    a.map(crate::geometry::wrap)
+    a.map(crate::base::geometry::wrap)
 }
 
-/// [`crate::geometry::bearing`] of the point `(qx, qy)` from agents at `(x, y)`.
+/// [`crate::base::geometry::bearing`] of the point `(qx, qy)` from agents at `(x, y)`.
 #[inline(always)]
 pub fn bearing<L: Lanes>(x: L, y: L, heading: L, qx: L, qy: L) -> L {
     wrap(atan2(qy - y, qx - x) - heading)
@@ -564,7 +564,7 @@ pub fn bearings_between<L: Lanes>(x: L, y: L, heading: L, qx: L, qy: L, q_headin
     (wrap(there - heading), wrap(back - q_heading))
 }
 
-/// [`crate::geometry::dist2`] from agents at `(x, y)` to `(qx, qy)`.
+/// [`crate::base::geometry::dist2`] from agents at `(x, y)` to `(qx, qy)`.
 #[inline(always)]
 pub fn dist2<L: Lanes>(x: L, y: L, qx: L, qy: L) -> L {
     let dx = qx - x;
@@ -624,7 +624,7 @@ fn cross<L: Lanes>(a: P<L>, b: P<L>) -> L {
     a.x.mul_add(b.y, -(a.y * b.x))
 }
 
-/// [`crate::geometry::segment_meets_disc`] lane by lane.
+/// [`crate::base::geometry::segment_meets_disc`] lane by lane.
 #[inline(always)]
 pub fn segment_meets_disc<L: Lanes>(a: P<L>, b: P<L>, c: P<L>, r: f32) -> L::Mask {
     let ab = b.sub(a);
@@ -656,7 +656,7 @@ fn opposite<L: Lanes>(a: L, b: L, z: L) -> L::Mask {
     a.gt(z).and(b.lt(z)).or(a.lt(z).and(b.gt(z)))
 }
 
-/// [`crate::geometry::segments_meet`] lane by lane.
+/// [`crate::base::geometry::segments_meet`] lane by lane.
 #[inline(always)]
 pub fn segments_meet<L: Lanes>(p1: P<L>, p2: P<L>, q1: P<L>, q2: P<L>) -> L::Mask {
     let d1 = cross(q2.sub(q1), p1.sub(q1));
@@ -682,7 +682,7 @@ pub fn segments_meet<L: Lanes>(p1: P<L>, p2: P<L>, q1: P<L>, q2: P<L>) -> L::Mas
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry;
+    use crate::base::geometry;
     use glam::Vec2;
     use rand::{Rng, SeedableRng};
 
@@ -820,8 +820,8 @@ mod tests {
                 bearings_between(F4::new(c), F4::new(a), h, F4::new(d), F4::new(b), qh);
             let (to_q, from_q) = (to_q.to_array(), from_q.to_array());
             for l in 0..4 {
-                let there_scalar = crate::math::atan2(b[l] - a[l], d[l] - c[l]);
-                let back_scalar = crate::math::atan2(a[l] - b[l], c[l] - d[l]);
+                let there_scalar = crate::base::math::atan2(b[l] - a[l], d[l] - c[l]);
+                let back_scalar = crate::base::math::atan2(a[l] - b[l], c[l] - d[l]);
                 assert!(
                     same(there[l], there_scalar),
                     "atan2 there, lane {l}: {a:?} {b:?} {c:?} {d:?}"
@@ -873,7 +873,7 @@ mod tests {
             );
             for l in 0..4 {
                 assert!(
-                    same(a[l], crate::math::atan2(y[l], x[l])),
+                    same(a[l], crate::base::math::atan2(y[l], x[l])),
                     "atan2({}, {})",
                     y[l],
                     x[l]

@@ -16,7 +16,7 @@
 // Index loops over lanes are the form the compiler vectorises.
 #![allow(clippy::needless_range_loop)]
 
-use crate::network::NetCode;
+use crate::rules::network::NetCode;
 
 /// Lanes of the narrow kernel: four teams of four monsters.
 pub const NARROW: usize = 16;
@@ -116,6 +116,12 @@ pub fn available_paths() -> &'static [Path] {
     })
 }
 
+/// The vector path the world's kernels run on ([`Path`]): the widest this processor has
+/// unless the batch asks for another (`Batch::on_path`). Every path gives the same bits
+/// (tested on whole batches), so this is only a matter of speed.
+#[derive(bevy_ecs::prelude::Resource, Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Vectors(pub Path);
+
 /// Defines `fn name(path: Path, args...) -> ret` that runs `body` compiled for `path`: the body
 /// is compiled three times, as a function with AVX-512 F and FMA enabled, one with AVX2 and FMA
 /// enabled, and the plain one, and the call takes the one `path` names if [`runs`] says the
@@ -128,20 +134,20 @@ macro_rules! multiversion {
     ) => {
         $(#[$doc])*
         #[inline]
-        $vis fn $name $(<const $g: usize>)? (path: $crate::wide::Path, $($arg: $ty),*) $(-> $ret)? {
+        $vis fn $name $(<const $g: usize>)? (path: $crate::fast::wide::Path, $($arg: $ty),*) $(-> $ret)? {
             #[cfg(target_arch = "x86_64")]
             {
                 #[target_feature(enable = "avx512f,fma")]
                 fn avx512 $(<const $g: usize>)? ($($arg: $ty),*) $(-> $ret)? $body
                 #[target_feature(enable = "avx2,fma")]
                 fn avx2 $(<const $g: usize>)? ($($arg: $ty),*) $(-> $ret)? $body
-                if path == $crate::wide::Path::Avx512 && $crate::wide::runs(path) {
+                if path == $crate::fast::wide::Path::Avx512 && $crate::fast::wide::runs(path) {
                     // SAFETY: `avx512` is safe code compiled with AVX-512 F and FMA (and the
                     // features rustc enables with them) on; calling it is sound exactly when the
                     // processor executes those instructions, which `runs` checked just above.
                     return unsafe { avx512 $(::<$g>)? ($($arg),*) };
                 }
-                if path == $crate::wide::Path::Avx2 && $crate::wide::runs(path) {
+                if path == $crate::fast::wide::Path::Avx2 && $crate::fast::wide::runs(path) {
                     // SAFETY: as above, for AVX2, FMA and the features AVX2 implies.
                     return unsafe { avx2 $(::<$g>)? ($($arg),*) };
                 }
@@ -153,7 +159,7 @@ macro_rules! multiversion {
 }
 pub(crate) use multiversion;
 
-/// [`crate::math::tanh`] of every lane: the Padé approximant of every lane's argument, then
+/// [`crate::base::math::tanh`] of every lane: the Padé approximant of every lane's argument, then
 /// the saturated and NaN lanes selected, with no branch, so the loop vectorises. The lanes that
 /// keep the approximant (`|x| < 7`) do exactly the scalar operations, so they get its bits
 /// (tested); the others may compute infinities or NaN there, which are never selected.
@@ -164,7 +170,7 @@ pub fn tanh<const W: usize>(x: [f32; W]) -> [f32; W] {
         let v = x[l];
         // The approximant of the argument itself: lanes at or beyond 7, and NaN, select
         // another value below, so what it gives there (infinities, NaN) is never used.
-        let r = crate::math::tanh_pade(v);
+        let r = crate::base::math::tanh_pade(v);
         let bits = v.to_bits();
         let a = f32::from_bits(bits & 0x7fff_ffff);
         if W.is_multiple_of(NARROW) {
@@ -254,7 +260,7 @@ fn activate_halves<const W: usize, const A: usize, const B: usize>(
 }
 
 /// `activate_kernel` with the inputs in rows of their own, 64 lanes wide whatever `W` (the
-/// think stage's shared input rows, [`crate::network::GroupInputs`]; lanes `0..W` are the
+/// think stage's shared input rows, [`crate::rules::network::GroupInputs`]; lanes `0..W` are the
 /// group's), and the other nodes in `nodes` (node `n_inputs + k` in `nodes[k]`): a link from
 /// node `s` reads `inputs[s]` below `n_inputs`, else `nodes[s - n_inputs]`. The same operations
 /// in the same order, so the same bits as `activate_kernel` with every row in one array.
@@ -376,18 +382,18 @@ multiversion! {
     /// [`activate_one_on`].
     pub fn activate_team_on(
         net: NetCode<'_>,
-        state: &mut [[f32; crate::network::LANES]],
-        inputs: &[[f32; crate::network::LANES]],
+        state: &mut [[f32; crate::rules::network::LANES]],
+        inputs: &[[f32; crate::rules::network::LANES]],
     ) {
         net.activate_lanes_inline(state, inputs)
     }
 }
 
 multiversion! {
-    /// [`crate::math::sin_cos`] of sixteen values on `path` (a path this processor lacks falls
+    /// [`crate::base::math::sin_cos`] of sixteen values on `path` (a path this processor lacks falls
     /// back to the baseline): the same bits on every path (tested).
     pub fn sin_cos_on(x: [f32; NARROW]) -> ([f32; NARROW], [f32; NARROW]) {
-        crate::math::sin_cos_lanes(x)
+        crate::base::math::sin_cos_lanes(x)
     }
 }
 
@@ -411,7 +417,7 @@ mod tests {
             }
         }
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
-        let mut batches: Vec<[f32; W]> = crate::math::tests::tanh_specials()
+        let mut batches: Vec<[f32; W]> = crate::base::math::tests::tanh_specials()
             .chunks(W)
             .map(|c| std::array::from_fn(|l| c.get(l).copied().unwrap_or(0.25)))
             .collect();
@@ -422,7 +428,7 @@ mod tests {
             }));
         }
         for x in batches {
-            let want = x.map(crate::math::tanh).map(f32::to_bits);
+            let want = x.map(crate::base::math::tanh).map(f32::to_bits);
             assert_eq!(tanh(x).map(f32::to_bits), want, "baseline, {x:?}");
             for &p in available_paths() {
                 assert_eq!(tanh_on(p, x).map(f32::to_bits), want, "{p:?}, {x:?}");
@@ -447,13 +453,13 @@ mod tests {
         for case in 0..120 {
             let desc = crate::random_network(
                 &mut rng,
-                crate::N_INPUTS,
+                crate::base::N_INPUTS,
                 1 + case % 12,
                 20 + case % 90,
                 case % 15,
             );
             let net = desc
-                .compile(crate::N_INPUTS)
+                .compile(crate::base::N_INPUTS)
                 .expect("a valid random network");
             let code = NetCode(net.code_words());
             let n_nodes = net.n_nodes();
@@ -469,20 +475,20 @@ mod tests {
                 let mut reference = one.clone();
                 // The same lanes activated from shared input rows of 64 lanes (the lanes
                 // past the group's NaN), the other nodes in rows of their own.
-                let mut nodes: Vec<[f32; WIDE]> = wide[crate::N_INPUTS..].to_vec();
-                let mut shared = vec![[f32::NAN; super::WIDE]; crate::N_INPUTS];
+                let mut nodes: Vec<[f32; WIDE]> = wide[crate::base::N_INPUTS..].to_vec();
+                let mut shared = vec![[f32::NAN; super::WIDE]; crate::base::N_INPUTS];
                 for _ in 0..3 {
-                    let inputs: Vec<[f32; WIDE]> = (0..crate::N_INPUTS)
+                    let inputs: Vec<[f32; WIDE]> = (0..crate::base::N_INPUTS)
                         .map(|_| std::array::from_fn(|_| rng.random_range(-2.0..2.0)))
                         .collect();
-                    wide[..crate::N_INPUTS].copy_from_slice(&inputs);
+                    wide[..crate::base::N_INPUTS].copy_from_slice(&inputs);
                     activate_on(p, code, &mut wide);
                     for (row, x) in shared.iter_mut().zip(&inputs) {
                         row[..WIDE].copy_from_slice(x);
                     }
                     activate_split_on(p, code, &shared, &mut nodes);
                     for (k, row) in nodes.iter().enumerate() {
-                        let want = wide[crate::N_INPUTS + k].map(f32::to_bits);
+                        let want = wide[crate::base::N_INPUTS + k].map(f32::to_bits);
                         assert_eq!(row.map(f32::to_bits), want, "{p:?} split, node {k}");
                     }
                     for (l, state) in reference.iter_mut().enumerate() {
@@ -518,8 +524,8 @@ mod tests {
             for &p in available_paths() {
                 let (s, c) = sin_cos_on(p, x);
                 for l in 0..NARROW {
-                    let (ws, wc) = crate::math::sin_cos(x[l]);
-                    let same = crate::math::tests::same_bits;
+                    let (ws, wc) = crate::base::math::sin_cos(x[l]);
+                    let same = crate::base::math::tests::same_bits;
                     assert!(same(s[l], ws), "{p:?} sin {}", x[l]);
                     assert!(same(c[l], wc), "{p:?} cos {}", x[l]);
                 }

@@ -1,49 +1,15 @@
-//! Bat hits, contact hits, opponent respawn (the opponent's side), then hits and respawn
-//! applied to the monsters (their side).
+//! "Contact hits" and "Damage, knockback, death and respawn": the bat hits of this step's sweep
+//! ([`crate::rules::bat::bat_sweeps`]), the contact hit and the opponent's respawn (the
+//! opponent's side), then the hits and the respawn applied to the monsters (their side).
 
-use crate::components::{Body, Health, Knockback, MonsterRecord, StepEvents, Swing};
-use crate::config::BattleConfig;
-use crate::geometry::{angle_of, bearing, dist2};
-use crate::table::{EpisodeRow, OpponentView};
-use crate::{Parallel, each_mut};
-use bevy_ecs::prelude::*;
+use crate::base::components::{Body, Health, Knockback, MonsterRecord, StepEvents, Swing};
+use crate::base::config::BattleConfig;
+use crate::base::geometry::{angle_of, dist2};
+use crate::base::table::EpisodeRow;
+use crate::rules::bat::bat_sweeps;
+use crate::rules::start::{draw_heading, start_heading, start_pos};
 use glam::Vec2;
 use rand::Rng;
-use std::f32::consts::{FRAC_PI_2, TAU};
-
-/// Whether the bat sweeping from phase `from` to `to` hits a monster at `m`.
-#[inline(always)]
-pub fn bat_sweeps(cfg: &BattleConfig, opp: &OpponentView, (from, to): (u8, u8), m: Vec2) -> bool {
-    let d = (m - opp.pos).length();
-    if d > cfg.bat_length + cfg.radius {
-        return false;
-    }
-    if d <= cfg.radius {
-        return true;
-    }
-    let delta = (cfg.radius / d).min(1.0).asin();
-    let b = bearing(opp.pos, opp.heading, m);
-    b >= cfg.bat_angle(from) - delta && b <= cfg.bat_angle(to) + delta
-}
-
-/// Start position of team slot `i`.
-#[inline]
-pub fn start_pos(cfg: &BattleConfig, slot: usize) -> Vec2 {
-    let a = slot as f32 * FRAC_PI_2;
-    crate::geometry::unit(a) * cfg.spawn_distance
-}
-
-/// Start heading of team slot `i`: straight at the opponent's start (0, 0).
-#[inline]
-pub fn start_heading(cfg: &BattleConfig, slot: usize) -> f32 {
-    angle_of(-start_pos(cfg, slot))
-}
-
-/// A fresh opponent heading from the episode's generator, uniform in [0, 2pi).
-#[inline]
-pub fn draw_heading(rng: &mut impl Rng) -> f32 {
-    rng.random::<f32>() * TAU
-}
 
 /// The opponent's side of the step, after movement: who the bat hits, which monster deals a
 /// contact hit, and the opponent's death and respawn.
@@ -103,40 +69,6 @@ pub fn strike_one(
         }
     }
     ev
-}
-
-/// The strike stage, for every running episode: the opponent's side ([`strike_one`]), whose
-/// events become the step's, then the monsters' side ([`take_hit_one`]) for each living monster
-/// that the bat hit or that the respawn sends back to its slot. Both read the row as the move
-/// stage left it, so the hits face the opponent where it moved to.
-pub fn strike(
-    mut q: Query<&mut EpisodeRow>,
-    cfg: Res<crate::Config>,
-    par: Res<Parallel>,
-    vectors: Res<crate::Vectors>,
-) {
-    let cfg = &cfg.0;
-    if !par.0 {
-        crate::act::strike_rows(cfg, vectors.0, q.iter_mut());
-        return;
-    }
-    each_mut!(q, par, |mut row| strike_row(cfg, &mut row));
-}
-
-crate::wide::multiversion! {
-    /// [`strike_row`] compiled for `path` (with the rules it calls inlined), so that its
-    /// `mul_add`s are FMA instructions where the processor has them; the same bits on every
-    /// path.
-    fn strike_row_on(cfg: &BattleConfig, row: &mut EpisodeRow) {
-        strike_row(cfg, row)
-    }
-}
-
-/// [`strike_row`] on `path`: the one-thread step strikes the episodes its filter lets through
-/// with it. Out of line, so the dispatch does not grow the callers' loops.
-#[inline(never)]
-pub(crate) fn strike_row_fast(path: crate::wide::Path, cfg: &BattleConfig, row: &mut EpisodeRow) {
-    strike_row_on(path, cfg, row)
 }
 
 /// [`strike`] for one episode.

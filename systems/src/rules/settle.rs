@@ -1,0 +1,65 @@
+//! "Damage, knockback, death and respawn" (the deaths), the end checks ("A Fight trial ends
+//! after `T` steps or when every monster is dead"; Flight's escape) and "Objectives and goals".
+//!
+//! Deaths: a living monster whose health is at most 0 after this step's hits dies at this step
+//! (its death step is the number of steps run before it), and is removed for the rest of the
+//! trial. The settle stage applies them, with the damage dealt (one hit of damage per contact)
+//! and the step count, before [`end_check`].
+
+use crate::base::config::{BattleConfig, Task};
+use crate::base::episode::EpisodeOutcome;
+use crate::base::table::{EndReason, EpisodeRow, MonsterView};
+use glam::Vec2;
+
+/// How the episode ends after this step's deaths, if it does: every monster dead (Fight), the
+/// prey escaped (Flight, which also marks the step's escape event), or `T` steps played.
+#[inline(always)]
+pub fn end_check(cfg: &BattleConfig, row: &mut EpisodeRow) -> Option<EndReason> {
+    let alive = row.monsters.iter().filter(|m| m.alive).count();
+    let prey = !row.opponent.has_bat;
+    debug_assert_eq!(prey, row.task == Task::Flight);
+    if alive == 0 && !prey {
+        Some(EndReason::AllDead)
+    } else if prey && escaped(cfg, &row.opponent.pos, &row.monsters) {
+        row.events.escape = true;
+        Some(EndReason::Escape)
+    } else if row.steps_run >= cfg.steps {
+        Some(EndReason::Time)
+    } else {
+        None
+    }
+}
+
+/// The Flight escape rule: the prey is not strictly inside the living monsters' box grown by the margin.
+pub fn escaped(cfg: &BattleConfig, prey: &Vec2, monsters: &[MonsterView; 4]) -> bool {
+    let mut lo = Vec2::splat(f32::INFINITY);
+    let mut hi = Vec2::splat(f32::NEG_INFINITY);
+    let mut any = false;
+    for m in monsters.iter().filter(|m| m.alive) {
+        lo = lo.min(m.pos);
+        hi = hi.max(m.pos);
+        any = true;
+    }
+    if !any {
+        return true;
+    }
+    let g = cfg.escape_margin;
+    let inside = prey.x > lo.x - g && prey.x < hi.x + g && prey.y > lo.y - g && prey.y < hi.y + g;
+    !inside
+}
+
+/// The per-trial objectives (battle.md), in the task's order.
+pub fn objectives(task: Task, out: &EpisodeOutcome) -> Vec<f32> {
+    match task {
+        Task::Fight => {
+            let taken: i32 = out.damage_taken.iter().sum();
+            let alive: u32 = out.time_alive.iter().sum();
+            vec![
+                out.damage_dealt as f32,
+                -(taken as f32) / 4.0,
+                alive as f32 / 4.0,
+            ]
+        }
+        Task::Flight => vec![out.damage_dealt as f32],
+    }
+}
