@@ -50,8 +50,8 @@ pub(crate) struct Traces {
 /// world on one thread runs it fused with the think stage, [`sense_think`].) Stepped on
 /// one thread, the blocks compute only the inputs some team of the block reads
 /// ([`InputReads`]); the others are left with any value, and no network reads them. (On the
-/// pool every input is computed, team by team: making that path read less changed the code the
-/// compiler made for the one-thread blocks and cost them about 5%, for a path that only a world
+/// pool every input is computed, team by team: reading less there changes the code the
+/// compiler makes for the one-thread blocks and slows them, for a path that only a world
 /// stepped on the pool takes.) Stepped on one thread, the
 /// Battle sensors run for four teams at a time ([`battle_block_on`], on the widest vectors the
 /// processor has), as long as [`BATTLE_SENSORS`] holds just them ([`blocks_cover`]); otherwise,
@@ -516,7 +516,7 @@ struct Ended<'a, 'w, 's> {
 
 /// [`settle`] for the episode in row `i`, entity `e`; returns its monster-steps of this step
 /// (its monsters alive at the start of the settle). Inlined into its two callers, the settle
-/// stage and the fused act stage (a call a row measured 0.7% of a step, one thread, 10k).
+/// stage and the fused act stage (a call a row is a cost of its own).
 #[inline(always)]
 fn settle_row(
     cfg: &BattleConfig,

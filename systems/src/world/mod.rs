@@ -98,8 +98,7 @@ fn step_stages() -> Vec<Stage> {
 struct StageSet(usize);
 
 /// The whole step as one schedule: the stages in order, with no timer between them. It saves a
-/// schedule run and two clock readings per stage and world-step (with eleven stages, a gain
-/// within this machine's noise, +1% in the median of 8 bench runs), and keeps timers out of the
+/// schedule run and two clock readings per stage and world-step, and keeps timers out of the
 /// measured throughput. A world stepped on one thread whose sensors the blocks compute does not
 /// use it: it runs its fused systems directly ([`FusedStep::Systems`]). The outcomes are the same
 /// as stage by stage (tested). A world that traces no episode leaves out the stage that records
@@ -134,8 +133,8 @@ enum FusedStep {
     /// A world stepped on one thread whose sensors the blocks compute: the fused sense and
     /// think ([`stages::sense_think`]), the trace inputs if the world traces episodes,
     /// and the fused act ([`act`]), run one after the other without a schedule (each applies
-    /// its commands as it ends), in the stages' order; a schedule's executor cost about 1% of a
-    /// step in worlds of a small batch.
+    /// its commands as it ends), in the stages' order; a schedule's executor is a cost of its own
+    /// in every step, felt most in the worlds of a small batch.
     Systems(Vec<Box<dyn System<In = (), Out = ()>>>),
 }
 
@@ -497,11 +496,8 @@ pub const MIN_PARALLEL_EPISODES: usize = 512;
 /// row of the world through the cache, stage after stage, so a world whose data stays in the
 /// core's cache between stages steps fastest; but each world-step also pays a fixed cost (a
 /// bevy schedule run, and with timers one per stage), and the sense and think stages work on
-/// blocks and groups of teams, which fill better in larger worlds. Measured here (`mmevo bench
-/// --episodes 10000 --world-episodes W`, best of 4 or 5 interleaved runs): on one thread 5.8 M
-/// monster-steps/s at W = 64 and 128, 6.1 M at 256; on two threads 10.7 M at 64, 11.8 M at 256,
-/// 10.4 M at 512. (Before the stages worked on blocks, 64 was best: 3.7 M against 3.0 M at
-/// 4096.) Episodes are independent, so the results are the same either way (tested).
+/// blocks and groups of teams, which fill better in larger worlds. `docs/performance.md` has
+/// the measurements (`mmevo bench --episodes 10000 --world-episodes W`). Episodes are independent, so the results are the same either way (tested).
 pub const MAX_WORLD_EPISODES: usize = 256;
 
 /// Plays a batch to the end; outcomes in the order of `episodes`. The batch is played as worlds
@@ -529,9 +525,7 @@ pub fn batch_threads() -> usize {
 /// `threads` of them are each cut in two halves (of at least one episode): the threads take the
 /// largest worlds first ([`run_batch_on`]), so each ends on a half-size world and they finish
 /// nearer together. Worlds of equal size do not take equal time (their episodes end at other
-/// steps): at 1,000 episodes in four worlds on two threads, one thread was left alone for about
-/// 9% of the batch; with the halves, the bench's seed 2 played 3% faster there, seeds 1 and 3
-/// 0.1% to 0.5% slower, and 10,000 and 100,000 episodes within the noise.
+/// steps), so without the halves one thread can be left alone at the end of a small batch.
 pub fn world_sizes(n: usize, world_episodes: usize, threads: usize) -> Vec<usize> {
     let w = world_episodes.max(1);
     if n == 0 {
@@ -655,7 +649,7 @@ pub fn run_batch_on(
     order.sort_by_key(|&i| episodes[i].networks);
     let sorted: Vec<EpisodeSpec> = order.iter().map(|&i| episodes[i].clone()).collect();
     // No network's episodes split between two worlds where a cut can move a little to avoid
-    // it: +0.3% to +1.6% at 10,000 episodes of the bench's 104 networks.
+    // it: a network's teams then share groups in one world.
     let sizes = align_cuts(
         &sizes,
         |p| sorted[p - 1].networks != sorted[p].networks,
@@ -685,7 +679,7 @@ pub fn run_batch_on(
         let slots: Vec<std::sync::Mutex<Option<_>>> =
             chunks.iter().map(|_| std::sync::Mutex::new(None)).collect();
         // On the compute pool's threads, which live from batch to batch: a thread of its own
-        // for each batch took up to 0.2 ms to start, 0.4% of a 1,000-episode batch.
+        // for each batch would pay its start-up every batch.
         let work = || {
             loop {
                 let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
