@@ -6,7 +6,9 @@ use crate::flags::seed_arg;
 use crate::load::{UserError, load_ron, write_atomic};
 use crate::out::outln;
 use clap::Args;
-use mmevo_systems::{BattleConfig, EpisodeSpec, N_INPUTS, Task, init_threads, run_batch};
+use mmevo_systems::{
+    BattleConfig, EndReason, EpisodeSpec, N_INPUTS, Task, Trace, init_threads, run_batch_on,
+};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -44,6 +46,30 @@ pub struct EpisodeArgs {
     /// A task configuration (RON); defaults are the spec's.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Who plays the episode: `reference` (the plain scalar episode of
+    /// `mmevo_systems::rules::reference`, battle.md line by line) or the batched world on a
+    /// vector path, `baseline` (SSE2), `avx2` or `avx512` [default: the batched world on the
+    /// widest path this processor runs]. Every one gives the same bits.
+    #[arg(long)]
+    pub path: Option<String>,
+}
+
+/// Who plays an episode: the reference or the batched world on a vector path.
+enum Player {
+    Reference,
+    World(mmevo_systems::wide::Path),
+}
+
+impl Player {
+    fn parse(name: Option<&str>) -> Result<Player, UserError> {
+        match name {
+            None => Ok(Player::World(mmevo_systems::wide::path())),
+            Some("reference") => Ok(Player::Reference),
+            Some(name) => mmevo_systems::wide::Path::parse(name)
+                .map(Player::World)
+                .map_err(|e| UserError(format!("--path: {e}, or `reference`"))),
+        }
+    }
 }
 
 fn load_config(path: Option<&Path>) -> Result<BattleConfig, UserError> {
@@ -62,15 +88,29 @@ pub fn episode(a: EpisodeArgs) -> Result<(), UserError> {
     let cfg = load_config(a.config.as_deref())?;
     mmevo_systems::check_level_speed(a.trial.level)
         .map_err(|e| UserError(format!("--level: {}", e.message)))?;
-    let net = match (&a.network, &a.genome, a.random_network) {
-        (Some(p), _, _) => crate::genome_loader::load_network(p)?,
-        (None, Some(p), _) => crate::genome_loader::load_genome(p)?
-            .to_desc()
-            .compile(N_INPUTS)
-            .map_err(|e| UserError::field(p, &e))?,
-        (None, None, Some(seed)) => evolved_size_network(seed, 8, 60, 10)
-            .compile(N_INPUTS)
-            .map_err(|e| UserError(e.to_string()))?,
+    let player = Player::parse(a.path.as_deref())?;
+    let (desc, net) = match (&a.network, &a.genome, a.random_network) {
+        (Some(p), _, _) => {
+            let desc = crate::genome_loader::load_network_desc(p)?;
+            let net = desc
+                .compile(N_INPUTS)
+                .map_err(|e| UserError::field(p, &e))?;
+            (desc, net)
+        }
+        (None, Some(p), _) => {
+            let desc = crate::genome_loader::load_genome(p)?.to_desc();
+            let net = desc
+                .compile(N_INPUTS)
+                .map_err(|e| UserError::field(p, &e))?;
+            (desc, net)
+        }
+        (None, None, Some(seed)) => {
+            let desc = evolved_size_network(seed, 8, 60, 10);
+            let net = desc
+                .compile(N_INPUTS)
+                .map_err(|e| UserError(e.to_string()))?;
+            (desc, net)
+        }
         _ => {
             return Err(UserError(
                 "give --network FILE, --genome FILE or --random-network SEED".into(),
@@ -85,9 +125,36 @@ pub fn episode(a: EpisodeArgs) -> Result<(), UserError> {
         seed: a.trial.seed,
         trace: a.trace.is_some(),
     };
-    let (mut outs, _) = run_batch(&cfg, Arc::new(vec![net]), &[spec], false)
-        .map_err(|e| UserError(e.to_string()))?;
-    let out = outs.pop().expect("one outcome");
+    let out = match player {
+        Player::World(path) => {
+            let (mut outs, _) = run_batch_on(
+                &cfg,
+                Arc::new(vec![net]),
+                &[spec],
+                false,
+                mmevo_systems::MAX_WORLD_EPISODES,
+                false,
+                path,
+            )
+            .map_err(|e| UserError(e.to_string()))?;
+            let out = outs.pop().expect("one outcome");
+            Played {
+                steps_run: out.steps_run,
+                end: out.end,
+                objectives: out.objectives,
+                trace: out.trace,
+            }
+        }
+        Player::Reference => {
+            let r = mmevo_systems::rules::reference::play_spec(&cfg, &spec, &[desc]);
+            Played {
+                steps_run: r.steps_run,
+                end: r.end,
+                objectives: r.objectives,
+                trace: spec.trace.then_some(r.trace),
+            }
+        }
+    };
     outln!(
         "task {}  level {}  seed {}  steps {}  end {}",
         a.trial.task.unwrap_or(Task::Fight).name(),
@@ -126,4 +193,12 @@ pub fn episode(a: EpisodeArgs) -> Result<(), UserError> {
         outln!("trace: {} ({} frames)", path.display(), trace.frames.len());
     }
     Ok(())
+}
+
+/// What `episode` prints and writes, whoever played it.
+struct Played {
+    steps_run: u32,
+    end: EndReason,
+    objectives: Vec<f32>,
+    trace: Option<Trace>,
 }

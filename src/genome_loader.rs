@@ -8,6 +8,13 @@ use std::path::Path;
 
 /// Loads and compiles a network description for the Battle tasks.
 pub fn load_network(path: &Path) -> Result<CompiledNetwork, UserError> {
+    let desc = load_network_desc(path)?;
+    desc.compile(N_INPUTS)
+        .map_err(|e| UserError::field(path, &e))
+}
+
+/// Loads a network description for the Battle tasks, checked as the compiler checks it.
+pub fn load_network_desc(path: &Path) -> Result<NetworkDesc, UserError> {
     let desc: NetworkDesc = load_ron(path).map_err(|e| {
         other_kind::<Genome>(
             path,
@@ -16,7 +23,8 @@ pub fn load_network(path: &Path) -> Result<CompiledNetwork, UserError> {
         )
     })?;
     desc.compile(N_INPUTS)
-        .map_err(|e| UserError::field(path, &e))
+        .map_err(|e| UserError::field(path, &e))?;
+    Ok(desc)
 }
 
 /// `e`, the error of reading `path` as one kind of network file, or `what` if the file reads

@@ -26,6 +26,52 @@ fn net(extra_link: &str, inputs: usize) -> String {
     )
 }
 
+/// `episode --path reference` plays the plain scalar episode of `rules::reference`; the batched
+/// world on every vector path prints the same lines and writes the same trace, byte for byte.
+#[test]
+fn episode_on_the_reference_path_is_the_worlds_episode() {
+    let dir = std::env::temp_dir().join(format!("mmevo-cli-paths-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (task, level, seed) in [("fight", "0.8", "3"), ("flight", "1", "11")] {
+        let play = |path: Option<&str>| {
+            let trace = dir.join(format!("{task}-{}.json", path.unwrap_or("default")));
+            let t = trace.to_str().unwrap().to_string();
+            let mut args = vec![
+                "episode",
+                "--random-network",
+                "5",
+                "--task",
+                task,
+                "--level",
+                level,
+                "--seed",
+                seed,
+                "--trace",
+                &t,
+            ];
+            if let Some(p) = path {
+                args.extend(["--path", p]);
+            }
+            let (code, out, err) = mmevo(&args);
+            assert_eq!(code, 0, "{path:?}: {err}");
+            // The last line names the trace file, which differs by path.
+            let shown: Vec<&str> = out.lines().filter(|l| !l.starts_with("trace:")).collect();
+            (shown.join("\n"), std::fs::read(&trace).unwrap())
+        };
+        let reference = play(Some("reference"));
+        assert!(reference.0.contains("damage_dealt"), "{}", reference.0);
+        for path in [None, Some("baseline")] {
+            let world = play(path);
+            assert_eq!(world.0, reference.0, "{task}, {path:?}");
+            assert!(world.1 == reference.1, "{task}, {path:?}: traces differ");
+        }
+    }
+    let (code, _, err) = mmevo(&["episode", "--random-network", "1", "--path", "scalar"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("--path") && err.contains("reference"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn episode_plays_a_network_file_and_writes_a_trace() {
     let p = write("ok.ron", &net("", 38));
