@@ -4,7 +4,7 @@
 use crate::config::{Credit, RunConfig, Teams};
 use crate::genome::Genome;
 use mmevo_systems::{
-    CompiledNetwork, EpisodeOutcome, EpisodeSpec, FieldError, MAX_WORLD_EPISODES, N_INPUTS, Task,
+    CompiledNetwork, EpisodeOutcome, EpisodeSpec, FieldError, MAX_WORLD_EPISODES, Task,
     run_batch_in_worlds,
 };
 use rand::SeedableRng;
@@ -160,7 +160,7 @@ pub fn evaluate_seeded(
     let n = genomes.len();
     let nets: Vec<CompiledNetwork> = genomes
         .iter()
-        .map(|g| g.to_desc().compile(N_INPUTS))
+        .map(|g| g.to_desc().compile(mmevo_systems::n_inputs()))
         .collect::<Result<_, _>>()?;
     let teams = make_teams_seeded(cfg, n, seeds)?;
     let mut specs = Vec::with_capacity(teams.len() * cfg.tasks.len());

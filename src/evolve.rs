@@ -7,7 +7,7 @@ use crate::evaluate::evaluate;
 use crate::genome::{Genome, Innovations};
 use crate::nsga2::{self, Points};
 use crate::seeds::{INIT_STREAM, MUTATION_STREAM, derive_seed};
-use mmevo_systems::{FieldError, N_INPUTS, ObjectiveSpec};
+use mmevo_systems::{FieldError, ObjectiveSpec, n_inputs};
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 
@@ -429,11 +429,11 @@ impl RunState {
     ) -> Result<(RunState, GenerationReport), FieldError> {
         let objectives = cfg.objectives();
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(derive_seed(cfg.seed, 0, INIT_STREAM));
-        let mut innovations = Innovations::new(N_INPUTS);
+        let mut innovations = Innovations::new(n_inputs());
         let genomes: Vec<Genome> = (0..cfg.population)
             .map(|_| {
                 Genome::feature_selective(
-                    N_INPUTS,
+                    n_inputs(),
                     cfg.network.modes,
                     cfg.network.preference,
                     cfg.network.arbitration,
@@ -516,7 +516,7 @@ impl RunState {
         let mut max_node = 0u32;
         let mut max_link = None::<u64>;
         for (i, p) in self.parents.iter().enumerate() {
-            if let Err(e) = p.genome.validate(N_INPUTS) {
+            if let Err(e) = p.genome.validate(n_inputs()) {
                 return misfit(&format!("state.parents[{i}].genome.{}", e.field), e.message);
             }
             if p.scores.len() != n_obj {

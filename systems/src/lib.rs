@@ -30,10 +30,12 @@ pub use base::config::{
 pub use base::episode::{EpisodeOutcome, EpisodeSpec};
 pub use base::resources::{Config, Parallel, init_threads};
 pub use base::table::{EndReason, EpisodeRow, MonsterView, OpponentView};
+pub use base::task as tasks;
 pub use base::trace::{Frame, MonsterFrame, OpponentFrame, Trace, TraceEvent};
 pub use base::{N_INPUTS, geometry, math};
 pub use fast::arena::Networks;
 pub use fast::opponents::{fighter_action_lanes, prey_action_lanes};
+pub use fast::sense::{ExtraSensor, n_inputs, register_sensor};
 pub use fast::think::{think_one, think_team};
 pub use fast::wide::Vectors;
 pub use fast::{act, lanes, wide};

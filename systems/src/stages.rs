@@ -7,11 +7,13 @@
 //! The world ([`crate::world`]) schedules them: stage by stage when timed, else fused
 //! ([`sense_think`], then [`act`]).
 
-use crate::base::components::{EpisodeId, Team, TeamBrain, TeamSenses, TeamState, Traced};
+use crate::base::components::{
+    EpisodeId, Registered, Team, TeamBrain, TeamSenses, TeamState, Traced,
+};
 use crate::base::config::BattleConfig;
 use crate::base::episode::{EpisodeOutcome, blank_outcome};
 use crate::base::resources::{Config, Parallel, each_mut};
-use crate::base::table::EpisodeRow;
+use crate::base::table::{EndReason, EpisodeRow};
 use crate::base::trace::{Trace, state_frame, step_events};
 use crate::fast::arena::{InputReads, Networks};
 use crate::fast::group::GroupScratch;
@@ -366,6 +368,84 @@ pub fn sense_think(
     *peak_bytes = (*peak_bytes).max(bytes);
 }
 
+/// The sensors registered beyond the Battle 38 ([`crate::fast::sense::register_sensor`]), as
+/// the world was built with them.
+#[derive(Resource, Default)]
+pub(crate) struct ExtraSensors(pub(crate) Vec<&'static crate::fast::sense::ExtraSensor>);
+
+/// The sense and think stages of a world whose networks have more inputs than the Battle 38:
+/// team by team, the Battle sensors by [`sense_team`], then each registered sensor once per
+/// living monster, then the team's activation from all its inputs. This per-team path is
+/// slower than the fused groups of [`sense_think`] (`docs/extending.md` has the measurement),
+/// and only worlds of such networks take it, so Fight and Flight with the Battle sensors keep
+/// theirs. The trace reports the Battle 38 inputs.
+pub(crate) fn sense_think_extra(
+    mut q: Query<(&mut TeamSenses, &mut TeamBrain, &EpisodeRow), With<Team>>,
+    cfg: Res<Config>,
+    rays: Res<Rays>,
+    nets: Res<Networks>,
+    extra: Res<ExtraSensors>,
+    vectors: Res<crate::fast::wide::Vectors>,
+) {
+    use crate::fast::sense::{SenseContext, extra_inputs};
+    use crate::rules::network::Lane;
+    let (cfg, rays, extra, path) = (&cfg.0, &rays.0, &extra.0, vectors.0);
+    let n = crate::base::N_INPUTS + extra.iter().map(|s| s.width).sum::<usize>();
+    let mut lanes = vec![[0.0f32; LANES]; n];
+    let mut one = vec![0.0f32; n];
+    for (mut senses, mut brain, row) in q.iter_mut() {
+        sense_team(cfg, rays, row, &mut senses);
+        let brain = &mut *brain;
+        reset_on_respawn(row, brain);
+        let alive = |slot: &usize| row.monsters[*slot].alive;
+        for slot in (0..4).filter(alive) {
+            let me = row.monsters[slot].body();
+            let ctx = SenseContext {
+                cfg,
+                rays,
+                row,
+                slot,
+                me: &me,
+            };
+            extra_inputs(extra, &ctx, &senses, &mut one);
+            for (lane, v) in lanes.iter_mut().zip(&one) {
+                lane[slot] = *v;
+            }
+        }
+        let task_index = row.task.index();
+        let TeamBrain {
+            nets: slots,
+            state,
+            rngs,
+            actions,
+            mode_usage,
+            non_finite_outputs,
+        } = brain;
+        match state {
+            TeamState::Lanes(s) => {
+                let k = nets.nets[slots[0] as usize].n_inputs();
+                let net = nets.code(slots[0]);
+                crate::fast::wide::activate_team_on(path, net, s, &lanes[..k]);
+                for slot in (0..4).filter(alive) {
+                    let (a, bad) =
+                        crate::fast::think::act(net, Lane(s, slot), task_index, &mut rngs[slot].0);
+                    chosen(row, slot, a, bad, actions, mode_usage, non_finite_outputs);
+                }
+            }
+            TeamState::Slots(s) => {
+                for slot in (0..4).filter(alive) {
+                    let k = nets.nets[slots[slot] as usize].n_inputs();
+                    let inputs: Vec<f32> = lanes[..k].iter().map(|l| l[slot]).collect();
+                    let net = nets.code(slots[slot]);
+                    let rng = &mut rngs[slot].0;
+                    let (a, bad) = think_one(net, &mut s[slot], &inputs, task_index, rng);
+                    chosen(row, slot, a, bad, actions, mode_usage, non_finite_outputs);
+                }
+            }
+        }
+    }
+}
+
 /// 1 and 2 for traced episodes: the frame of the step opens with what each monster sensed and chose.
 /// Opens this step's trace frame: the start-of-step state and what each monster sensed and chose.
 pub(crate) fn trace_inputs(
@@ -399,7 +479,7 @@ pub(crate) fn trace_inputs(
 /// thread, sixteen episodes at a time ([`crate::fast::act::decide_block`]); on the pool, episode by
 /// episode.
 pub fn decide(
-    mut q: Query<&mut EpisodeRow>,
+    mut q: Query<&mut EpisodeRow, Without<Registered>>,
     cfg: Res<crate::base::resources::Config>,
     par: Res<Parallel>,
     vectors: Res<crate::fast::wide::Vectors>,
@@ -428,7 +508,7 @@ pub fn decide(
 /// sixteen episodes at a time in vector lanes ([`crate::fast::act::move_block`]); on the pool, agent
 /// by agent.
 pub fn move_agents(
-    mut q: Query<(&mut EpisodeRow, &TeamBrain)>,
+    mut q: Query<(&mut EpisodeRow, &TeamBrain), Without<Registered>>,
     cfg: Res<crate::base::resources::Config>,
     par: Res<Parallel>,
     vectors: Res<crate::fast::wide::Vectors>,
@@ -471,7 +551,7 @@ pub fn move_agents(
 /// that the bat hit or that the respawn sends back to its slot. Both read the row as the move
 /// stage left it, so the hits face the opponent where it moved to.
 pub fn strike(
-    mut q: Query<&mut EpisodeRow>,
+    mut q: Query<&mut EpisodeRow, Without<Registered>>,
     cfg: Res<crate::base::resources::Config>,
     par: Res<Parallel>,
     vectors: Res<crate::fast::wide::Vectors>,
@@ -490,7 +570,7 @@ pub fn strike(
 /// state. Ended episodes give their results and are despawned, so they stop costing time.
 pub(crate) fn settle(
     mut commands: Commands,
-    mut q: Query<(Entity, &EpisodeId, &mut EpisodeRow, &TeamBrain)>,
+    mut q: Query<(Entity, &EpisodeId, &mut EpisodeRow, &TeamBrain), Without<Registered>>,
     mut finished: ResMut<Finished>,
     mut traces: ResMut<Traces>,
     cfg: Res<Config>,
@@ -503,6 +583,33 @@ pub(crate) fn settle(
     let mut monster_steps = 0u64;
     for (e, ep, mut row, team) in &mut q {
         monster_steps += settle_row(&cfg.0, e, ep.0 as usize, &mut row, team, &mut ended);
+    }
+    ended.finished.monster_steps += monster_steps;
+}
+
+/// [`settle`] for the episodes of registered tasks ([`crate::base::task::TaskDef`]), after their
+/// task's systems: the same deaths, damage accounting, traces and outcomes, with the task's own
+/// end condition.
+pub(crate) fn settle_registered(
+    mut commands: Commands,
+    mut q: Query<(Entity, &EpisodeId, &mut EpisodeRow, &TeamBrain), With<Registered>>,
+    mut finished: ResMut<Finished>,
+    mut traces: ResMut<Traces>,
+    cfg: Res<Config>,
+) {
+    let mut ended = Ended {
+        commands: &mut commands,
+        finished: &mut finished,
+        traces: &mut traces,
+    };
+    let mut monster_steps = 0u64;
+    for (e, ep, mut row, team) in &mut q {
+        let crate::base::config::Task::Registered(t) = row.task else {
+            unreachable!("only registered tasks' episodes carry `Registered`")
+        };
+        let def = crate::base::task::def(t);
+        let end = |cfg: &BattleConfig, row: &mut EpisodeRow| def.end_check(cfg, row);
+        monster_steps += settle_row_with(&cfg.0, e, ep.0 as usize, &mut row, team, &mut ended, end);
     }
     ended.finished.monster_steps += monster_steps;
 }
@@ -526,6 +633,21 @@ fn settle_row(
     team: &TeamBrain,
     ended: &mut Ended,
 ) -> u64 {
+    settle_row_with(cfg, e, i, row, team, ended, end_check)
+}
+
+/// [`settle_row`] with the end condition `end` (the built-in tasks' [`end_check`], or a
+/// registered task's). Generic, so the built-in settle is compiled with `end_check` inlined.
+#[inline(always)]
+fn settle_row_with(
+    cfg: &BattleConfig,
+    e: Entity,
+    i: usize,
+    row: &mut EpisodeRow,
+    team: &TeamBrain,
+    ended: &mut Ended,
+    end: impl FnOnce(&BattleConfig, &mut EpisodeRow) -> Option<EndReason>,
+) -> u64 {
     let finished = &mut *ended.finished;
     let mut monster_steps = 0;
     for s in 0..4 {
@@ -546,7 +668,7 @@ fn settle_row(
         row.damage_dealt += cfg.damage;
     }
     row.steps_run += 1;
-    row.end = end_check(cfg, row);
+    row.end = end(cfg, row);
     row.running = row.end.is_none();
     let traces = &mut *ended.traces;
     // Most batches trace nothing: the traces are not looked at then.
@@ -604,7 +726,7 @@ fn take_record(out: &mut EpisodeOutcome, slot: usize, damage_taken: i32, team: &
 /// are copied into lanes once instead of three times.
 pub(crate) fn act(
     mut commands: Commands,
-    mut q: Query<(Entity, &EpisodeId, &mut EpisodeRow, &TeamBrain)>,
+    mut q: Query<(Entity, &EpisodeId, &mut EpisodeRow, &TeamBrain), Without<Registered>>,
     mut finished: ResMut<Finished>,
     mut traces: ResMut<Traces>,
     cfg: Res<Config>,

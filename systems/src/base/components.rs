@@ -22,6 +22,12 @@ pub struct Fighter;
 #[derive(Component, Clone, Copy, Debug, Default)]
 pub struct Prey;
 
+/// A registered task's episode ([`crate::base::task::TaskDef`]): the built-in decide, move,
+/// strike and settle stages skip it, and its task's systems play it. It also carries its
+/// task's own marker.
+#[derive(Component, Clone, Copy, Debug, Default)]
+pub struct Registered;
+
 /// Position and heading on the plane.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Body {

@@ -4,26 +4,32 @@ use serde::{Deserialize, Serialize};
 use std::f32::consts::PI;
 use std::fmt;
 
-/// The task an episode plays. Fight: the fighter with its bat; Flight: the prey.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+/// The task an episode plays. Fight: the fighter with its bat; Flight: the prey; a registered
+/// task: one defined outside the engine ([`crate::base::task::TaskDef`], registered by
+/// [`crate::base::task::register`]). Written and read by name (`fight`, `flight`, or the
+/// registered task's name).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Task {
     Fight,
     Flight,
+    /// The registered task of this index ([`crate::base::task::def`]).
+    Registered(u8),
 }
 
 impl Task {
-    /// Index used by multitask networks (Fight = 0, Flight = 1).
+    /// Index used by multitask networks (Fight = 0, Flight = 1, registered tasks from 2 on).
     pub fn index(self) -> usize {
         match self {
             Task::Fight => 0,
             Task::Flight => 1,
+            Task::Registered(i) => 2 + i as usize,
         }
     }
     pub fn name(self) -> &'static str {
         match self {
             Task::Fight => "fight",
             Task::Flight => "flight",
+            Task::Registered(i) => crate::base::task::def(i).name(),
         }
     }
     /// The per-trial objectives of this task, as (name, minimum, goal).
@@ -43,6 +49,7 @@ impl Task {
                 0.0,
                 cfg.goals.flight_damage_dealt,
             )],
+            Task::Registered(i) => crate::base::task::def(i).objectives(cfg),
         }
     }
 }
@@ -53,10 +60,63 @@ impl std::str::FromStr for Task {
         match s {
             "fight" => Ok(Task::Fight),
             "flight" => Ok(Task::Flight),
-            other => Err(format!(
-                "unknown task `{other}`: expected `fight` or `flight`"
-            )),
+            other => crate::base::task::find(other).ok_or_else(|| {
+                let names: Vec<String> = crate::base::task::names()
+                    .iter()
+                    .map(|n| format!("`{n}`"))
+                    .collect();
+                format!("unknown task `{other}`: expected {}", names.join(" or "))
+            }),
         }
+    }
+}
+
+/// As a unit variant of its name: what the derived form wrote for Fight and Flight (`fight` in
+/// RON, `"fight"` in JSON), so configurations and checkpoints read the same.
+impl Serialize for Task {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_unit_variant("Task", self.index() as u32, self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for Task {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Task;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                write!(f, "a task's name")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Task, E> {
+                v.parse().map_err(E::custom)
+            }
+            fn visit_enum<A: serde::de::EnumAccess<'de>>(self, a: A) -> Result<Task, A::Error> {
+                use serde::de::{Error, VariantAccess};
+                let (Name(name), rest) = a.variant()?;
+                rest.unit_variant()?;
+                name.parse().map_err(A::Error::custom)
+            }
+        }
+        d.deserialize_enum("Task", &["fight", "flight"], V)
+    }
+}
+
+/// A variant's name, read as an identifier (RON writes `fight`, not `"fight"`).
+struct Name(String);
+
+impl<'de> Deserialize<'de> for Name {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = Name;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                write!(f, "a task's name")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Name, E> {
+                Ok(Name(v.to_string()))
+            }
+        }
+        d.deserialize_identifier(V)
     }
 }
 

@@ -13,6 +13,7 @@ pub mod math;
 pub mod order;
 pub mod resources;
 pub mod table;
+pub mod task;
 pub mod trace;
 
 /// Inputs per monster in the Battle tasks.

@@ -78,6 +78,82 @@ pub const BATTLE_SENSORS: [SensorDecl; 4] = [
     },
 ];
 
+/// A sensor beyond the Battle 38: its name, how many inputs it writes, and the function that
+/// writes them for one monster (`out` holds exactly `width` values). Registered sensors
+/// ([`register_sensor`]) take the inputs after the 38, in the order they were registered, so
+/// the input count of the networks is [`n_inputs`]: 38 plus their widths.
+///
+/// They run by the per-monster path: a world whose networks have more than 38 inputs senses
+/// each team with [`sense_team`] and then calls each registered sensor once per living monster,
+/// and activates each team on its own, without the fused blocks and groups of the Battle
+/// sensors (`docs/extending.md` has its measured cost). Worlds of 38-input networks are not
+/// affected.
+pub struct ExtraSensor {
+    pub name: &'static str,
+    pub width: usize,
+    pub sense: fn(&SenseContext, &mut [f32]),
+}
+
+/// The registered sensors, in input order.
+static EXTRA_SENSORS: std::sync::RwLock<Vec<&'static ExtraSensor>> =
+    std::sync::RwLock::new(Vec::new());
+
+/// Registers a sensor (once per process, before networks are made for it) and returns the
+/// inputs it writes. Registering a sensor of the same name again returns the same inputs.
+///
+/// # Panics
+/// If its name is a Battle sensor's or it writes no input: mistakes in the program, not in its
+/// input.
+pub fn register_sensor(sensor: &'static ExtraSensor) -> Range<usize> {
+    assert!(
+        BATTLE_SENSORS.iter().all(|d| d.name != sensor.name),
+        "`{}` is a Battle sensor's name",
+        sensor.name
+    );
+    assert!(sensor.width > 0, "sensor `{}` writes no input", sensor.name);
+    let mut all = EXTRA_SENSORS.write().unwrap_or_else(|e| e.into_inner());
+    let mut at = N_INPUTS;
+    for s in all.iter() {
+        if s.name == sensor.name {
+            return at..at + s.width;
+        }
+        at += s.width;
+    }
+    all.push(sensor);
+    at..at + sensor.width
+}
+
+/// The registered sensors, in input order.
+pub fn extra_sensors() -> Vec<&'static ExtraSensor> {
+    EXTRA_SENSORS
+        .read()
+        .unwrap_or_else(|e| e.into_inner())
+        .clone()
+}
+
+/// Inputs of a network sensing every declared sensor: the Battle 38 and every registered one.
+pub fn n_inputs() -> usize {
+    N_INPUTS + extra_sensors().iter().map(|s| s.width).sum::<usize>()
+}
+
+/// Every input of one monster: the Battle 38 from its team's senses, then the registered
+/// sensors' (`extra`), into `out` (at least [`n_inputs`] long).
+pub fn extra_inputs(
+    extra: &[&'static ExtraSensor],
+    ctx: &SenseContext,
+    senses: &TeamSenses,
+    out: &mut [f32],
+) {
+    for (o, lane) in out.iter_mut().zip(&senses.0) {
+        *o = lane[ctx.slot];
+    }
+    let mut at = N_INPUTS;
+    for s in extra {
+        (s.sense)(ctx, &mut out[at..at + s.width]);
+        at += s.width;
+    }
+}
+
 /// Defines, for each `name => block`, `name(path, b, out)`: the sensor's block of one team
 /// compiled for the vector paths (so its `mul_add`s are FMA instructions where the processor
 /// has them; the same bits on every path).

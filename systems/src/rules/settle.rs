@@ -61,5 +61,6 @@ pub fn objectives(task: Task, out: &EpisodeOutcome) -> Vec<f32> {
             ]
         }
         Task::Flight => vec![out.damage_dealt as f32],
+        Task::Registered(i) => crate::base::task::def(i).scores(out),
     }
 }

@@ -8,11 +8,11 @@ use crate::base::resources::{Config, Parallel};
 use crate::base::table::{EpisodeRow, MonsterView, OpponentView};
 use crate::base::trace::Trace;
 use crate::fast::arena::{InputReads, Networks};
-use crate::fast::sense::{BATTLE_SENSORS, Rays, blocks_cover};
+use crate::fast::sense::{BATTLE_SENSORS, Rays, blocks_cover, extra_sensors, n_inputs};
 use crate::rules::network::CompiledNetwork;
 use crate::rules::sensors::ray_rotations;
 use crate::rules::start::{draw_heading, start_heading, start_pos};
-use crate::stages::{self, Finished, Traces, act, trace_inputs};
+use crate::stages::{self, ExtraSensors, Finished, Traces, act, trace_inputs};
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{
     IntoScheduleConfigs, ScheduleConfigs, ScheduleLabel, SingleThreadedExecutor,
@@ -49,10 +49,23 @@ struct Stage {
     seconds: f64,
 }
 
+/// What a world plays beyond the built-in step: registered tasks, and sensors beyond the
+/// Battle 38. Both are decided per world, when it is built.
+#[derive(Clone, Debug, Default)]
+struct StepPlan {
+    /// Some network of the world has more inputs than the Battle sensors write: its teams are
+    /// sensed and think by [`stages::sense_think_extra`].
+    extra: bool,
+    /// The registered tasks ([`crate::base::task`]) the world's episodes play.
+    tasks: Vec<u8>,
+}
+
 /// The systems of one step, stage by stage, in the order of battle.md ("One step, in order"),
-/// in one place. The fused schedule and the timed stages are both built from this list.
-fn step_systems() -> Vec<(&'static str, ScheduleConfigs<ScheduleSystem>)> {
-    vec![
+/// in one place. The fused schedule and the timed stages are both built from this list. A
+/// world with registered tasks plays their systems after the built-in stages (which skip
+/// their episodes), and then settles their episodes.
+fn step_systems(plan: &StepPlan) -> Vec<(&'static str, ScheduleConfigs<ScheduleSystem>)> {
+    let mut systems = vec![
         // 1. Sense, from the start-of-step state in the rows.
         ("sense", stages::sense.into_configs()),
         // 2. Think.
@@ -67,7 +80,24 @@ fn step_systems() -> Vec<(&'static str, ScheduleConfigs<ScheduleSystem>)> {
         ("strike", stages::strike.into_configs()),
         // 7-9. Deaths, end checks, flags for the next step.
         ("settle", stages::settle.into_configs()),
-    ]
+    ];
+    if plan.extra {
+        systems.splice(
+            0..2,
+            [("sense_think", stages::sense_think_extra.into_configs())],
+        );
+    }
+    for &t in &plan.tasks {
+        let def = crate::base::task::def(t);
+        systems.push((def.name(), def.systems()));
+    }
+    if !plan.tasks.is_empty() {
+        systems.push((
+            "settle_registered",
+            stages::settle_registered.into_configs(),
+        ));
+    }
+    systems
 }
 
 /// A schedule that runs its systems on the calling thread.
@@ -78,8 +108,8 @@ fn one_thread_schedule(label: &'static str) -> Schedule {
 }
 
 /// Each stage of the step as its own schedule, so that each can be timed.
-fn step_stages() -> Vec<Stage> {
-    step_systems()
+fn step_stages(plan: &StepPlan) -> Vec<Stage> {
+    step_systems(plan)
         .into_iter()
         .map(|(name, systems)| {
             let mut schedule = one_thread_schedule(name);
@@ -103,17 +133,20 @@ struct StageSet(usize);
 /// use it: it runs its fused systems directly ([`FusedStep::Systems`]). The outcomes are the same
 /// as stage by stage (tested). A world that traces no episode leaves out the stage that records
 /// the traces' inputs (one system run a step fewer).
-fn fused_step(fuse_act: bool, traced: bool) -> Schedule {
+fn fused_step(fuse_act: bool, traced: bool, plan: &StepPlan) -> Schedule {
     let mut schedule = one_thread_schedule("step");
-    let mut systems = step_systems();
+    let mut systems = step_systems(plan);
     if !traced {
         systems.retain(|(name, _)| *name != "trace_inputs");
     }
     if fuse_act {
-        let at = systems.len() - 4;
-        let names: Vec<_> = systems.drain(at..).map(|(name, _)| name).collect();
+        let at = systems
+            .iter()
+            .position(|(name, _)| *name == "decide")
+            .expect("the step decides");
+        let names: Vec<_> = systems.drain(at..at + 4).map(|(name, _)| name).collect();
         debug_assert_eq!(names, ["decide", "move", "strike", "settle"]);
-        systems.push(("act", act.into_configs()));
+        systems.insert(at, ("act", act.into_configs()));
     }
     for (i, (_, systems)) in systems.into_iter().enumerate() {
         let systems = systems.in_set(StageSet(i));
@@ -174,11 +207,17 @@ fn validate(
                     ),
                 ));
             };
-            if net.n_inputs() != N_INPUTS {
+            let all = n_inputs();
+            if net.n_inputs() != N_INPUTS && net.n_inputs() != all {
+                let provide = if all == N_INPUTS {
+                    format!("{N_INPUTS}")
+                } else {
+                    format!("{N_INPUTS} (the Battle sensors) or {all} (with the registered ones)")
+                };
                 return Err(FieldError::new(
                     format!("episodes[{i}].networks[{s}]"),
                     format!(
-                        "network {n} has {} inputs; the Battle tasks provide {N_INPUTS}",
+                        "network {n} has {} inputs; the Battle tasks provide {provide}",
                         net.n_inputs()
                     ),
                 ));
@@ -201,6 +240,8 @@ pub struct Batch {
     stages: Vec<Stage>,
     /// The step, untimed.
     fused: FusedStep,
+    /// The registered tasks and sensors the step plays.
+    plan: StepPlan,
     build_seconds: f64,
     episodes: usize,
 }
@@ -296,6 +337,13 @@ impl Batch {
         // one gave, without moving each row to another table for its marker (a third of the
         // build's time). Every episode's outcome depends on its own row only. (Dropping the
         // iterator `spawn_batch` returns spawns what it has not yet spawned.)
+        let mut plan = StepPlan {
+            extra: episodes
+                .iter()
+                .flat_map(|e| e.networks)
+                .any(|n| networks[n as usize].n_inputs() > N_INPUTS),
+            tasks: Vec::new(),
+        };
         let mut kinds: Vec<(Task, bool)> = Vec::with_capacity(4);
         for spec in episodes {
             if !kinds.contains(&(spec.task, spec.trace)) {
@@ -315,6 +363,22 @@ impl Batch {
                     drop(world.spawn_batch(of_kind.map(|b| (b, Fighter, Traced))))
                 }
                 (Task::Flight, true) => drop(world.spawn_batch(of_kind.map(|b| (b, Prey, Traced)))),
+                (Task::Registered(t), traced) => {
+                    let spawned: Vec<Entity> = if traced {
+                        world
+                            .spawn_batch(of_kind.map(|b| (b, Registered, Traced)))
+                            .collect()
+                    } else {
+                        world
+                            .spawn_batch(of_kind.map(|b| (b, Registered)))
+                            .collect()
+                    };
+                    let def = crate::base::task::def(t);
+                    for e in spawned {
+                        def.spawn(&mut world.entity_mut(e));
+                    }
+                    plan.tasks.push(t);
+                }
             }
         }
         let traces: Vec<Option<Trace>> = episodes
@@ -356,16 +420,25 @@ impl Batch {
         world.insert_resource(crate::fast::think::GroupOrder::new(
             episodes.iter().map(|e| (e.networks, e.trace)),
         ));
-        let fuse = !on_pool && blocks_cover(&BATTLE_SENSORS);
+        plan.tasks.sort_unstable();
+        plan.tasks.dedup();
+        if plan.extra {
+            world.insert_resource(ExtraSensors(extra_sensors()));
+        }
+        // Registered tasks and sensors are played by a schedule of the step's stages; a world
+        // of the built-in tasks and sensors alone keeps its fused systems.
+        let plain = !plan.extra && plan.tasks.is_empty();
+        let fuse = plain && !on_pool && blocks_cover(&BATTLE_SENSORS);
         let fused = if fuse {
             FusedStep::systems(&mut world, active > 0)
         } else {
-            FusedStep::Schedule(Box::new(fused_step(!on_pool, active > 0)))
+            FusedStep::Schedule(Box::new(fused_step(!on_pool, active > 0, &plan)))
         };
         Batch {
             world,
             stages: Vec::new(),
             fused,
+            plan,
             build_seconds: t0.elapsed().as_secs_f64(),
             episodes: episodes.len(),
         }
@@ -380,7 +453,11 @@ impl Batch {
     /// and two clock readings per stage and step. Off by default; the results are the same
     /// either way (tested).
     pub fn timed(mut self, on: bool) -> Batch {
-        self.stages = if on { step_stages() } else { Vec::new() };
+        self.stages = if on {
+            step_stages(&self.plan)
+        } else {
+            Vec::new()
+        };
         self
     }
 
