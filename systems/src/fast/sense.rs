@@ -2,9 +2,10 @@
 //! ([`crate::rules::sensors`]) to them. A sensor may have a team version (four lanes), and the
 //! four Battle sensors have block versions that serve both: [`Block`] puts the monsters of four
 //! teams in sixteen lanes, and the sense stage runs the four sensors for a block at once, on the
-//! widest vectors the processor has. Every form gives the rule's bits (tested here). A new
-//! sensor needs only its one-monster function: added to [`BATTLE_SENSORS`], it makes the stage
-//! run team by team through the declarations ([`blocks_cover`]).
+//! widest vectors the processor has. Every form gives the rule's bits (tested here). A sensor
+//! beyond the Battle 38 is an [`ExtraSensor`] registered from outside the crate
+//! ([`register_sensor`]): it takes the inputs after the 38, and worlds of networks that have
+//! them sense per monster (`docs/extending.md`).
 
 use crate::base::N_INPUTS;
 use crate::base::components::{Body, TeamSenses};

@@ -194,6 +194,7 @@ fn validate(
     episodes: &[EpisodeSpec],
 ) -> Result<(), FieldError> {
     cfg.validate()?;
+    let all = n_inputs();
     for (i, e) in episodes.iter().enumerate() {
         check_level_speed(e.level_speed)
             .map_err(|err| FieldError::new(format!("episodes[{i}].level_speed"), err.message))?;
@@ -207,7 +208,6 @@ fn validate(
                     ),
                 ));
             };
-            let all = n_inputs();
             if net.n_inputs() != N_INPUTS && net.n_inputs() != all {
                 let provide = if all == N_INPUTS {
                     format!("{N_INPUTS}")
@@ -798,11 +798,11 @@ pub fn run_batch_on(
         total.run_seconds += stats.run_seconds;
         // The most any world took per episode (worlds differ only in their held rows).
         total.bytes_per_episode = total.bytes_per_episode.max(stats.bytes_per_episode);
-        if total.stage_seconds.is_empty() {
-            total.stage_seconds = stats.stage_seconds;
-        } else {
-            for (acc, (_, s)) in total.stage_seconds.iter_mut().zip(stats.stage_seconds) {
-                acc.1 += s;
+        // By name: a world with registered tasks or sensors has stages the others do not.
+        for (name, s) in stats.stage_seconds {
+            match total.stage_seconds.iter_mut().find(|(n, _)| *n == name) {
+                Some(acc) => acc.1 += s,
+                None => total.stage_seconds.push((name, s)),
             }
         }
     }
