@@ -146,9 +146,9 @@ fn strike(cfg: &BattleConfig, row: &mut EpisodeRow) {
     events.bat_hit = hit;
     row.rng = rng;
     row.events = events;
-    for s in 0..4 {
+    for (s, &rammed) in hit.iter().enumerate() {
         let m = &row.monsters[s];
-        if !m.alive || !(hit[s] || events.respawn) {
+        if !m.alive || !(rammed || events.respawn) {
             continue;
         }
         let (mut b, mut mhp, mut mkb) = (m.body(), Health(m.hp), m.knockback());

@@ -356,6 +356,26 @@ mod tests {
     }
 
     #[test]
+    fn tasks_are_written_and_read_by_name_in_ron_and_json() {
+        for (task, name) in [(Task::Fight, "fight"), (Task::Flight, "flight")] {
+            assert_eq!(ron::to_string(&task).unwrap(), name);
+            assert_eq!(ron::from_str::<Task>(name).unwrap(), task);
+            assert_eq!(serde_json::to_string(&task).unwrap(), format!("\"{name}\""));
+            assert_eq!(
+                serde_json::from_str::<Task>(&format!("\"{name}\"")).unwrap(),
+                task
+            );
+            assert_eq!(name.parse::<Task>(), Ok(task));
+        }
+        let err = ron::from_str::<Task>("fite").unwrap_err().to_string();
+        assert!(err.contains("unknown task `fite`"), "{err}");
+        assert_eq!(
+            "fite".parse::<Task>(),
+            Err("unknown task `fite`: expected `fight` or `flight`".to_string())
+        );
+    }
+
+    #[test]
     fn bat_angles_give_the_bits_of_the_bat_angle_rule_for_every_phase_count_and_phase() {
         for swing_phases in 2..=256u32 {
             let cfg = BattleConfig {
