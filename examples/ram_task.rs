@@ -179,7 +179,7 @@ pub fn run_config(generations: u32) -> mmevo::config::RunConfig {
     ram();
     let text = format!(
         "(name: \"ram\", seed: 11, generations: {generations}, population: 8, teams: homogeneous, \
-         selection: nsga2, tasks: [ram], levels: [0.0, 0.5], battle: (steps: 100))"
+         selection: nsga2, tasks: [ram], levels: [0.5, 0.9], battle: (steps: 100))"
     );
     let cfg: mmevo::config::RunConfig = ron::from_str(&text).expect("a valid configuration");
     cfg.validate().expect("a valid configuration");
