@@ -16,5 +16,6 @@ pub mod table;
 pub mod task;
 pub mod trace;
 
-/// Inputs per monster in the Battle tasks.
+/// Inputs per monster that the Battle sensors write. Sensors registered beyond them
+/// (`fast::sense::register_sensor`) add theirs after these: `fast::sense::n_inputs` counts all.
 pub const N_INPUTS: usize = 38;
