@@ -13,7 +13,9 @@ pub mod math;
 pub mod order;
 pub mod resources;
 pub mod table;
+pub mod task;
 pub mod trace;
 
-/// Inputs per monster in the Battle tasks.
+/// Inputs per monster that the Battle sensors write. Sensors registered beyond them
+/// (`fast::sense::register_sensor`) add theirs after these: `fast::sense::n_inputs` counts all.
 pub const N_INPUTS: usize = 38;
