@@ -23,7 +23,7 @@
 use crate::base::components::{Swing, TeamBrain};
 use crate::base::config::BattleConfig;
 use crate::base::table::EpisodeRow;
-use crate::fast::lanes::{self, Lanes, Mask, Wm, Wv};
+use crate::fast::lanes::{self, Lanes, Mask, WideF32, WideMask};
 use crate::fast::wide::{NARROW, multiversion};
 use crate::rules::contact::strike_row;
 use bevy_ecs::prelude::*;
@@ -117,12 +117,12 @@ impl DecideBlock {
 
 /// Lanes where `m` does not hold.
 #[inline(always)]
-fn not(m: Wm<ROWS>) -> Wm<ROWS> {
+fn not(m: WideMask<ROWS>) -> WideMask<ROWS> {
     let mut r = m.0;
     for x in &mut r {
         *x = !*x;
     }
-    Wm(r)
+    WideMask(r)
 }
 
 /// `crate::rules::opponents::nearest_of` in every lane: of the monsters in `candidates` (alive, and in
@@ -131,13 +131,13 @@ fn not(m: Wm<ROWS>) -> Wm<ROWS> {
 /// bearing.
 #[inline(always)]
 fn nearest(
-    candidates: &[Wm<ROWS>; 4],
-    bearing: &[Wv<ROWS>; 4],
-    d2: &[Wv<ROWS>; 4],
-) -> (Wm<ROWS>, Wv<ROWS>) {
-    let mut found = Wm::none();
-    let mut best_d = Wv::splat(0.0);
-    let mut best_b = Wv::splat(0.0);
+    candidates: &[WideMask<ROWS>; 4],
+    bearing: &[WideF32<ROWS>; 4],
+    d2: &[WideF32<ROWS>; 4],
+) -> (WideMask<ROWS>, WideF32<ROWS>) {
+    let mut found = WideMask::none();
+    let mut best_d = WideF32::splat(0.0);
+    let mut best_b = WideF32::splat(0.0);
     for j in 0..4 {
         let take = candidates[j].and(not(found).or(d2[j].lt(best_d)));
         best_d = take.select(d2[j], best_d);
@@ -150,24 +150,24 @@ fn nearest(
 /// The decisions of a block's opponents ([`crate::fighter_action`], [`crate::prey_action`]).
 #[inline(always)]
 fn decide_lanes(cfg: &BattleConfig, b: &mut DecideBlock) {
-    let (ox, oy, oh) = (Wv(b.ox), Wv(b.oy), Wv(b.oh));
-    let half = Wv::splat(FRAC_PI_2);
-    let mut bearing = [Wv::splat(0.0); 4];
-    let mut d2 = [Wv::splat(0.0); 4];
-    let mut alive = [Wm::none(); 4];
-    let mut front = [Wm::none(); 4];
+    let (ox, oy, oh) = (WideF32(b.ox), WideF32(b.oy), WideF32(b.oh));
+    let half = WideF32::splat(FRAC_PI_2);
+    let mut bearing = [WideF32::splat(0.0); 4];
+    let mut d2 = [WideF32::splat(0.0); 4];
+    let mut alive = [WideMask::none(); 4];
+    let mut front = [WideMask::none(); 4];
     for j in 0..4 {
-        let (mx, my) = (Wv(b.mx[j]), Wv(b.my[j]));
+        let (mx, my) = (WideF32(b.mx[j]), WideF32(b.my[j]));
         bearing[j] = lanes::bearing(ox, oy, oh, mx, my);
         d2[j] = lanes::dist2(ox, oy, mx, my);
-        alive[j] = Wm(b.alive[j]);
+        alive[j] = WideMask(b.alive[j]);
         // "In front": `!(|bearing| >= pi/2)`, so a NaN bearing counts as in front, as in the
         // rule.
         front[j] = alive[j].and(not(bearing[j].abs().ge(half)));
     }
     let (any_found, any_b) = nearest(&alive, &bearing, &d2);
     let (front_found, front_b) = nearest(&front, &bearing, &d2);
-    let prey = Wm(b.prey);
+    let prey = WideMask(b.prey);
     // A fighter turns to the nearest in front, else the nearest; a prey to the nearest.
     let use_front = not(prey).and(front_found);
     let target_b = use_front.select(front_b, any_b);
@@ -330,8 +330,8 @@ fn move_lanes(cfg: &BattleConfig, b: &mut MoveBlock) {
             turned[l] = clamped(b.turn[a][l]).mul_add(cfg.turn_rate, b.heading[a][l]);
             length[l] = clamped(b.thrust[a][l]) * b.speed[a][l];
         }
-        let pushed = Wm(b.pushed[a]);
-        let heading = pushed.select(Wv(b.heading[a]), lanes::wrap(Wv(turned)));
+        let pushed = WideMask(b.pushed[a]);
+        let heading = pushed.select(WideF32(b.heading[a]), lanes::wrap(WideF32(turned)));
         b.heading[a] = heading.0;
         let (sin, cos) = crate::base::math::sin_cos_lanes(heading.0);
         for l in 0..ROWS {
@@ -436,17 +436,17 @@ impl StrikeBlock {
 /// widens by that bound, grown by a margin far above the rounding of either side.
 #[inline(always)]
 fn strike_filter_lanes(cfg: &BattleConfig, b: &mut StrikeBlock) {
-    let (ox, oy, oh) = (Wv(b.ox), Wv(b.oy), Wv(b.oh));
+    let (ox, oy, oh) = (WideF32(b.ox), WideF32(b.oy), WideF32(b.oh));
     let r = cfg.radius;
-    let contact2 = Wv::splat((2.0 * r) * (2.0 * r));
-    let reach = Wv::splat(cfg.bat_length + r);
-    let (from, to) = (Wv(b.from), Wv(b.to));
-    let can_contact = not(Wm(b.opp_pushed));
-    let sweeping = Wm(b.sweeping);
-    let mut maybe = Wm::none();
+    let contact2 = WideF32::splat((2.0 * r) * (2.0 * r));
+    let reach = WideF32::splat(cfg.bat_length + r);
+    let (from, to) = (WideF32(b.from), WideF32(b.to));
+    let can_contact = not(WideMask(b.opp_pushed));
+    let sweeping = WideMask(b.sweeping);
+    let mut maybe = WideMask::none();
     for j in 0..4 {
-        let (mx, my) = (Wv(b.mx[j]), Wv(b.my[j]));
-        let open = Wm(b.open[j]);
+        let (mx, my) = (WideF32(b.mx[j]), WideF32(b.my[j]));
+        let open = WideMask(b.open[j]);
         let d2 = lanes::dist2(ox, oy, mx, my);
         maybe = maybe.or(open.and(can_contact).and(d2.lt(contact2)));
         // A bat hit needs the bat to sweep with this monster open to it and in its reach;
@@ -463,8 +463,8 @@ fn strike_filter_lanes(cfg: &BattleConfig, b: &mut StrikeBlock) {
         if !near.any() {
             continue;
         }
-        let close = d.le(Wv::splat(r));
-        let widen = Wv::splat(r * FRAC_PI_2 * 1.001) / d + Wv::splat(1e-4);
+        let close = d.le(WideF32::splat(r));
+        let widen = WideF32::splat(r * FRAC_PI_2 * 1.001) / d + WideF32::splat(1e-4);
         let bearing = lanes::bearing(ox, oy, oh, mx, my);
         let within = bearing.ge(from - widen).and(bearing.le(to + widen));
         maybe = maybe.or(near.and(close.or(within)));
@@ -598,7 +598,7 @@ fn act_lanes(cfg: &BattleConfig, b: &mut ActBlock) {
     // zero).
     s.opp_pushed = m.pushed[OPPONENT];
     for j in 0..4 {
-        s.open[j] = Wm(d.alive[j]).and(not(Wm(m.pushed[j]))).0;
+        s.open[j] = WideMask(d.alive[j]).and(not(WideMask(m.pushed[j]))).0;
     }
     (d.ox, d.oy, d.oh) = (m.x[OPPONENT], m.y[OPPONENT], m.heading[OPPONENT]);
     for j in 0..4 {

@@ -1,5 +1,5 @@
-//! Lane arithmetic for the team stages: one lane per team slot ([`F4`]), or per slot of a block
-//! of teams ([`Wv`]). Every operation is the
+//! Lane arithmetic for the team stages: one lane per team slot ([`TeamF32`]), or per slot of a block
+//! of teams ([`WideF32`]). Every operation is the
 //! scalar IEEE operation applied lane by lane (plain loops over four values, which the compiler
 //! turns into vector instructions), so a lane function gives exactly the bits of its scalar
 //! counterpart when it performs the same operations in the same order. The tests hold each lane
@@ -15,14 +15,14 @@ use std::arch::x86_64::*;
 
 /// Four `f32`, one per team slot. On x86-64 an SSE register; elsewhere an array.
 #[derive(Clone, Copy, Debug)]
-pub struct F4(
+pub struct TeamF32(
     #[cfg(target_arch = "x86_64")] __m128,
     #[cfg(not(target_arch = "x86_64"))] [f32; 4],
 );
 
 /// A per-lane condition, as all-ones or all-zeros words (the form vector compares produce).
 #[derive(Clone, Copy, Debug)]
-pub struct M4(
+pub struct TeamMask(
     #[cfg(target_arch = "x86_64")] __m128,
     #[cfg(not(target_arch = "x86_64"))] [u32; 4],
 );
@@ -38,11 +38,11 @@ mod imp {
 
     macro_rules! binop {
         ($tr:ident, $f:ident, $intr:ident) => {
-            impl $tr for F4 {
-                type Output = F4;
+            impl $tr for TeamF32 {
+                type Output = TeamF32;
                 #[inline(always)]
-                fn $f(self, o: F4) -> F4 {
-                    F4(unsafe { $intr(self.0, o.0) })
+                fn $f(self, o: TeamF32) -> TeamF32 {
+                    TeamF32(unsafe { $intr(self.0, o.0) })
                 }
             }
         };
@@ -52,11 +52,11 @@ mod imp {
     binop!(Mul, mul, _mm_mul_ps);
     binop!(Div, div, _mm_div_ps);
 
-    impl Neg for F4 {
-        type Output = F4;
+    impl Neg for TeamF32 {
+        type Output = TeamF32;
         #[inline(always)]
-        fn neg(self) -> F4 {
-            F4(unsafe { _mm_xor_ps(self.0, _mm_set1_ps(-0.0)) })
+        fn neg(self) -> TeamF32 {
+            TeamF32(unsafe { _mm_xor_ps(self.0, _mm_set1_ps(-0.0)) })
         }
     }
 
@@ -64,28 +64,28 @@ mod imp {
         ($name:ident, $intr:ident) => {
             /// The IEEE comparison (false where either side is NaN), lane by lane.
             #[inline(always)]
-            pub fn $name(self, o: F4) -> M4 {
-                M4(unsafe { $intr(self.0, o.0) })
+            pub fn $name(self, o: TeamF32) -> TeamMask {
+                TeamMask(unsafe { $intr(self.0, o.0) })
             }
         };
     }
 
-    impl F4 {
+    impl TeamF32 {
         #[inline(always)]
-        pub fn new(a: [f32; 4]) -> F4 {
-            F4(unsafe { std::mem::transmute::<[f32; 4], __m128>(a) })
+        pub fn new(a: [f32; 4]) -> TeamF32 {
+            TeamF32(unsafe { std::mem::transmute::<[f32; 4], __m128>(a) })
         }
         #[inline(always)]
-        pub fn splat(x: f32) -> F4 {
-            F4(unsafe { _mm_set1_ps(x) })
+        pub fn splat(x: f32) -> TeamF32 {
+            TeamF32(unsafe { _mm_set1_ps(x) })
         }
         #[inline(always)]
         pub fn to_array(self) -> [f32; 4] {
             unsafe { std::mem::transmute::<__m128, [f32; 4]>(self.0) }
         }
         #[inline(always)]
-        pub fn abs(self) -> F4 {
-            F4(unsafe { _mm_andnot_ps(_mm_set1_ps(-0.0), self.0) })
+        pub fn abs(self) -> TeamF32 {
+            TeamF32(unsafe { _mm_andnot_ps(_mm_set1_ps(-0.0), self.0) })
         }
         compare!(lt, _mm_cmplt_ps);
         compare!(le, _mm_cmple_ps);
@@ -93,24 +93,24 @@ mod imp {
         compare!(ge, _mm_cmpge_ps);
         compare!(eq, _mm_cmpeq_ps);
         #[inline(always)]
-        pub fn is_nan(self) -> M4 {
-            M4(unsafe { _mm_cmpunord_ps(self.0, self.0) })
+        pub fn is_nan(self) -> TeamMask {
+            TeamMask(unsafe { _mm_cmpunord_ps(self.0, self.0) })
         }
     }
 
-    impl M4 {
+    impl TeamMask {
         /// Lane by lane: `a` where the condition holds, else `b`.
         #[inline(always)]
-        pub fn select(self, a: F4, b: F4) -> F4 {
-            F4(unsafe { _mm_or_ps(_mm_and_ps(self.0, a.0), _mm_andnot_ps(self.0, b.0)) })
+        pub fn select(self, a: TeamF32, b: TeamF32) -> TeamF32 {
+            TeamF32(unsafe { _mm_or_ps(_mm_and_ps(self.0, a.0), _mm_andnot_ps(self.0, b.0)) })
         }
         #[inline(always)]
-        pub fn and(self, o: M4) -> M4 {
-            M4(unsafe { _mm_and_ps(self.0, o.0) })
+        pub fn and(self, o: TeamMask) -> TeamMask {
+            TeamMask(unsafe { _mm_and_ps(self.0, o.0) })
         }
         #[inline(always)]
-        pub fn or(self, o: M4) -> M4 {
-            M4(unsafe { _mm_or_ps(self.0, o.0) })
+        pub fn or(self, o: TeamMask) -> TeamMask {
+            TeamMask(unsafe { _mm_or_ps(self.0, o.0) })
         }
         #[inline(always)]
         fn bits(self) -> i32 {
@@ -133,11 +133,11 @@ mod imp {
 
     macro_rules! binop {
         ($tr:ident, $f:ident, $op:tt) => {
-            impl $tr for F4 {
-                type Output = F4;
+            impl $tr for TeamF32 {
+                type Output = TeamF32;
                 #[inline(always)]
-                fn $f(self, o: F4) -> F4 {
-                    F4(std::array::from_fn(|l| self.0[l] $op o.0[l]))
+                fn $f(self, o: TeamF32) -> TeamF32 {
+                    TeamF32(std::array::from_fn(|l| self.0[l] $op o.0[l]))
                 }
             }
         };
@@ -147,11 +147,11 @@ mod imp {
     binop!(Mul, mul, *);
     binop!(Div, div, /);
 
-    impl Neg for F4 {
-        type Output = F4;
+    impl Neg for TeamF32 {
+        type Output = TeamF32;
         #[inline(always)]
-        fn neg(self) -> F4 {
-            F4(self.0.map(|x| -x))
+        fn neg(self) -> TeamF32 {
+            TeamF32(self.0.map(|x| -x))
         }
     }
 
@@ -159,28 +159,28 @@ mod imp {
         ($name:ident, $op:tt) => {
             /// The IEEE comparison (false where either side is NaN), lane by lane.
             #[inline(always)]
-            pub fn $name(self, o: F4) -> M4 {
-                M4(std::array::from_fn(|l| if self.0[l] $op o.0[l] { u32::MAX } else { 0 }))
+            pub fn $name(self, o: TeamF32) -> TeamMask {
+                TeamMask(std::array::from_fn(|l| if self.0[l] $op o.0[l] { u32::MAX } else { 0 }))
             }
         };
     }
 
-    impl F4 {
+    impl TeamF32 {
         #[inline(always)]
-        pub fn new(a: [f32; 4]) -> F4 {
-            F4(a)
+        pub fn new(a: [f32; 4]) -> TeamF32 {
+            TeamF32(a)
         }
         #[inline(always)]
-        pub fn splat(x: f32) -> F4 {
-            F4([x; 4])
+        pub fn splat(x: f32) -> TeamF32 {
+            TeamF32([x; 4])
         }
         #[inline(always)]
         pub fn to_array(self) -> [f32; 4] {
             self.0
         }
         #[inline(always)]
-        pub fn abs(self) -> F4 {
-            F4(self.0.map(f32::abs))
+        pub fn abs(self) -> TeamF32 {
+            TeamF32(self.0.map(f32::abs))
         }
         compare!(lt, <);
         compare!(le, <=);
@@ -188,26 +188,26 @@ mod imp {
         compare!(ge, >=);
         compare!(eq, ==);
         #[inline(always)]
-        pub fn is_nan(self) -> M4 {
-            M4(self.0.map(|x| if x.is_nan() { u32::MAX } else { 0 }))
+        pub fn is_nan(self) -> TeamMask {
+            TeamMask(self.0.map(|x| if x.is_nan() { u32::MAX } else { 0 }))
         }
     }
 
-    impl M4 {
+    impl TeamMask {
         /// Lane by lane: `a` where the condition holds, else `b`.
         #[inline(always)]
-        pub fn select(self, a: F4, b: F4) -> F4 {
-            F4(std::array::from_fn(|l| {
+        pub fn select(self, a: TeamF32, b: TeamF32) -> TeamF32 {
+            TeamF32(std::array::from_fn(|l| {
                 f32::from_bits((self.0[l] & a.0[l].to_bits()) | (!self.0[l] & b.0[l].to_bits()))
             }))
         }
         #[inline(always)]
-        pub fn and(self, o: M4) -> M4 {
-            M4(std::array::from_fn(|l| self.0[l] & o.0[l]))
+        pub fn and(self, o: TeamMask) -> TeamMask {
+            TeamMask(std::array::from_fn(|l| self.0[l] & o.0[l]))
         }
         #[inline(always)]
-        pub fn or(self, o: M4) -> M4 {
-            M4(std::array::from_fn(|l| self.0[l] | o.0[l]))
+        pub fn or(self, o: TeamMask) -> TeamMask {
+            TeamMask(std::array::from_fn(|l| self.0[l] | o.0[l]))
         }
         #[inline(always)]
         pub fn all(self) -> bool {
@@ -220,7 +220,7 @@ mod imp {
     }
 }
 
-impl F4 {
+impl TeamF32 {
     /// Lane `l`.
     #[inline(always)]
     pub fn lane(self, l: usize) -> f32 {
@@ -229,7 +229,7 @@ impl F4 {
 }
 
 /// What the lane functions below need of a lane type: the IEEE operations lane by lane. Two
-/// types have it: [`F4`] (one team, an SSE register on x86-64) and [`Wv`] (any number of lanes,
+/// types have it: [`TeamF32`] (one team, an SSE register on x86-64) and [`WideF32`] (any number of lanes,
 /// plain arrays the compiler vectorises, for blocks of teams).
 pub trait Lanes:
     Copy
@@ -265,41 +265,41 @@ pub trait Mask: Copy {
     fn any(self) -> bool;
 }
 
-/// The trait's comparisons on [`F4`] are its own (inherent) ones.
+/// The trait's comparisons on [`TeamF32`] are its own (inherent) ones.
 macro_rules! forward_compares {
     ($($name:ident),*) => {
         $(
             #[inline(always)]
-            fn $name(self, o: F4) -> M4 {
-                F4::$name(self, o)
+            fn $name(self, o: TeamF32) -> TeamMask {
+                TeamF32::$name(self, o)
             }
         )*
     };
 }
 
-impl Lanes for F4 {
-    type Mask = M4;
+impl Lanes for TeamF32 {
+    type Mask = TeamMask;
     #[inline(always)]
-    fn splat(x: f32) -> F4 {
-        F4::splat(x)
+    fn splat(x: f32) -> TeamF32 {
+        TeamF32::splat(x)
     }
     #[inline(always)]
-    fn abs(self) -> F4 {
-        F4::abs(self)
+    fn abs(self) -> TeamF32 {
+        TeamF32::abs(self)
     }
     forward_compares!(lt, le, gt, ge, eq);
     #[inline(always)]
-    fn is_nan(self) -> M4 {
-        F4::is_nan(self)
+    fn is_nan(self) -> TeamMask {
+        TeamF32::is_nan(self)
     }
     #[inline(always)]
-    fn map(self, f: impl Fn(f32) -> f32) -> F4 {
-        F4::new(self.to_array().map(f))
+    fn map(self, f: impl Fn(f32) -> f32) -> TeamF32 {
+        TeamF32::new(self.to_array().map(f))
     }
     #[inline(always)]
-    fn mul_add(self, a: F4, b: F4) -> F4 {
+    fn mul_add(self, a: TeamF32, b: TeamF32) -> TeamF32 {
         let (x, a, b) = (self.to_array(), a.to_array(), b.to_array());
-        F4::new([
+        TeamF32::new([
             x[0].mul_add(a[0], b[0]),
             x[1].mul_add(a[1], b[1]),
             x[2].mul_add(a[2], b[2]),
@@ -308,27 +308,27 @@ impl Lanes for F4 {
     }
 }
 
-impl Mask for M4 {
-    type Lanes = F4;
+impl Mask for TeamMask {
+    type Lanes = TeamF32;
     #[inline(always)]
-    fn select(self, a: F4, b: F4) -> F4 {
-        M4::select(self, a, b)
+    fn select(self, a: TeamF32, b: TeamF32) -> TeamF32 {
+        TeamMask::select(self, a, b)
     }
     #[inline(always)]
-    fn and(self, o: M4) -> M4 {
-        M4::and(self, o)
+    fn and(self, o: TeamMask) -> TeamMask {
+        TeamMask::and(self, o)
     }
     #[inline(always)]
-    fn or(self, o: M4) -> M4 {
-        M4::or(self, o)
+    fn or(self, o: TeamMask) -> TeamMask {
+        TeamMask::or(self, o)
     }
     #[inline(always)]
     fn all(self) -> bool {
-        M4::all(self)
+        TeamMask::all(self)
     }
     #[inline(always)]
     fn any(self) -> bool {
-        M4::any(self)
+        TeamMask::any(self)
     }
 }
 
@@ -336,24 +336,24 @@ impl Mask for M4 {
 /// vector instructions of whatever width the enclosing function is compiled for
 /// ([`crate::fast::wide`]).
 #[derive(Clone, Copy, Debug)]
-pub struct Wv<const W: usize>(pub [f32; W]);
+pub struct WideF32<const W: usize>(pub [f32; W]);
 
-/// A per-lane condition of [`Wv`], as all-ones or all-zeros words (the form vector compares
+/// A per-lane condition of [`WideF32`], as all-ones or all-zeros words (the form vector compares
 /// produce, so conditions stay in vector registers).
 #[derive(Clone, Copy, Debug)]
-pub struct Wm<const W: usize>(pub [u32; W]);
+pub struct WideMask<const W: usize>(pub [u32; W]);
 
 macro_rules! wide_binop {
     ($tr:ident, $f:ident, $op:tt) => {
-        impl<const W: usize> $tr for Wv<W> {
-            type Output = Wv<W>;
+        impl<const W: usize> $tr for WideF32<W> {
+            type Output = WideF32<W>;
             #[inline(always)]
-            fn $f(self, o: Wv<W>) -> Wv<W> {
+            fn $f(self, o: WideF32<W>) -> WideF32<W> {
                 let mut r = self.0;
                 for l in 0..W {
                     r[l] = self.0[l] $op o.0[l];
                 }
-                Wv(r)
+                WideF32(r)
             }
         }
     };
@@ -363,10 +363,10 @@ wide_binop!(Sub, sub, -);
 wide_binop!(Mul, mul, *);
 wide_binop!(Div, div, /);
 
-impl<const W: usize> Neg for Wv<W> {
-    type Output = Wv<W>;
+impl<const W: usize> Neg for WideF32<W> {
+    type Output = WideF32<W>;
     #[inline(always)]
-    fn neg(self) -> Wv<W> {
+    fn neg(self) -> WideF32<W> {
         self.map(|x| -x)
     }
 }
@@ -375,24 +375,24 @@ macro_rules! wide_compare {
     ($name:ident, $op:tt) => {
         /// The IEEE comparison (false where either side is NaN), lane by lane.
         #[inline(always)]
-        fn $name(self, o: Wv<W>) -> Wm<W> {
+        fn $name(self, o: WideF32<W>) -> WideMask<W> {
             let mut r = [0; W];
             for l in 0..W {
                 r[l] = if self.0[l] $op o.0[l] { u32::MAX } else { 0 };
             }
-            Wm(r)
+            WideMask(r)
         }
     };
 }
 
-impl<const W: usize> Lanes for Wv<W> {
-    type Mask = Wm<W>;
+impl<const W: usize> Lanes for WideF32<W> {
+    type Mask = WideMask<W>;
     #[inline(always)]
-    fn splat(x: f32) -> Wv<W> {
-        Wv([x; W])
+    fn splat(x: f32) -> WideF32<W> {
+        WideF32([x; W])
     }
     #[inline(always)]
-    fn abs(self) -> Wv<W> {
+    fn abs(self) -> WideF32<W> {
         self.map(f32::abs)
     }
     wide_compare!(lt, <);
@@ -401,65 +401,65 @@ impl<const W: usize> Lanes for Wv<W> {
     wide_compare!(ge, >=);
     wide_compare!(eq, ==);
     #[inline(always)]
-    fn is_nan(self) -> Wm<W> {
+    fn is_nan(self) -> WideMask<W> {
         self.ne_self()
     }
     #[inline(always)]
-    fn map(self, f: impl Fn(f32) -> f32) -> Wv<W> {
+    fn map(self, f: impl Fn(f32) -> f32) -> WideF32<W> {
         let mut r = self.0;
         for v in &mut r {
             *v = f(*v);
         }
-        Wv(r)
+        WideF32(r)
     }
     #[inline(always)]
-    fn mul_add(self, a: Wv<W>, b: Wv<W>) -> Wv<W> {
+    fn mul_add(self, a: WideF32<W>, b: WideF32<W>) -> WideF32<W> {
         let mut r = self.0;
         for l in 0..W {
             r[l] = self.0[l].mul_add(a.0[l], b.0[l]);
         }
-        Wv(r)
+        WideF32(r)
     }
 }
 
-impl<const W: usize> Wv<W> {
+impl<const W: usize> WideF32<W> {
     #[inline(always)]
     #[allow(clippy::eq_op)] // x != x is the NaN test
-    fn ne_self(self) -> Wm<W> {
+    fn ne_self(self) -> WideMask<W> {
         let mut r = [0; W];
         for l in 0..W {
             r[l] = if self.0[l] != self.0[l] { u32::MAX } else { 0 };
         }
-        Wm(r)
+        WideMask(r)
     }
 }
 
-impl<const W: usize> Mask for Wm<W> {
-    type Lanes = Wv<W>;
+impl<const W: usize> Mask for WideMask<W> {
+    type Lanes = WideF32<W>;
     #[inline(always)]
-    fn select(self, a: Wv<W>, b: Wv<W>) -> Wv<W> {
+    fn select(self, a: WideF32<W>, b: WideF32<W>) -> WideF32<W> {
         let mut r = b.0;
         for l in 0..W {
             let m = self.0[l];
             r[l] = f32::from_bits((m & a.0[l].to_bits()) | (!m & b.0[l].to_bits()));
         }
-        Wv(r)
+        WideF32(r)
     }
     #[inline(always)]
-    fn and(self, o: Wm<W>) -> Wm<W> {
+    fn and(self, o: WideMask<W>) -> WideMask<W> {
         let mut r = self.0;
         for l in 0..W {
             r[l] = self.0[l] & o.0[l];
         }
-        Wm(r)
+        WideMask(r)
     }
     #[inline(always)]
-    fn or(self, o: Wm<W>) -> Wm<W> {
+    fn or(self, o: WideMask<W>) -> WideMask<W> {
         let mut r = self.0;
         for l in 0..W {
             r[l] = self.0[l] | o.0[l];
         }
-        Wm(r)
+        WideMask(r)
     }
     #[inline(always)]
     fn all(self) -> bool {
@@ -471,16 +471,16 @@ impl<const W: usize> Mask for Wm<W> {
     }
 }
 
-impl<const W: usize> Wm<W> {
+impl<const W: usize> WideMask<W> {
     /// No lane.
     #[inline(always)]
-    pub fn none() -> Wm<W> {
-        Wm([0; W])
+    pub fn none() -> WideMask<W> {
+        WideMask([0; W])
     }
     /// 1.0 where the condition holds, else 0.0 (a sensor flag).
     #[inline(always)]
     pub fn flag(self) -> [f32; W] {
-        self.select(Wv([1.0; W]), Wv([0.0; W])).0
+        self.select(WideF32([1.0; W]), WideF32([0.0; W])).0
     }
 }
 
@@ -597,22 +597,22 @@ pub fn clamp<L: Lanes>(x: L, lo: f32, hi: f32) -> L {
 
 /// A point per lane.
 #[derive(Clone, Copy, Debug)]
-pub struct P<L> {
+pub struct Point<L> {
     pub x: L,
     pub y: L,
 }
 
-impl<L: Lanes> P<L> {
+impl<L: Lanes> Point<L> {
     #[inline(always)]
-    pub fn splat(p: glam::Vec2) -> P<L> {
-        P {
+    pub fn splat(p: glam::Vec2) -> Point<L> {
+        Point {
             x: L::splat(p.x),
             y: L::splat(p.y),
         }
     }
     #[inline(always)]
-    fn sub(self, o: P<L>) -> P<L> {
-        P {
+    fn sub(self, o: Point<L>) -> Point<L> {
+        Point {
             x: self.x - o.x,
             y: self.y - o.y,
         }
@@ -620,13 +620,13 @@ impl<L: Lanes> P<L> {
 }
 
 #[inline(always)]
-fn cross<L: Lanes>(a: P<L>, b: P<L>) -> L {
+fn cross<L: Lanes>(a: Point<L>, b: Point<L>) -> L {
     a.x.mul_add(b.y, -(a.y * b.x))
 }
 
 /// [`crate::base::geometry::segment_meets_disc`] lane by lane.
 #[inline(always)]
-pub fn segment_meets_disc<L: Lanes>(a: P<L>, b: P<L>, c: P<L>, r: f32) -> L::Mask {
+pub fn segment_meets_disc<L: Lanes>(a: Point<L>, b: Point<L>, c: Point<L>, r: f32) -> L::Mask {
     let ab = b.sub(a);
     let ac = c.sub(a);
     let len2 = ab.x.mul_add(ab.x, ab.y * ab.y);
@@ -635,7 +635,7 @@ pub fn segment_meets_disc<L: Lanes>(a: P<L>, b: P<L>, c: P<L>, r: f32) -> L::Mas
         clamp(ac.x.mul_add(ab.x, ac.y * ab.y) / len2, 0.0, 1.0),
         zero,
     );
-    let closest = P {
+    let closest = Point {
         x: ab.x.mul_add(t, a.x),
         y: ab.y.mul_add(t, a.y),
     };
@@ -643,7 +643,7 @@ pub fn segment_meets_disc<L: Lanes>(a: P<L>, b: P<L>, c: P<L>, r: f32) -> L::Mas
 }
 
 #[inline(always)]
-fn on_segment<L: Lanes>(p: P<L>, q: P<L>, x: P<L>) -> L::Mask {
+fn on_segment<L: Lanes>(p: Point<L>, q: Point<L>, x: Point<L>) -> L::Mask {
     x.x.ge(min(p.x, q.x))
         .and(x.x.le(max(p.x, q.x)))
         .and(x.y.ge(min(p.y, q.y)))
@@ -658,7 +658,7 @@ fn opposite<L: Lanes>(a: L, b: L, z: L) -> L::Mask {
 
 /// [`crate::base::geometry::segments_meet`] lane by lane.
 #[inline(always)]
-pub fn segments_meet<L: Lanes>(p1: P<L>, p2: P<L>, q1: P<L>, q2: P<L>) -> L::Mask {
+pub fn segments_meet<L: Lanes>(p1: Point<L>, p2: Point<L>, q1: Point<L>, q2: Point<L>) -> L::Mask {
     let d1 = cross(q2.sub(q1), p1.sub(q1));
     let d2 = cross(q2.sub(q1), p2.sub(q1));
     let d3 = cross(p2.sub(p1), q1.sub(p1));
@@ -718,8 +718,8 @@ mod tests {
         let (mut touching, mut met) = (0, 0);
         for i in 0..100_000 {
             let kind = i % 4;
-            let coord = |rng: &mut rand_pcg::Pcg64Mcg| -> Wv<16> {
-                Wv(std::array::from_fn(|_| match kind {
+            let coord = |rng: &mut rand_pcg::Pcg64Mcg| -> WideF32<16> {
+                WideF32(std::array::from_fn(|_| match kind {
                     0 => rng.random_range(-3..=3) as f32,
                     1 => rng.random_range(-50.0..50.0),
                     2 if rng.random_bool(0.5) => rng.random_range(-2..=2) as f32,
@@ -728,7 +728,7 @@ mod tests {
                     _ => rng.random_range(-3..=3) as f32,
                 }))
             };
-            let point = |rng: &mut rand_pcg::Pcg64Mcg| P {
+            let point = |rng: &mut rand_pcg::Pcg64Mcg| Point {
                 x: coord(rng),
                 y: coord(rng),
             };
@@ -742,7 +742,7 @@ mod tests {
             let meet = segments_meet(p1, p2, q1, q2).0;
             let disc = segment_meets_disc(p1, p2, q1, r).0;
             for l in 0..16 {
-                let v = |p: &P<Wv<16>>| Vec2::new(p.x.0[l], p.y.0[l]);
+                let v = |p: &Point<WideF32<16>>| Vec2::new(p.x.0[l], p.y.0[l]);
                 let (a, b, c, d) = (v(&p1), v(&p2), v(&q1), v(&q2));
                 let want = geometry::segments_meet(a, b, c, d);
                 assert_eq!(meet[l] != 0, want, "segments {a} {b} {c} {d}");
@@ -778,7 +778,7 @@ mod tests {
             0.0,
         ];
         for i in 0..400_000 {
-            let v = F4::new(std::array::from_fn(|l| {
+            let v = TeamF32::new(std::array::from_fn(|l| {
                 if (i + l) % 11 == 0 {
                     edges[rng.random_range(0..edges.len())]
                 } else {
@@ -811,13 +811,22 @@ mod tests {
                 std::array::from_fn(|_| pick(i)),
                 std::array::from_fn(|_| pick(i)),
             );
-            let (y, x) = (F4::new(b) - F4::new(a), F4::new(d) - F4::new(c));
+            let (y, x) = (
+                TeamF32::new(b) - TeamF32::new(a),
+                TeamF32::new(d) - TeamF32::new(c),
+            );
             let (there, back) = atan2_both(y, x);
             let (there, back) = (there.to_array(), back.to_array());
             // Headings, special ones too.
-            let (h, qh) = (F4::splat(pick(i)), F4::splat(pick(i)));
-            let (to_q, from_q) =
-                bearings_between(F4::new(c), F4::new(a), h, F4::new(d), F4::new(b), qh);
+            let (h, qh) = (TeamF32::splat(pick(i)), TeamF32::splat(pick(i)));
+            let (to_q, from_q) = bearings_between(
+                TeamF32::new(c),
+                TeamF32::new(a),
+                h,
+                TeamF32::new(d),
+                TeamF32::new(b),
+                qh,
+            );
             let (to_q, from_q) = (to_q.to_array(), from_q.to_array());
             for l in 0..4 {
                 let there_scalar = crate::base::math::atan2(b[l] - a[l], d[l] - c[l]);
@@ -857,12 +866,18 @@ mod tests {
                     rng.random_range(-1000.0..1000.0)
                 }
             };
-            let y = F4::new(std::array::from_fn(|_| pick(&mut rng, i)));
-            let x = F4::new(std::array::from_fn(|_| pick(&mut rng, i)));
+            let y = TeamF32::new(std::array::from_fn(|_| pick(&mut rng, i)));
+            let x = TeamF32::new(std::array::from_fn(|_| pick(&mut rng, i)));
             let a = atan2(y, x);
             let w = wrap(y);
-            let h = F4::new(std::array::from_fn(|_| rng.random_range(-4.0..4.0)));
-            let b = bearing(x, y, h, F4::splat(y.lane(0)), F4::splat(x.lane(1)));
+            let h = TeamF32::new(std::array::from_fn(|_| rng.random_range(-4.0..4.0)));
+            let b = bearing(
+                x,
+                y,
+                h,
+                TeamF32::splat(y.lane(0)),
+                TeamF32::splat(x.lane(1)),
+            );
             let (a, w, b, x, y, h) = (
                 a.to_array(),
                 w.to_array(),

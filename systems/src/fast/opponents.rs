@@ -10,16 +10,16 @@ use std::f32::consts::FRAC_PI_2;
 /// The bearings and squared distances from `me` to each of the four monsters, in lanes.
 #[inline]
 fn monster_lanes(me: &Body, monsters: &[MonsterView; 4]) -> ([f32; 4], [f32; 4]) {
-    use crate::fast::lanes::{self, F4};
+    use crate::fast::lanes::{self, TeamF32};
     let mut mx = [0.0; 4];
     let mut my = [0.0; 4];
     for (j, m) in monsters.iter().enumerate() {
         mx[j] = m.pos.x;
         my[j] = m.pos.y;
     }
-    let (mx, my) = (F4::new(mx), F4::new(my));
-    let (x, y) = (F4::splat(me.pos.x), F4::splat(me.pos.y));
-    let b = lanes::bearing(x, y, F4::splat(me.heading), mx, my);
+    let (mx, my) = (TeamF32::new(mx), TeamF32::new(my));
+    let (x, y) = (TeamF32::splat(me.pos.x), TeamF32::splat(me.pos.y));
+    let b = lanes::bearing(x, y, TeamF32::splat(me.heading), mx, my);
     let d = lanes::dist2(x, y, mx, my);
     (b.to_array(), d.to_array())
 }

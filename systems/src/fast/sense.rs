@@ -11,7 +11,7 @@ use crate::base::N_INPUTS;
 use crate::base::components::{Body, TeamSenses};
 use crate::base::config::BattleConfig;
 use crate::base::table::EpisodeRow;
-use crate::fast::lanes::{self, F4, Lanes, Mask, Wm, Wv};
+use crate::fast::lanes::{self, Lanes, Mask, TeamF32, WideF32, WideMask};
 use crate::rules::sensors::{flag_inputs, opponent_inputs, ray_inputs, teammate_inputs};
 use bevy_ecs::prelude::*;
 use glam::Vec2;
@@ -33,9 +33,9 @@ pub struct TeamContext<'a> {
     pub cfg: &'a BattleConfig,
     pub rays: &'a [Vec2; 5],
     pub row: &'a EpisodeRow,
-    pub x: F4,
-    pub y: F4,
-    pub heading: F4,
+    pub x: TeamF32,
+    pub y: TeamF32,
+    pub heading: TeamF32,
 }
 
 /// A sensor: its name, the input indices it writes, and the function that writes them for one
@@ -219,17 +219,17 @@ pub struct Block<'a, const W: usize> {
     pub cfg: &'a BattleConfig,
     pub rays: &'a [Vec2; 5],
     pub rows: &'a [&'a EpisodeRow],
-    pub x: Wv<W>,
-    pub y: Wv<W>,
-    pub heading: Wv<W>,
-    pub alive: Wm<W>,
-    pub ox: Wv<W>,
-    pub oy: Wv<W>,
-    pub oh: Wv<W>,
+    pub x: WideF32<W>,
+    pub y: WideF32<W>,
+    pub heading: WideF32<W>,
+    pub alive: WideMask<W>,
+    pub ox: WideF32<W>,
+    pub oy: WideF32<W>,
+    pub oh: WideF32<W>,
     /// The direction of the opponent's bat: its heading plus the swing's angle (the bat's tip
     /// is at `bat_length` along it). In a block of whole teams, the same in the four lanes of
     /// a team (the rays rely on it there).
-    pub bat: Wv<W>,
+    pub bat: WideF32<W>,
     /// For a block of monsters from any teams ([`Block::reading_slots`]): teammate `j`'s
     /// start-of-step `x`, `y` and heading in each lane (`mates[j]`). `None` for a block of
     /// whole teams, where a teammate is a lane of the same team.
@@ -430,14 +430,14 @@ impl<'a, const W: usize> Block<'a, W> {
             cfg,
             rays,
             rows,
-            x: Wv([0.0; W]),
-            y: Wv([0.0; W]),
-            heading: Wv([0.0; W]),
-            alive: Wm::none(),
-            ox: Wv([0.0; W]),
-            oy: Wv([0.0; W]),
-            oh: Wv([0.0; W]),
-            bat: Wv([0.0; W]),
+            x: WideF32([0.0; W]),
+            y: WideF32([0.0; W]),
+            heading: WideF32([0.0; W]),
+            alive: WideMask::none(),
+            ox: WideF32([0.0; W]),
+            oy: WideF32([0.0; W]),
+            oh: WideF32([0.0; W]),
+            bat: WideF32([0.0; W]),
             mates: None,
             bits: [0; W],
             reads: reads & ALL_INPUTS,
@@ -475,17 +475,17 @@ impl<'a, const W: usize> Block<'a, W> {
 
     /// The lanes whose flags include `bit` (none past the last team).
     #[inline(always)]
-    fn has(&self, bit: u32) -> Wm<W> {
-        Wm(self.bits.map(|b| if b & bit != 0 { u32::MAX } else { 0 }))
+    fn has(&self, bit: u32) -> WideMask<W> {
+        WideMask(self.bits.map(|b| if b & bit != 0 { u32::MAX } else { 0 }))
     }
 
     /// Teammate `j`'s start-of-step position and heading in the lanes of its team: lane
     /// `4 * g + s` takes lane `4 * g + j` (past the last team, the zeros of the lanes there);
     /// in a block of monsters from any teams, each lane's from the rows.
     #[inline(always)]
-    fn mate(&self, j: usize) -> (Wv<W>, Wv<W>, Wv<W>) {
+    fn mate(&self, j: usize) -> (WideF32<W>, WideF32<W>, WideF32<W>) {
         if let Some(m) = &self.mates {
-            return (Wv(m[j][0]), Wv(m[j][1]), Wv(m[j][2]));
+            return (WideF32(m[j][0]), WideF32(m[j][1]), WideF32(m[j][2]));
         }
         let (mut x, mut y, mut h) = ([0.0; W], [0.0; W], [0.0; W]);
         for l in 0..W {
@@ -494,14 +494,14 @@ impl<'a, const W: usize> Block<'a, W> {
             y[l] = self.y.0[from];
             h[l] = self.heading.0[from];
         }
-        (Wv(x), Wv(y), Wv(h))
+        (WideF32(x), WideF32(y), WideF32(h))
     }
 }
 
 /// [`opponent_inputs`] for every lane of a block.
 #[inline(always)]
 pub fn opponent_block<const W: usize>(b: &Block<W>, out: &mut impl InputRows<W>) {
-    let pi = Wv::splat(PI);
+    let pi = WideF32::splat(PI);
     out[0] = [1.0; W];
     if b.reads(1) {
         out[1] = (lanes::wrap(b.oh - b.heading) / pi).0;
@@ -512,12 +512,12 @@ pub fn opponent_block<const W: usize>(b: &Block<W>, out: &mut impl InputRows<W>)
         (true, true) => {
             let (to_opp, from_opp) = lanes::bearings_between(b.x, b.y, b.heading, b.ox, b.oy, b.oh);
             out[2] = (to_opp / pi).0;
-            out[8] = from_opp.abs().lt(Wv::splat(FRAC_PI_2)).flag();
+            out[8] = from_opp.abs().lt(WideF32::splat(FRAC_PI_2)).flag();
         }
         (true, false) => out[2] = (lanes::bearing(b.x, b.y, b.heading, b.ox, b.oy) / pi).0,
         (false, true) => {
             let facing = lanes::bearing(b.ox, b.oy, b.oh, b.x, b.y).abs();
-            out[8] = facing.lt(Wv::splat(FRAC_PI_2)).flag();
+            out[8] = facing.lt(WideF32::splat(FRAC_PI_2)).flag();
         }
         (false, false) => {}
     }
@@ -525,16 +525,16 @@ pub fn opponent_block<const W: usize>(b: &Block<W>, out: &mut impl InputRows<W>)
     let reach = b.cfg.bat_length + b.cfg.radius;
     let d2 = lanes::dist2(b.x, b.y, b.ox, b.oy);
     let bat = b.has(BIT_HAS_BAT);
-    out[9] = bat.and(d2.le(Wv::splat(reach * reach))).flag();
+    out[9] = bat.and(d2.le(WideF32::splat(reach * reach))).flag();
     let far = (2.0 * reach) * (2.0 * reach);
-    out[10] = bat.and(d2.le(Wv::splat(far))).flag();
+    out[10] = bat.and(d2.le(WideF32::splat(far))).flag();
 }
 
 /// [`teammate_inputs`] for every lane of a block.
 #[inline(always)]
 pub fn teammate_block<const W: usize>(b: &Block<W>, out: &mut impl InputRows<W>) {
-    let pi = Wv::splat(PI);
-    let zero = Wv::splat(0.0);
+    let pi = WideF32::splat(PI);
+    let zero = WideF32::splat(0.0);
     for j in 0..4 {
         // A monster is not its own teammate.
         let seen = b.has(BIT_MATE_SEEN << j);
@@ -575,29 +575,29 @@ pub fn flag_block<const W: usize>(b: &Block<W>, out: &mut impl InputRows<W>) {
 /// is lane by lane, so the halves give the same bits (tested at every width, on every path).
 #[inline(always)]
 pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut impl InputRows<W>) {
-    use crate::fast::lanes::P;
+    use crate::fast::lanes::Point;
     let cfg = b.cfg;
-    let me = P { x: b.x, y: b.y };
-    let opp = P { x: b.ox, y: b.oy };
+    let me = Point { x: b.x, y: b.y };
+    let opp = Point { x: b.ox, y: b.oy };
     let reach = cfg.ray_length + cfg.radius + 1.0;
-    let reach2 = Wv::splat(reach * reach);
+    let reach2 = WideF32::splat(reach * reach);
     let opp_near = if b.reads & OPP_RAYS != 0 {
         b.alive.and(lanes::dist2(b.x, b.y, b.ox, b.oy).le(reach2))
     } else {
-        Wm::none()
+        WideMask::none()
     };
     let bat_reach = cfg.ray_length + cfg.bat_length + 1.0;
     let bat_near = if b.reads & BAT_RAYS != 0 {
         b.alive
             .and(b.has(BIT_HAS_BAT))
-            .and(lanes::dist2(b.x, b.y, b.ox, b.oy).le(Wv::splat(bat_reach * bat_reach)))
+            .and(lanes::dist2(b.x, b.y, b.ox, b.oy).le(WideF32::splat(bat_reach * bat_reach)))
     } else {
-        Wm::none()
+        WideMask::none()
     };
-    let mut mates = [Wm::none(); 4];
-    let mut mate_at = [P {
-        x: Wv([0.0; W]),
-        y: Wv([0.0; W]),
+    let mut mates = [WideMask::none(); 4];
+    let mut mate_at = [Point {
+        x: WideF32([0.0; W]),
+        y: WideF32([0.0; W]),
     }; 4];
     let mut any = opp_near.or(bat_near);
     if b.reads & MATE_RAYS != 0 {
@@ -606,7 +606,7 @@ pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut impl InputRows<W>) {
             if seen.any() {
                 let (mx, my, _) = b.mate(j);
                 mates[j] = seen.and(lanes::dist2(b.x, b.y, mx, my).le(reach2));
-                mate_at[j] = P { x: mx, y: my };
+                mate_at[j] = Point { x: mx, y: my };
                 any = any.or(mates[j]);
             }
         }
@@ -625,10 +625,10 @@ pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut impl InputRows<W>) {
         } else {
             crate::base::math::sin_cos_lanes(b.bat.0)
         };
-        let len = Wv::splat(cfg.bat_length);
-        P {
-            x: b.ox + Wv(c) * len,
-            y: b.oy + Wv(s) * len,
+        let len = WideF32::splat(cfg.bat_length);
+        Point {
+            x: b.ox + WideF32(c) * len,
+            y: b.oy + WideF32(s) * len,
         }
     } else {
         opp
@@ -641,30 +641,30 @@ pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut impl InputRows<W>) {
             if !part_mask::<W, HALF_BLOCK>(&any, at).any() {
                 continue;
             }
-            let mut mates_h = [Wm::<HALF_BLOCK>::none(); 4];
-            let mut mate_h = [P {
-                x: Wv([0.0; HALF_BLOCK]),
-                y: Wv([0.0; HALF_BLOCK]),
+            let mut mates_h = [WideMask::<HALF_BLOCK>::none(); 4];
+            let mut mate_h = [Point {
+                x: WideF32([0.0; HALF_BLOCK]),
+                y: WideF32([0.0; HALF_BLOCK]),
             }; 4];
             for j in 0..4 {
                 mates_h[j] = part_mask(&mates[j], at);
-                mate_h[j] = P {
+                mate_h[j] = Point {
                     x: part(&mate_at[j].x, at),
                     y: part(&mate_at[j].y, at),
                 };
             }
             rays_of(
                 b,
-                P {
+                Point {
                     x: part(&me.x, at),
                     y: part(&me.y, at),
                 },
                 part(&b.heading, at),
-                P {
+                Point {
                     x: part(&opp.x, at),
                     y: part(&opp.y, at),
                 },
-                P {
+                Point {
                     x: part(&tip.x, at),
                     y: part(&tip.y, at),
                 },
@@ -685,18 +685,18 @@ pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut impl InputRows<W>) {
 
 /// Lanes `at..at + H` of `v`.
 #[inline(always)]
-fn part<const W: usize, const H: usize>(v: &Wv<W>, at: usize) -> Wv<H> {
+fn part<const W: usize, const H: usize>(v: &WideF32<W>, at: usize) -> WideF32<H> {
     let mut r = [0.0f32; H];
     r.copy_from_slice(&v.0[at..at + H]);
-    Wv(r)
+    WideF32(r)
 }
 
 /// Lanes `at..at + H` of `m`.
 #[inline(always)]
-fn part_mask<const W: usize, const H: usize>(m: &Wm<W>, at: usize) -> Wm<H> {
+fn part_mask<const W: usize, const H: usize>(m: &WideMask<W>, at: usize) -> WideMask<H> {
     let mut r = [0u32; H];
     r.copy_from_slice(&m.0[at..at + H]);
-    Wm(r)
+    WideMask(r)
 }
 
 /// The ray inputs (23-37) of lanes `at..at + H` of a block, into `out`: for each of the five
@@ -706,23 +706,23 @@ fn part_mask<const W: usize, const H: usize>(m: &Wm<W>, at: usize) -> Wm<H> {
 #[inline(always)]
 fn rays_of<const W: usize, const H: usize>(
     b: &Block<W>,
-    me: crate::fast::lanes::P<Wv<H>>,
-    heading: Wv<H>,
-    opp: crate::fast::lanes::P<Wv<H>>,
-    tip: crate::fast::lanes::P<Wv<H>>,
-    opp_near: Wm<H>,
-    bat_near: Wm<H>,
-    mates: &[Wm<H>; 4],
-    mate_at: &[crate::fast::lanes::P<Wv<H>>; 4],
+    me: crate::fast::lanes::Point<WideF32<H>>,
+    heading: WideF32<H>,
+    opp: crate::fast::lanes::Point<WideF32<H>>,
+    tip: crate::fast::lanes::Point<WideF32<H>>,
+    opp_near: WideMask<H>,
+    bat_near: WideMask<H>,
+    mates: &[WideMask<H>; 4],
+    mate_at: &[crate::fast::lanes::Point<WideF32<H>>; 4],
     out: &mut impl InputRows<W>,
     at: usize,
 ) {
-    use crate::fast::lanes::{P, segment_meets_disc, segments_meet};
+    use crate::fast::lanes::{Point, segment_meets_disc, segments_meet};
     let cfg = b.cfg;
     // Every lane's facing, `unit(heading)`; lanes that see nothing drop theirs.
     let (fy, fx) = crate::base::math::sin_cos_lanes(heading.0);
-    let (fx, fy) = (Wv(fx), Wv(fy));
-    let len = Wv::splat(cfg.ray_length);
+    let (fx, fy) = (WideF32(fx), WideF32(fy));
+    let len = WideF32::splat(cfg.ray_length);
     let (look_opp, look_bat) = (opp_near.any(), bat_near.any());
     let look_mate = mates.iter().any(|m| m.any());
     for (k, r) in b.rays.iter().enumerate() {
@@ -736,8 +736,8 @@ fn rays_of<const W: usize, const H: usize>(
         }
         // The facing turned by the ray (`r`), times `ray_length`, added to the position, lane
         // by lane, with the sums of products fused as [`crate::base::geometry::ray_end`] does.
-        let (rx, ry) = (Wv::splat(r.x), Wv::splat(r.y));
-        let end = P {
+        let (rx, ry) = (WideF32::splat(r.x), WideF32::splat(r.y));
+        let end = Point {
             x: fx.mul_add(rx, -(fy * ry)).mul_add(len, me.x),
             y: fy.mul_add(rx, fx * ry).mul_add(len, me.y),
         };
@@ -749,7 +749,7 @@ fn rays_of<const W: usize, const H: usize>(
             );
         }
         if mate_k {
-            let mut mate = Wm::none();
+            let mut mate = WideMask::none();
             for j in 0..4 {
                 if mates[j].any() {
                     mate =
@@ -912,9 +912,9 @@ pub fn sense_team_with(
         cfg,
         rays,
         row,
-        x: F4::new(x),
-        y: F4::new(y),
-        heading: F4::new(heading),
+        x: TeamF32::new(x),
+        y: TeamF32::new(y),
+        heading: TeamF32::new(heading),
     };
     let mut scalar = false;
     for sensor in sensors {

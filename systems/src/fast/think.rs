@@ -24,7 +24,7 @@ pub fn think_one(
 }
 
 /// Writes the action of lane `slot` from its activated state: arbitration, sanitising.
-#[inline]
+#[inline(always)]
 pub(crate) fn act(
     net: NetCode<'_>,
     state: impl NodeValues,
