@@ -618,7 +618,7 @@ impl<'a> NetCode<'a> {
     ///   with a positive weight. Every preference NaN: mode 0.
     ///
     /// `exp` is [`crate::base::math::exp`], pure arithmetic, so a draw is the same on every platform.
-    #[inline]
+    #[inline(always)]
     pub fn draw_mode(
         self,
         state: impl NodeValues,
