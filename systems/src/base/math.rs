@@ -8,8 +8,9 @@
 //! geometry. A fused multiply-add is exactly defined by IEEE 754, so it gives the
 //! same bits everywhere: the vector kernels run it as the processor's FMA instruction (their
 //! AVX2 and AVX-512 paths require FMA, `fast::wide`); code compiled without FMA calls the C
-//! library's correctly rounded `fmaf`, which is slower but gives the same bits. It made a step
-//! about 6% faster on the AVX2 path (fewer instructions, one rounding instead of two).
+//! library's correctly rounded `fmaf`, which is slower but gives the same bits. On the AVX2
+//! path it makes a step faster: fewer instructions, one rounding instead of two
+//! (docs/performance.md, "Fused multiply-adds").
 
 /// `tanh` by the [9/8] Padé approximant of Lambert's continued fraction, saturated to ±1 for
 /// |x| >= 7. Maximum absolute error against the exact tanh: below 7e-6 (tested on a dense grid);
@@ -173,8 +174,8 @@ pub fn exp(x: f64) -> f64 {
 /// libraries and between a library's FMA and SSE2 builds); [`sin_cos_lanes`] gives the same
 /// bits lane by lane. Maximum absolute error against the exact values: [`SIN_COS_MAX_ERROR`]
 /// (tested; the worst seen is 9.3e-8, under one f32 ulp of 1). The f64 path (error 3e-8) takes
-/// only `|x| > 256`; the f32 path is 1.5 times as fast in lanes and makes a step 4% to 5%
-/// faster. NaN and infinities give NaN.
+/// only `|x| > 256`; the f32 path is faster in lanes and so makes a step faster
+/// (docs/performance.md, "Sine, cosine and `atan2`"). NaN and infinities give NaN.
 #[inline]
 pub fn sin_cos(x: f32) -> (f32, f32) {
     if x.abs() <= SIN_COS_NEAR_MAX {

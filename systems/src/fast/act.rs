@@ -35,8 +35,9 @@ pub const ROWS: usize = NARROW;
 /// Plays `items` through `block` sixteen at a time: `put` copies item `l` of a block into lane
 /// `l`, `kernel` runs on the filled block, `take` hands each item its lane's results, in order.
 /// The items are taken by `for_each`, which a query's iterator runs as one loop over its table
-/// (faster than `next` item by item: +1% to +1.4% a step, one thread, 10k); the kernel and the
-/// takes are one closure, called for full blocks and the last one (written twice, they cost 3%).
+/// (faster than `next` item by item); the kernel and the takes are one closure, called for full
+/// blocks and the last one, since written twice they cost more (docs/performance.md, "The act
+/// stage in lanes").
 #[inline(always)]
 pub(crate) fn in_blocks<B, T>(
     block: &mut B,

@@ -165,8 +165,8 @@ impl GroupScratch {
     }
 
     /// `sense` given the `W` lanes from `4 * first_team` on of `inputs`, to write one sense
-    /// block's inputs straight there ([`crate::fast::sense::battle_block_into_on`]), where a
-    /// block's own rows used to be copied into the group's rows; inputs the network
+    /// block's inputs straight there ([`crate::fast::sense::battle_block_into_on`]), with no
+    /// copy from a block's own rows into the group's rows; inputs the network
     /// does not read may be written too (nothing reads input rows but the links). Panics if
     /// the lanes do not fit in the width in use.
     #[inline(always)]
@@ -218,8 +218,8 @@ impl GroupScratch {
     }
 
     /// Rows `from..from + rows.len()` of lanes `0, 1, ...` in turn, each from its slot of its
-    /// team's rows (the items of `lanes`), with the width of the rows settled once (settling it
-    /// lane by lane measured 1.2% to 1.6% slower at 1,000 episodes).
+    /// team's rows (the items of `lanes`), with the width of the rows settled once, not lane by
+    /// lane (docs/performance.md, "Living monsters only, in lanes").
     #[inline]
     pub fn put_slots<'r>(
         &mut self,

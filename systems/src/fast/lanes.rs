@@ -531,8 +531,8 @@ pub fn atan2_both<L: Lanes>(y: L, x: L) -> (L, L) {
 /// lies in (-pi, pi] (or is NaN), each scalar loop would have stopped after the same step, so
 /// the lanes hold its bits. If any lane would need more, or is beyond 8 turns (where the scalar
 /// function takes a remainder first), or is infinite, each lane is wrapped by the scalar
-/// function. (One step each, not two: 0.8% to 1.2% faster a step; the sensors wrap about ten
-/// vectors a lane.)
+/// function. (One step each, not two, since the sensors wrap about ten vectors a lane;
+/// docs/performance.md, "Sense blocks".)
 #[inline(always)]
 pub fn wrap<L: Lanes>(a: L) -> L {
     use std::f32::consts::{PI, TAU};

@@ -570,9 +570,9 @@ pub fn flag_block<const W: usize>(b: &Block<W>, out: &mut impl InputRows<W>) {
 /// [`ray_inputs`] for every lane of a block. Lanes whose monster is dead are skipped like lanes
 /// with nothing in reach, and so are the kinds of ray input (opponent, teammate, bat) the block
 /// does not read ([`Block::reading`]). A block of [`BLOCK`] lanes casts its rays eight lanes at a
-/// time: a half with nothing in reach skips them (measured: 2.4% to 2.6% faster a step on one
-/// thread than all sixteen lanes at once; four lanes at a time was 12% slower). Every operation
-/// is lane by lane, so the halves give the same bits (tested at every width, on every path).
+/// time: a half with nothing in reach skips them, and the halves' loop, emitted once for 8
+/// lanes, spills less than a 16-lane one (four lanes at a time is slower; docs/performance.md,
+/// "Sense blocks" and "Tried and not kept"). Every operation is lane by lane, so the halves give the same bits (tested at every width, on every path).
 #[inline(always)]
 pub fn ray_block<const W: usize>(b: &Block<W>, out: &mut impl InputRows<W>) {
     use crate::fast::lanes::Point;
@@ -796,8 +796,9 @@ pub type WideInputs = [[f32; crate::fast::wide::WIDE]; N_INPUTS];
 /// The `W` lanes from `at` on of the think stage's shared input rows ([`WideInputs`]): where
 /// [`battle_block_into_on`] writes a block's inputs, for its group to be activated from there
 /// (`GroupScratch::sense_into` in the think stage), with no copy from a block's own rows in
-/// between. Rows of a fixed width keep every access a constant stride apart (rows of the
-/// group's width, a stride known only at run time, made the kernel 7% slower).
+/// between. Rows of a fixed width keep every access a constant stride apart, where rows of the
+/// group's width have a stride known only at run time and slow the kernel (docs/performance.md,
+/// "Shared input rows").
 pub struct Inputs<'a, const W: usize> {
     rows: &'a mut WideInputs,
     at: usize,

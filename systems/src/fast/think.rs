@@ -276,8 +276,9 @@ pub(crate) fn put_traced_senses(
 #[derive(Resource, Default)]
 pub struct HeldGroups {
     /// The step's held groups, in group order. Boxed: groups move between these lists and
-    /// the plans every step, and moving their bookkeeping by value (memmove) cost the source's
-    /// homogeneous configuration (three teams a network) 2.5% of its simulation.
+    /// the plans every step, and moving their bookkeeping by value (memmove) slows the source's
+    /// homogeneous configuration (three teams a network), whose groups are many and small
+    /// (docs/performance.md, "Held groups and `KEEP_LIVING`").
     #[allow(clippy::vec_box)]
     pub(crate) groups: Vec<Box<Held>>,
     /// The groups held the step before, while the step's are found: a second vector kept
@@ -303,9 +304,9 @@ pub struct HeldGroups {
 
 /// `items` sorted by `place` (distinct, each below `places`): the order a sort by place gives,
 /// found by counting (each item's rank among the places), and the items moved there in place
-/// by swaps. It costs one pass over the places and one over the items, where a comparison
-/// sort of the fused stage's list cost 1.5% of a step in worlds of a small batch (despawns
-/// keep moving rows out of order, so the list is seldom sorted already). `buffers` are kept
+/// by swaps. It costs one pass over the places and one over the items, less than a comparison
+/// sort of the fused stage's list (despawns keep moving rows out of order, so the list is
+/// seldom sorted already; docs/performance.md, "Living monsters only, in lanes"). `buffers` are kept
 /// between calls.
 pub(crate) fn in_place_order<T>(
     items: &mut [T],
@@ -529,7 +530,7 @@ impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
         let (n_inputs, n_nodes, _, _) = code.layout();
         // Only the inputs the network reads, unless a trace reports them all: the rule of
         // `InputReads`, for a group's one network. (Carrying each member's row mask here
-        // instead measured 2% to 3% slower in the fastest one-thread runs.)
+        // instead is slower: docs/performance.md, "Tried and not kept".)
         let net_reads = nets.reads(net);
         let whole = traced || n_living == LANES * group.len();
         if whole {

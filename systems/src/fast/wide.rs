@@ -183,10 +183,9 @@ pub fn tanh<const W: usize>(x: [f32; W]) -> [f32; W] {
                 r
             };
         } else {
-            // The same selection with masks: the compiler left this loop scalar at 8 lanes
-            // written with branches (and the last 8 lanes of 24), 3.5 times slower (`cargo
-            // bench --bench kernels -- activate_lanes`); at multiples of 16 lanes, the masks
-            // were 10% slower than the branches.
+            // The same selection with masks: written with branches, the compiler leaves this
+            // loop scalar at 8 lanes (and the last 8 lanes of 24); at multiples of 16 lanes the
+            // branches are faster than the masks (docs/performance.md, "`tanh`").
             let saturated = 1.0f32.to_bits() | (bits & 0x8000_0000);
             let keep = 0u32.wrapping_sub(u32::from(a < 7.0));
             let nan = 0u32.wrapping_sub(u32::from(v.is_nan()));
@@ -225,12 +224,11 @@ fn activate_kernel<const W: usize>(net: NetCode<'_>, values: &mut [[f32; W]]) {
 
 /// `activate_kernel` for rows of `W = A + B` lanes worked as a part of `A` lanes and one of `B`
 /// (32 as 16 + 16, 24 as 16 + 8): the same operations in each lane (so the same bits), written
-/// so that the compiler keeps each part in whole vectors. The plain loop over 32 lanes was
-/// split into vectors of 8, 4 and 2 lanes and spilled: 370 ns an activation on AVX2 against
-/// 247 ns this way (`cargo bench --bench kernels -- activate_lanes`); the plain loop over 24
-/// lanes takes 294 ns, against 177 ns this way with `tanh`'s masks. Worked in chunks of
-/// 16 lanes, the other widths were no faster in the bench (48 and 64 lanes 1% faster in the
-/// kernel's bench, the whole bench 0.8% slower).
+/// so that the compiler keeps each part in whole vectors: it splits the plain loop over 32
+/// lanes into vectors of 8, 4 and 2 lanes and spills them, and the plain loop over 24 lanes is
+/// slower than this way with `tanh`'s masks. Worked in chunks of 16 lanes, the other widths
+/// are no faster in the whole bench (docs/performance.md, "Rows of 8 to 64 lanes", "`tanh`"
+/// and "Tried and not kept").
 #[inline(always)]
 fn activate_halves<const W: usize, const A: usize, const B: usize>(
     n_inputs: usize,
