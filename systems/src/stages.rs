@@ -210,7 +210,7 @@ pub fn sense_think(
     let nets = &*nets;
     // Each running team with its network and its place in the group order; teams of mixed
     // networks aside.
-    let mut list: Vec<(u32, Member<'_>, u32)> = recycle(std::mem::take(&mut held.list));
+    let mut list: Vec<GroupedTeam<'_>> = recycle(std::mem::take(&mut held.list));
     list.reserve(order.order.len());
     let mut mixed: Vec<(u64, &EpisodeRow, &mut TeamSenses, &mut TeamBrain)> = Vec::new();
     for (ep, senses, brain, row) in q.iter_mut() {
@@ -220,14 +220,21 @@ pub fn sense_think(
             u32::MAX => mixed.push((input_reads.row(ep.0), row, senses, brain)),
             at => {
                 let (net, _, traced) = order.order[at as usize];
-                list.push((net, (row, traced, senses, brain), at));
+                list.push(GroupedTeam {
+                    net,
+                    row,
+                    traced,
+                    senses,
+                    brain,
+                    place: at,
+                });
             }
         }
     }
     // In group order (the table's order but where despawns moved rows).
     in_place_order(
         &mut list,
-        |m| m.2,
+        |m| m.place,
         order.order.len(),
         &mut held.order_buffers,
     );
@@ -244,25 +251,29 @@ pub fn sense_think(
     } = &mut *held;
     // The groups: running teams of one network, up to THINK_GROUP traced teams, or untraced
     // teams with up to 64 living monsters among them.
-    let living = |m: &Member<'_>| m.0.monsters.iter().filter(|m| m.alive).count();
+    let living = |m: &GroupedTeam<'_>| m.row.monsters.iter().filter(|m| m.alive).count();
     ranges.clear();
     let mut i = 0;
     let mut old = 0;
     while i < list.len() {
-        let (net, traced) = (list[i].0, list[i].1.1);
+        let (net, traced) = (list[i].net, list[i].traced);
         // A group held the step before that started here ends where it ended, as long as it
         // keeps at least KEEP_LIVING living monsters: groups then stay the same when a death
         // elsewhere leaves room for one more team.
-        while old < held.len() && held[old].key[0].0 < list[i].2 {
+        while old < held.len() && held[old].key[0].0 < list[i].place {
             old += 1;
         }
-        let end = (old < held.len() && held[old].key[0].0 == list[i].2)
+        let end = (old < held.len() && held[old].key[0].0 == list[i].place)
             .then(|| held[old].key[held[old].key.len() - 1].0);
         let mut j = i + 1;
-        let mut n_living = living(&list[i].1);
+        let mut n_living = living(&list[i]);
         if let Some(end) = end {
-            while j < list.len() && list[j].0 == net && list[j].1.1 == traced && list[j].2 <= end {
-                n_living += living(&list[j].1);
+            while j < list.len()
+                && list[j].net == net
+                && list[j].traced == traced
+                && list[j].place <= end
+            {
+                n_living += living(&list[j]);
                 j += 1;
             }
             if n_living >= KEEP_LIVING {
@@ -271,8 +282,8 @@ pub fn sense_think(
                 continue;
             }
         }
-        while j < list.len() && list[j].0 == net && list[j].1.1 == traced {
-            let more = living(&list[j].1);
+        while j < list.len() && list[j].net == net && list[j].traced == traced {
+            let more = living(&list[j]);
             if (traced && j - i == THINK_GROUP) || n_living + more > crate::fast::wide::WIDE {
                 break;
             }
@@ -290,20 +301,20 @@ pub fn sense_think(
     std::mem::swap(held, last);
     let mut last = last.drain(..).peekable();
     for &(i, j, n_living) in ranges.iter() {
-        let (net, traced) = (list[i].0, list[i].1.1);
+        let (net, traced) = (list[i].net, list[i].traced);
         if traced || !nets.code(net).group_chooses() {
             plans.push(Plan::Scratch);
             continue;
         }
         key.clear();
-        key.extend(list[i..j].iter().map(|m| (m.2, living_bits(m.1.0))));
-        let first = list[i].2;
+        key.extend(list[i..j].iter().map(|m| (m.place, living_bits(m.row))));
+        let first = list[i].place;
         while let Some(h) = last.next_if(|h| h.key[0].0 < first) {
             spare.push(h.written_back(&mut list, &mut at));
         }
         let mut same = None;
         if let Some(h) = last.next_if(|h| h.key[0].0 == first) {
-            let respawn = list[i..j].iter().any(|m| m.1.0.events.respawn);
+            let respawn = list[i..j].iter().any(|m| m.row.events.respawn);
             if h.key == *key && !respawn {
                 same = Some(h);
             } else {
@@ -331,12 +342,12 @@ pub fn sense_think(
     // On the step after the opponent's respawn, node values go back to zero (groups with such
     // a team were written back above and are not held).
     for m in list.iter_mut() {
-        reset_on_respawn(m.1.0, m.1.3);
+        reset_on_respawn(m.row, m.brain);
     }
     for m in mixed.iter_mut() {
         reset_on_respawn(m.1, m.3);
     }
-    let Some(filler) = list.first().map(|m| m.1.0) else {
+    let Some(filler) = list.first().map(|m| m.row) else {
         sense_mixed(cfg, rays, path, nets, &mut mixed);
         *list_buffer = recycle(list);
         return;

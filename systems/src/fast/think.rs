@@ -232,8 +232,16 @@ impl GroupOrder {
     }
 }
 
-/// A team of the fused stage, in [`GroupOrder`]: its row, whether traced, its senses and brain.
-pub(crate) type Member<'a> = (&'a EpisodeRow, bool, &'a mut TeamSenses, &'a mut TeamBrain);
+/// A team of the fused stage: its network, its row, whether it is traced, its senses and
+/// brain, and its place in the [`GroupOrder`].
+pub(crate) struct GroupedTeam<'a> {
+    pub(crate) net: u32,
+    pub(crate) row: &'a EpisodeRow,
+    pub(crate) traced: bool,
+    pub(crate) senses: &'a mut TeamSenses,
+    pub(crate) brain: &'a mut TeamBrain,
+    pub(crate) place: u32,
+}
 
 /// `v` emptied and given another item type of the same size and alignment, keeping its
 /// allocation: the standard library collects a vector's `into_iter().map(..)` in place. With
@@ -254,11 +262,11 @@ pub(crate) fn recycle<T, U>(mut v: Vec<T>) -> Vec<U> {
 pub(crate) fn put_traced_senses(
     inputs: &GroupInputs,
     first_team: usize,
-    block: &mut [(u32, Member<'_>, u32)],
+    block: &mut [GroupedTeam<'_>],
 ) {
     for (g, m) in block.iter_mut().enumerate() {
-        if m.1.1 {
-            crate::fast::sense::put_lanes(inputs.rows(), first_team + g, m.1.2);
+        if m.traced {
+            crate::fast::sense::put_lanes(inputs.rows(), first_team + g, m.senses);
         }
     }
 }
@@ -287,7 +295,7 @@ pub struct HeldGroups {
     pub(crate) last: Vec<Box<Held>>,
     /// The allocation of [`sense_think`]'s list of teams, kept empty between steps
     /// ([`recycle`]).
-    pub(crate) list: Vec<(u32, Member<'static>, u32)>,
+    pub(crate) list: Vec<GroupedTeam<'static>>,
     /// Rows and keys of groups that ended, to be used again.
     #[allow(clippy::vec_box)]
     pub(crate) spare: Vec<Box<Held>>,
@@ -390,16 +398,16 @@ impl Held {
     /// groups are written back in group order, so the search goes through `list` once a step.
     pub(crate) fn written_back(
         mut self: Box<Self>,
-        list: &mut [(u32, Member<'_>, u32)],
+        list: &mut [GroupedTeam<'_>],
         at: &mut usize,
     ) -> Box<Self> {
         for t in 0..self.key.len() {
             let place = self.key[t].0;
-            while *at < list.len() && list[*at].2 < place {
+            while *at < list.len() && list[*at].place < place {
                 *at += 1;
             }
-            if *at < list.len() && list[*at].2 == place {
-                self.write_team(t, lane_state(list[*at].1.3));
+            if *at < list.len() && list[*at].place == place {
+                self.write_team(t, lane_state(list[*at].brain));
             }
         }
         self
@@ -517,7 +525,7 @@ impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
     pub(crate) fn think(
         &mut self,
         rows: &mut GroupScratch,
-        group: &mut [(u32, Member<'r>, u32)],
+        group: &mut [GroupedTeam<'r>],
         n_living: usize,
         put: bool,
         take: bool,
@@ -525,7 +533,7 @@ impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
         use crate::fast::sense::{BLOCK, HALF_BLOCK, QUARTER_BLOCK, battle_block_into_on};
         const TEAMS: usize = BLOCK / 4;
         let (path, nets) = (self.path, self.nets);
-        let (net, traced) = (group[0].0, group[0].1.1);
+        let (net, traced) = (group[0].net, group[0].traced);
         let code = nets.code(net);
         let (n_inputs, n_nodes, _, _) = code.layout();
         // Only the inputs the network reads, unless a trace reports them all: the rule of
@@ -544,7 +552,7 @@ impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
             for (k, block) in group.chunks_mut(TEAMS).enumerate() {
                 let n = block.len();
                 let team_rows: [&EpisodeRow; TEAMS] =
-                    std::array::from_fn(|g| block[g.min(n - 1)].1.0);
+                    std::array::from_fn(|g| block[g.min(n - 1)].row);
                 let team_rows = &team_rows[..n];
                 if n * LANES <= QUARTER_BLOCK {
                     // One team left: a block of a quarter of the lanes.
@@ -569,17 +577,19 @@ impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
                 }
             }
             if put {
-                let states = group.iter_mut().map(|m| &lane_state(m.1.3)[n_inputs..]);
+                let states = group.iter_mut().map(|m| &lane_state(m.brain)[n_inputs..]);
                 rows.put_teams(n_inputs, states);
             }
             rows.activate_from(path, code, &self.buf.inputs);
             if take {
-                let states = group.iter_mut().map(|m| &mut lane_state(m.1.3)[n_inputs..]);
+                let states = group
+                    .iter_mut()
+                    .map(|m| &mut lane_state(m.brain)[n_inputs..]);
                 rows.take_teams(n_inputs, states);
             }
             if rows.choose(code, &mut self.buf.choices) {
                 for (g, m) in group.iter_mut().enumerate() {
-                    take_choices(m.1.0, m.1.3, &self.buf.choices, LANES * g);
+                    take_choices(m.row, m.brain, &self.buf.choices, LANES * g);
                 }
                 return (n_inputs, whole);
             }
@@ -590,8 +600,8 @@ impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
             for (g, m) in group.iter().enumerate() {
                 for s in 0..4 {
                     self.buf.lane_at[n] = (g, s);
-                    self.row_at[n] = (m.1.0, s);
-                    n += usize::from(m.1.0.monsters[s].alive);
+                    self.row_at[n] = (m.row, s);
+                    n += usize::from(m.row.monsters[s].alive);
                 }
             }
             let (lanes, lane_rows) = (&self.buf.lane_at[..n], &self.row_at[..n]);
@@ -621,7 +631,7 @@ impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
             }
             if put {
                 let group_ref = &*group;
-                let states = lanes.iter().map(|&(g, s)| match &group_ref[g].1.3.state {
+                let states = lanes.iter().map(|&(g, s)| match &group_ref[g].brain.state {
                     TeamState::Lanes(v) => (&v[n_inputs..], s),
                     TeamState::Slots(_) => unreachable!("only shared-network teams are grouped"),
                 });
@@ -630,19 +640,19 @@ impl<'a, 'r, 'b> GroupThinker<'a, 'r, 'b> {
             rows.activate_from(path, code, &self.buf.inputs);
             if take {
                 for (k, &(g, s)) in lanes.iter().enumerate() {
-                    rows.take_slot(k, n_inputs, &mut lane_state(group[g].1.3)[n_inputs..], s);
+                    rows.take_slot(k, n_inputs, &mut lane_state(group[g].brain)[n_inputs..], s);
                 }
             }
             if rows.choose(code, &mut self.buf.choices) {
                 for (k, &(g, s)) in lanes.iter().enumerate() {
-                    let m = &mut group[g].1;
-                    take_choice(m.0, m.3, &self.buf.choices, k, s);
+                    let m = &mut group[g];
+                    take_choice(m.row, m.brain, &self.buf.choices, k, s);
                 }
                 return (n_inputs, whole);
             }
         }
         for m in group.iter_mut() {
-            choose_actions(nets, m.1.0, m.1.2, m.1.3);
+            choose_actions(nets, m.row, m.senses, m.brain);
         }
         (n_inputs, whole)
     }
