@@ -106,12 +106,7 @@ pub fn make_teams_seeded(
 
 /// Scores of one trial for the member in `slot` (the team's, or its own under [`Credit::Own`]).
 fn trial_scores(task: Task, credit: Credit, out: &EpisodeOutcome, slot: usize) -> Vec<f64> {
-    let mut v: Vec<f64> = out.objectives.iter().map(|&x| x as f64).collect();
-    if task == Task::Fight && credit == Credit::Own {
-        v[1] = -(out.damage_taken[slot] as f64);
-        v[2] = out.time_alive[slot] as f64;
-    }
-    v
+    mmevo_systems::rules::settle::member_objectives(task, credit == Credit::Own, out, slot)
 }
 
 /// Plays every team of every evaluation in one batch and averages each individual's scores.

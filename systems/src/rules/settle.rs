@@ -48,6 +48,23 @@ pub fn escaped(cfg: &BattleConfig, prey: &Vec2, monsters: &[MonsterView; 4]) -> 
     !inside
 }
 
+/// What the member of a team in `slot` is credited with for one trial (evolution.md, Teams): the
+/// team's objectives; or, with own credit in Fight, the team's damage dealt beside the member's
+/// own damage received and time alive. Registered tasks credit every member with the team's.
+pub fn member_objectives(
+    task: Task,
+    own_credit: bool,
+    out: &EpisodeOutcome,
+    slot: usize,
+) -> Vec<f64> {
+    let mut v: Vec<f64> = out.objectives.iter().map(|&x| x as f64).collect();
+    if task == Task::Fight && own_credit {
+        v[1] = -(out.damage_taken[slot] as f64);
+        v[2] = out.time_alive[slot] as f64;
+    }
+    v
+}
+
 /// The per-trial objectives (battle.md), in the task's order.
 pub fn objectives(task: Task, out: &EpisodeOutcome) -> Vec<f32> {
     match task {
@@ -62,5 +79,38 @@ pub fn objectives(task: Task, out: &EpisodeOutcome) -> Vec<f32> {
         }
         Task::Flight => vec![out.damage_dealt as f32],
         Task::Registered(i) => crate::base::task::def(i).scores(out),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Credit (evolution.md, Teams): team credit gives every member the team's objectives; own
+    /// credit in Fight keeps the team's damage dealt and gives the member its own damage received
+    /// and time alive; Flight has only the team's damage dealt either way.
+    #[test]
+    fn own_credit_gives_a_member_its_own_damage_received_and_time_alive() {
+        let mut out = crate::base::episode::blank_outcome(Task::Fight);
+        out.damage_dealt = 30;
+        out.damage_taken = [0, 10, 20, 30];
+        out.time_alive = [600, 500, 400, 300];
+        out.objectives = objectives(Task::Fight, &out);
+        assert_eq!(
+            member_objectives(Task::Fight, false, &out, 2),
+            vec![30.0, -15.0, 450.0]
+        );
+        assert_eq!(
+            member_objectives(Task::Fight, true, &out, 0),
+            vec![30.0, 0.0, 600.0]
+        );
+        assert_eq!(
+            member_objectives(Task::Fight, true, &out, 3),
+            vec![30.0, -30.0, 300.0]
+        );
+        let mut flight = crate::base::episode::blank_outcome(Task::Flight);
+        flight.damage_dealt = 7;
+        flight.objectives = objectives(Task::Flight, &flight);
+        assert_eq!(member_objectives(Task::Flight, true, &flight, 1), vec![7.0]);
     }
 }
