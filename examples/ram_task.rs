@@ -15,8 +15,8 @@ use bevy_ecs::system::ScheduleSystem;
 use bevy_ecs::world::EntityWorldMut;
 use mmevo::world::tasks::TaskDef;
 use mmevo::world::{
-    BattleConfig, Config, EndReason, EpisodeOutcome, EpisodeRow, Health, MonsterRecord,
-    ObjectiveSpec, Task, TeamBrain, Vec2, fighter_action, move_body, strike_one, take_hit_one,
+    BattleConfig, Config, EndReason, EpisodeOutcome, EpisodeRow, Health, ObjectiveSpec, Task,
+    TeamBrain, Vec2, fighter_action, land_hits_on_monsters, move_body, strike_one,
 };
 
 /// How far ahead of the rammer its ram point is.
@@ -146,29 +146,7 @@ fn strike(cfg: &BattleConfig, row: &mut EpisodeRow) {
     events.bat_hit = hit;
     row.rng = rng;
     row.events = events;
-    for (s, &rammed) in hit.iter().enumerate() {
-        let m = &row.monsters[s];
-        if !m.alive || !(rammed || events.respawn) {
-            continue;
-        }
-        let (mut b, mut mhp, mut mkb) = (m.body(), Health(m.hp), m.knockback());
-        let mut record = MonsterRecord {
-            damage_taken: row.damage_taken[s],
-        };
-        take_hit_one(
-            cfg,
-            row,
-            s,
-            &mut b,
-            &mut mhp,
-            &mut mkb,
-            &mut [],
-            &mut record,
-        );
-        let m = &mut row.monsters[s];
-        (m.pos, m.heading, m.hp, m.knockback) = (b.pos, b.heading, mhp.0, mkb.counter);
-        row.damage_taken[s] = record.damage_taken;
-    }
+    land_hits_on_monsters(cfg, row);
     let o = &mut row.opponent;
     (o.pos, o.heading, o.hp, o.knockback) = (body.pos, body.heading, hp.0, kb.counter);
 }

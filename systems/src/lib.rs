@@ -40,7 +40,7 @@ pub use fast::think::{think_one, think_team};
 pub use fast::wide::Vectors;
 pub use fast::{act, lanes, wide};
 pub use rules::bat::{advance_swing, bat_sweeps};
-pub use rules::contact::{strike_one, take_hit_one};
+pub use rules::contact::{land_hits_on_monsters, strike_one, take_hit_one};
 pub use rules::motion::{move_body, sanitize};
 pub use rules::network::{
     Arbitration, CompiledMode, CompiledNetwork, DEFAULT_TEMPERATURE, LANES, Lane, LinkDesc,

@@ -71,27 +71,12 @@ pub fn strike_one(
     ev
 }
 
-/// [`strike`] for one episode.
+/// The step's bat hits (`row.events.bat_hit`) and the opponent's respawn land on the monsters
+/// ([`take_hit_one`]): damage, knockback, back to their slots. A task whose opponent hits by
+/// other means (a registered task's ram) writes its hits in `row.events.bat_hit` and calls this.
 #[inline(always)]
-pub(crate) fn strike_row(cfg: &BattleConfig, row: &mut EpisodeRow) {
-    let o = &row.opponent;
-    let (mut body, mut hp, mut kb) = (o.body(), Health(o.hp), o.knockback());
-    let mut swing = o.has_bat.then_some(Swing {
-        phase: o.swing_phase,
-        sweep: o.sweep,
-    });
-    let mut rng = row.rng.clone();
-    let events = strike_one(
-        cfg,
-        row,
-        &mut body,
-        &mut hp,
-        &mut kb,
-        swing.as_mut(),
-        &mut rng,
-    );
-    row.rng = rng;
-    row.events = events;
+pub fn land_hits_on_monsters(cfg: &BattleConfig, row: &mut EpisodeRow) {
+    let events = row.events;
     if events.respawn || events.bat_hit.iter().any(|&h| h) {
         for s in 0..4 {
             let m = &row.monsters[s];
@@ -118,6 +103,30 @@ pub(crate) fn strike_row(cfg: &BattleConfig, row: &mut EpisodeRow) {
             row.damage_taken[s] = record.damage_taken;
         }
     }
+}
+
+/// [`strike`] for one episode.
+#[inline(always)]
+pub(crate) fn strike_row(cfg: &BattleConfig, row: &mut EpisodeRow) {
+    let o = &row.opponent;
+    let (mut body, mut hp, mut kb) = (o.body(), Health(o.hp), o.knockback());
+    let mut swing = o.has_bat.then_some(Swing {
+        phase: o.swing_phase,
+        sweep: o.sweep,
+    });
+    let mut rng = row.rng.clone();
+    let events = strike_one(
+        cfg,
+        row,
+        &mut body,
+        &mut hp,
+        &mut kb,
+        swing.as_mut(),
+        &mut rng,
+    );
+    row.rng = rng;
+    row.events = events;
+    land_hits_on_monsters(cfg, row);
     let o = &mut row.opponent;
     (o.pos, o.heading, o.hp, o.knockback) = (body.pos, body.heading, hp.0, kb.counter);
     // The sweep of this step stays as the move stage made it; the next move makes the next.
