@@ -26,7 +26,7 @@ use crate::rules::bat::swing_after_move;
 use crate::rules::contact::strike_row;
 use crate::rules::motion::move_body;
 use crate::rules::network::LANES;
-use crate::rules::settle::{end_check, objectives};
+use crate::rules::settle::{end_check, objectives, settle_deaths};
 use bevy_ecs::prelude::*;
 
 /// What the settle stage leaves of ended episodes: each one's outcome, by episode index, and
@@ -581,21 +581,19 @@ pub fn strike(
 /// state. Ended episodes give their results and are despawned, so they stop costing time.
 pub(crate) fn settle(
     mut commands: Commands,
-    mut q: Query<(Entity, &EpisodeId, &mut EpisodeRow, &TeamBrain), Without<Registered>>,
+    mut q: Query<SettleItems, Without<Registered>>,
     mut finished: ResMut<Finished>,
     mut traces: ResMut<Traces>,
     cfg: Res<Config>,
 ) {
-    let mut ended = Ended {
-        commands: &mut commands,
-        finished: &mut finished,
-        traces: &mut traces,
-    };
-    let mut monster_steps = 0u64;
-    for (e, ep, mut row, team) in &mut q {
-        monster_steps += settle_row(&cfg.0, e, ep.0 as usize, &mut row, team, &mut ended);
-    }
-    ended.finished.monster_steps += monster_steps;
+    settle_rows(
+        &mut commands,
+        &mut q,
+        &mut finished,
+        &mut traces,
+        &cfg.0,
+        end_check,
+    );
 }
 
 /// [`settle`] for the episodes of registered tasks ([`crate::base::task::TaskDef`]), after their
@@ -603,24 +601,54 @@ pub(crate) fn settle(
 /// end condition.
 pub(crate) fn settle_registered(
     mut commands: Commands,
-    mut q: Query<(Entity, &EpisodeId, &mut EpisodeRow, &TeamBrain), With<Registered>>,
+    mut q: Query<SettleItems, With<Registered>>,
     mut finished: ResMut<Finished>,
     mut traces: ResMut<Traces>,
     cfg: Res<Config>,
 ) {
-    let mut ended = Ended {
-        commands: &mut commands,
-        finished: &mut finished,
-        traces: &mut traces,
-    };
-    let mut monster_steps = 0u64;
-    for (e, ep, mut row, team) in &mut q {
+    let end = |cfg: &BattleConfig, row: &mut EpisodeRow| {
         let crate::base::config::Task::Registered(t) = row.task else {
             unreachable!("only registered tasks' episodes carry `Registered`")
         };
-        let def = crate::base::task::def(t);
-        let end = |cfg: &BattleConfig, row: &mut EpisodeRow| def.end_check(cfg, row);
-        monster_steps += settle_row_with(&cfg.0, e, ep.0 as usize, &mut row, team, &mut ended, end);
+        crate::base::task::def(t).end_check(cfg, row)
+    };
+    settle_rows(
+        &mut commands,
+        &mut q,
+        &mut finished,
+        &mut traces,
+        &cfg.0,
+        end,
+    );
+}
+
+/// What the settle stages read and write of an episode.
+type SettleItems = (
+    Entity,
+    &'static EpisodeId,
+    &'static mut EpisodeRow,
+    &'static TeamBrain,
+);
+
+/// Settles every row of `q` ([`settle_row_with`]) with the end condition `end`. Generic, so the
+/// built-in settle is compiled with [`end_check`] inlined.
+#[inline(always)]
+fn settle_rows<F: bevy_ecs::query::QueryFilter>(
+    commands: &mut Commands,
+    q: &mut Query<SettleItems, F>,
+    finished: &mut Finished,
+    traces: &mut Traces,
+    cfg: &BattleConfig,
+    end: impl Fn(&BattleConfig, &mut EpisodeRow) -> Option<EndReason>,
+) {
+    let mut ended = Ended {
+        commands,
+        finished,
+        traces,
+    };
+    let mut monster_steps = 0u64;
+    for (e, ep, mut row, team) in q.iter_mut() {
+        monster_steps += settle_row_with(cfg, e, ep.0 as usize, &mut row, team, &mut ended, &end);
     }
     ended.finished.monster_steps += monster_steps;
 }
@@ -660,25 +688,10 @@ fn settle_row_with(
     end: impl FnOnce(&BattleConfig, &mut EpisodeRow) -> Option<EndReason>,
 ) -> u64 {
     let finished = &mut *ended.finished;
-    let mut monster_steps = 0;
-    for s in 0..4 {
-        let m = &mut row.monsters[s];
-        if !m.alive {
-            continue;
-        }
-        monster_steps += 1;
-        if m.hp <= 0 {
-            m.alive = false;
-            row.death_step[s] = Some(row.steps_run);
-            row.events.deaths[s] = true;
-            let out = finished.outcomes[i].get_or_insert_with(|| blank_outcome(row.task));
-            take_record(out, s, row.damage_taken[s], team);
-        }
-    }
-    if row.events.contact.is_some() {
-        row.damage_dealt += cfg.damage;
-    }
-    row.steps_run += 1;
+    let monster_steps = settle_deaths(cfg, row, |s, row| {
+        let out = finished.outcomes[i].get_or_insert_with(|| blank_outcome(row.task));
+        take_record(out, s, row.damage_taken[s], team);
+    });
     row.end = end(cfg, row);
     row.running = row.end.is_none();
     let traces = &mut *ended.traces;

@@ -3,13 +3,43 @@
 //!
 //! Deaths: a living monster whose health is at most 0 after this step's hits dies at this step
 //! (its death step is the number of steps run before it), and is removed for the rest of the
-//! trial. The settle stage applies them, with the damage dealt (one hit of damage per contact)
-//! and the step count, before [`end_check`].
+//! trial. [`settle_deaths`] applies them, with the damage dealt (one hit of damage per contact)
+//! and the step count; the settle stage calls it before [`end_check`].
 
 use crate::base::config::{BattleConfig, Task};
 use crate::base::episode::EpisodeOutcome;
 use crate::base::table::{EndReason, EpisodeRow, MonsterView};
 use glam::Vec2;
+
+/// This step's deaths and damage accounting: every living monster whose health is at most 0
+/// dies, with its death step the steps run before this one, and `died(slot, row)` is called for
+/// it; a contact hit adds one hit of damage to the damage dealt; the step is counted. Returns
+/// the monsters alive at the start of the settle (the step's monster-steps).
+#[inline(always)]
+pub fn settle_deaths(
+    cfg: &BattleConfig,
+    row: &mut EpisodeRow,
+    mut died: impl FnMut(usize, &EpisodeRow),
+) -> u64 {
+    let mut alive_at_start = 0;
+    for s in 0..4 {
+        if !row.monsters[s].alive {
+            continue;
+        }
+        alive_at_start += 1;
+        if row.monsters[s].hp <= 0 {
+            row.monsters[s].alive = false;
+            row.death_step[s] = Some(row.steps_run);
+            row.events.deaths[s] = true;
+            died(s, row);
+        }
+    }
+    if row.events.contact.is_some() {
+        row.damage_dealt += cfg.damage;
+    }
+    row.steps_run += 1;
+    alive_at_start
+}
 
 /// How the episode ends after this step's deaths, if it does: every monster dead (Fight), the
 /// prey escaped (Flight, which also marks the step's escape event), or `T` steps played.
