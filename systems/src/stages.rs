@@ -579,78 +579,61 @@ pub fn strike(
 
 /// Deaths, damage accounting, end checks, traces; leaves each row holding the next step's start
 /// state. Ended episodes give their results and are despawned, so they stop costing time.
-pub(crate) fn settle(
-    mut commands: Commands,
-    mut q: Query<SettleItems, Without<Registered>>,
-    mut finished: ResMut<Finished>,
-    mut traces: ResMut<Traces>,
-    cfg: Res<Config>,
-) {
-    settle_rows(
-        &mut commands,
-        &mut q,
-        &mut finished,
-        &mut traces,
-        &cfg.0,
-        end_check,
-    );
+pub(crate) fn settle(mut rows: SettleRows<Without<Registered>>) {
+    rows.settle(end_check);
 }
 
 /// [`settle`] for the episodes of registered tasks ([`crate::base::task::TaskDef`]), after their
 /// task's systems: the same deaths, damage accounting, traces and outcomes, with the task's own
 /// end condition.
-pub(crate) fn settle_registered(
-    mut commands: Commands,
-    mut q: Query<SettleItems, With<Registered>>,
-    mut finished: ResMut<Finished>,
-    mut traces: ResMut<Traces>,
-    cfg: Res<Config>,
-) {
-    let end = |cfg: &BattleConfig, row: &mut EpisodeRow| {
+pub(crate) fn settle_registered(mut rows: SettleRows<With<Registered>>) {
+    rows.settle(|cfg: &BattleConfig, row: &mut EpisodeRow| {
         let crate::base::config::Task::Registered(t) = row.task else {
             unreachable!("only registered tasks' episodes carry `Registered`")
         };
         crate::base::task::def(t).end_check(cfg, row)
-    };
-    settle_rows(
-        &mut commands,
-        &mut q,
-        &mut finished,
-        &mut traces,
-        &cfg.0,
-        end,
-    );
+    });
 }
 
-/// What the settle stages read and write of an episode.
-type SettleItems = (
-    Entity,
-    &'static EpisodeId,
-    &'static mut EpisodeRow,
-    &'static TeamBrain,
-);
+/// What a settle stage reads and writes: the episodes its filter `F` picks, and where ended
+/// episodes go.
+#[derive(bevy_ecs::system::SystemParam)]
+pub(crate) struct SettleRows<'w, 's, F: bevy_ecs::query::QueryFilter + 'static> {
+    commands: Commands<'w, 's>,
+    q: Query<
+        'w,
+        's,
+        (
+            Entity,
+            &'static EpisodeId,
+            &'static mut EpisodeRow,
+            &'static TeamBrain,
+        ),
+        F,
+    >,
+    finished: ResMut<'w, Finished>,
+    traces: ResMut<'w, Traces>,
+    cfg: Res<'w, Config>,
+}
 
-/// Settles every row of `q` ([`settle_row_with`]) with the end condition `end`. Generic, so the
-/// built-in settle is compiled with [`end_check`] inlined.
-#[inline(always)]
-fn settle_rows<F: bevy_ecs::query::QueryFilter>(
-    commands: &mut Commands,
-    q: &mut Query<SettleItems, F>,
-    finished: &mut Finished,
-    traces: &mut Traces,
-    cfg: &BattleConfig,
-    end: impl Fn(&BattleConfig, &mut EpisodeRow) -> Option<EndReason>,
-) {
-    let mut ended = Ended {
-        commands,
-        finished,
-        traces,
-    };
-    let mut monster_steps = 0u64;
-    for (e, ep, mut row, team) in q.iter_mut() {
-        monster_steps += settle_row_with(cfg, e, ep.0 as usize, &mut row, team, &mut ended, &end);
+impl<F: bevy_ecs::query::QueryFilter + 'static> SettleRows<'_, '_, F> {
+    /// Settles every row ([`settle_row_with`]) with the end condition `end`. Generic, so the
+    /// built-in settle is compiled with [`end_check`] inlined.
+    #[inline(always)]
+    fn settle(&mut self, end: impl Fn(&BattleConfig, &mut EpisodeRow) -> Option<EndReason>) {
+        let cfg = &self.cfg.0;
+        let mut ended = Ended {
+            commands: &mut self.commands,
+            finished: &mut self.finished,
+            traces: &mut self.traces,
+        };
+        let mut monster_steps = 0u64;
+        for (e, ep, mut row, team) in self.q.iter_mut() {
+            monster_steps +=
+                settle_row_with(cfg, e, ep.0 as usize, &mut row, team, &mut ended, &end);
+        }
+        ended.finished.monster_steps += monster_steps;
     }
-    ended.finished.monster_steps += monster_steps;
 }
 
 /// Where [`settle_row`] leaves what ended: the despawns, the outcomes, the traces.
