@@ -1,6 +1,7 @@
 //! mmevo: evolving multimodal behaviour. The world lives in `mmevo_systems`; this crate holds
 //! what stands around it: loading users' files, the batch evaluation front end, the CLI.
 
+pub mod behaviours;
 pub mod bench;
 pub mod check;
 pub mod cli;

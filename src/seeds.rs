@@ -25,6 +25,10 @@ pub const DIVERSITY_STREAM: u64 = u64::MAX - 3;
 /// is a training trial.
 pub const FRESH_STREAM: u64 = u64::MAX - 4;
 
+/// The behaviour census's episodes and teams (see `behaviours`): none of them is a training
+/// trial or a fresh check's episode.
+pub const BEHAVIOUR_STREAM: u64 = u64::MAX - 5;
+
 /// Where a batch's generators come from: episode `e` of the batch plays with
 /// `derive_seed(seed, generation, e)` and the teams are shuffled by
 /// `derive_seed(seed, generation, SHUFFLE_STREAM)`.
@@ -75,6 +79,7 @@ mod tests {
             INIT_STREAM,
             DIVERSITY_STREAM,
             FRESH_STREAM,
+            BEHAVIOUR_STREAM,
         ];
         for (i, a) in streams.iter().enumerate() {
             assert!(*a > u32::MAX as u64);

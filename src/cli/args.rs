@@ -40,6 +40,47 @@ pub enum Command {
     /// Fresh check: play a genome, or a run's final parents, on fresh episodes and set the
     /// fresh means (95% intervals) beside the recorded ones and the goals.
     Evaluate(EvaluateArgs),
+    /// Behaviour census: play fresh Fight episodes of a run's final parents and best genomes
+    /// (or of a genome, or of every run of an experiment) and report the source's named
+    /// behaviours seen in them (docs/behaviours.md).
+    Behaviours(BehavioursArgs),
+}
+
+#[derive(Args, Debug)]
+#[command(group = clap::ArgGroup::new("source").required(true).args(["genome", "run", "experiment"]))]
+pub struct BehavioursArgs {
+    /// A saved genome (RON): played in all 4 slots.
+    #[arg(long)]
+    pub genome: Option<PathBuf>,
+    /// A run's folder: its final parents, teamed as in training, and its best genomes.
+    #[arg(long, value_name = "DIR")]
+    pub run: Option<PathBuf>,
+    /// An experiment's folder: every run that ended, counted per condition.
+    #[arg(long, value_name = "DIR")]
+    pub experiment: Option<PathBuf>,
+    /// The opponent's speed as a fraction of the monsters' (0 to 1) [run: its last level
+    /// played; genome: 1].
+    #[arg(long)]
+    pub level: Option<f32>,
+    /// Episodes of the parents' teams per run (1 to 10,000); each best genome plays a quarter
+    /// as many (at least 2); a genome plays 4 times as many.
+    #[arg(long, default_value_t = crate::behaviours::DEFAULT_EPISODES, value_parser = between::<1, 10_000>)]
+    pub episodes: usize,
+    /// A genome's episodes come from this seed's census stream (a run's from its own seed).
+    #[arg(long, default_value_t = 0, value_parser = seed_arg)]
+    pub seed: u64,
+    /// Worker threads (0: one per core; at most 1024). Changes no result.
+    #[arg(long, default_value_t = 0, value_parser = at_most::<1024>)]
+    pub threads: usize,
+    /// Print the census as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Also write each behaviour's example picture (PNG) into this folder.
+    #[arg(long, value_name = "DIR")]
+    pub pictures: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 #[derive(Args, Debug)]

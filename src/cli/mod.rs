@@ -33,6 +33,7 @@ pub fn main() -> i32 {
         Command::Replay(a) => replay(a),
         Command::Inspect(a) => inspect(a),
         Command::Evaluate(a) => evaluate(a),
+        Command::Behaviours(a) => behaviours(a),
     };
     match result.and_then(|()| stdout_outcome()) {
         Ok(()) => 0,
@@ -424,6 +425,86 @@ fn evaluate(a: EvaluateArgs) -> Result<(), UserError> {
             crate::check::Source::Run(p) => outln!("{}: its parents", p.display()),
         }
         print_fresh_check(&check);
+    }
+    Ok(())
+}
+
+fn behaviours(a: BehavioursArgs) -> Result<(), UserError> {
+    use crate::behaviours as b;
+    let threads = init_threads(a.threads);
+    let req = b::Request {
+        level: a.level,
+        episodes: a.episodes,
+        seed: a.seed,
+    };
+    let mut examples = Vec::new();
+    let battle;
+    if let Some(dir) = &a.experiment {
+        let total = b::experiment_runs(dir)?;
+        let pb = if a.quiet || a.json {
+            indicatif::ProgressBar::hidden()
+        } else {
+            let pb = indicatif::ProgressBar::new(total as u64);
+            pb.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{elapsed_precise} [{bar:30}] runs censused {pos}/{len} (eta {eta})",
+                )
+                .expect("a valid template")
+                .progress_chars("=> "),
+            );
+            pb
+        };
+        let census = b::census_experiment(dir, req, threads > 1, &mut examples, || pb.inc(1))?;
+        pb.finish_and_clear();
+        battle = census
+            .conditions
+            .iter()
+            .flat_map(|c| c.runs.first())
+            .next()
+            .map(|r| b::battle_of(&dir.join(&r.source)))
+            .unwrap_or_default();
+        if a.json {
+            outln!(
+                "{}",
+                serde_json::to_string_pretty(&census).expect("a census serialises")
+            );
+        } else {
+            outln!(
+                "{}: {} episodes of each run's parents at its last level played; a run shows a \
+                 behaviour seen in at least {} of its episodes",
+                dir.display(),
+                census.episodes_per_run,
+                b::RUN_MIN_EPISODES
+            );
+            out!("{}", b::markdown_table(&census));
+        }
+    } else {
+        let r = match (&a.genome, &a.run) {
+            (Some(g), _) => {
+                battle = mmevo_systems::BattleConfig::default();
+                b::census_genome(g, req, threads > 1, &mut examples)?
+            }
+            (None, Some(dir)) => {
+                battle = b::battle_of(dir);
+                b::census_run(dir, req, threads > 1, &mut examples)?
+            }
+            (None, None) => unreachable!("clap requires --genome, --run or --experiment"),
+        };
+        if a.json {
+            outln!(
+                "{}",
+                serde_json::to_string_pretty(&r).expect("a census serialises")
+            );
+        } else {
+            out!("{}", b::run_text(&r));
+        }
+    }
+    if let Some(dir) = &a.pictures {
+        for p in b::write_pictures(&examples, &battle, dir)? {
+            if !a.json {
+                outln!("  {}", p.display());
+            }
+        }
     }
     Ok(())
 }

@@ -26,6 +26,8 @@ pub(crate) const OPPONENT: RGBColor = RGBColor(60, 60, 60);
 pub(crate) const BAT: RGBColor = RGBColor(150, 90, 30);
 pub(crate) const HIT: RGBColor = RGBColor(220, 30, 30);
 pub(crate) const CONTACT: RGBColor = RGBColor(255, 140, 0);
+/// The rings around the moments a behaviour census marks.
+pub(crate) const MARK: RGBColor = RGBColor(200, 0, 200);
 
 pub(crate) fn slot_colour(s: usize) -> RGBColor {
     SLOT_COLOURS[s % 4]

@@ -100,6 +100,9 @@ pub struct TrajectoryFigure<'a> {
     pub trace: &'a Trace,
     pub battle: &'a BattleConfig,
     pub label: String,
+    /// Moments to mark, (step, slot): a numbered ring around the monster where it was then
+    /// (the behaviour census marks the moments that define a behaviour).
+    pub marks: Vec<(u32, u8)>,
 }
 
 impl<'a> TrajectoryFigure<'a> {
@@ -108,6 +111,7 @@ impl<'a> TrajectoryFigure<'a> {
             trace,
             battle,
             label: label.to_string(),
+            marks: Vec::new(),
         }
     }
 }
@@ -294,6 +298,31 @@ impl Figure for TrajectoryFigure<'_> {
                     .map(|&p| Cross::new(p, 11, BLACK.stroke_width(4))),
             )
             .map_err(pe)?;
+        // Marked moments: numbered rings.
+        for (i, &(step, slot)) in self.marks.iter().enumerate() {
+            let Some(m) = t
+                .frames
+                .get(step as usize)
+                .and_then(|f| f.monsters.get(slot as usize))
+            else {
+                continue;
+            };
+            let at = (m.x as f64, m.y as f64);
+            chart
+                .draw_series(std::iter::once(Circle::new(
+                    at,
+                    2 * r_px,
+                    MARK.stroke_width(3),
+                )))
+                .map_err(pe)?;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!("{}", i + 1),
+                    at,
+                    (FONT, 15).into_font().style(FontStyle::Bold).color(&MARK),
+                )))
+                .map_err(pe)?;
+        }
         // Legend, drawn by hand in the right-hand strip.
         let mut y = 30;
         let item = |y: i32, text: String| Text::new(text, (40, y - 7), (FONT, 13));

@@ -197,7 +197,7 @@ pub struct Analysis {
     pub conditions: Vec<ConditionData>,
 }
 
-pub(crate) fn parse_summary(path: &Path, cfg: &RunConfig) -> Result<RunSummary, UserError> {
+pub fn parse_summary(path: &Path, cfg: &RunConfig) -> Result<RunSummary, UserError> {
     let text = read_text(path)?;
     let s: SummaryFile = serde_json::from_str(&text)
         .map_err(|e| UserError::in_file(path, format!("not a run summary: {e}")))?;
