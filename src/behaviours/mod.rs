@@ -306,8 +306,8 @@ pub struct ConditionCensus {
     pub held: Vec<(Behaviour, Count)>,
     pub unheld: Vec<(Behaviour, Count)>,
     pub failed: Vec<(Behaviour, Count)>,
-    /// Runs left out: not ended, or playing no Fight.
-    pub skipped: Vec<String>,
+    /// Runs left out, with the reason: not ended, playing no Fight, or unreadable.
+    pub skipped: Vec<(String, String)>,
     pub runs: Vec<RunCensus>,
 }
 
@@ -319,7 +319,9 @@ pub struct ExperimentCensus {
 }
 
 /// Censuses every ended run of the experiment in `dir` (each at its last level played unless
-/// `req.level` says otherwise). `progress` is called after each run.
+/// `req.level` says otherwise); a run that cannot be censused (it plays no Fight, or its
+/// folder is incomplete) is listed with the reason and left out. `progress` is called once
+/// per run.
 pub fn census_experiment(
     dir: &Path,
     req: Request,
@@ -334,19 +336,18 @@ pub fn census_experiment(
         let mut skipped = Vec::new();
         for rel in &c.runs {
             let run_dir = dir.join(rel);
-            let ended = run_dir.join(crate::run::SUMMARY_FILE).exists();
-            let fights = ended
-                && RunConfig::load(&run_dir.join(crate::run::CONFIG_FILE))
-                    .is_ok_and(|cfg| cfg.tasks.contains(&Task::Fight));
-            if !fights {
-                skipped.push(rel.clone());
-                progress();
+            progress();
+            if !run_dir.join(crate::run::SUMMARY_FILE).exists() {
+                skipped.push((rel.clone(), "has not ended".to_string()));
                 continue;
             }
-            let mut r = census_run(&run_dir, req, parallel, examples)?;
-            r.source = rel.clone();
-            runs.push(r);
-            progress();
+            match census_run(&run_dir, req, parallel, examples) {
+                Ok(mut r) => {
+                    r.source = rel.clone();
+                    runs.push(r);
+                }
+                Err(e) => skipped.push((rel.clone(), e.0)),
+            }
         }
         let group = |pick: &dyn Fn(&RunCensus) -> bool| -> Vec<(Behaviour, Count)> {
             let of: Vec<&RunCensus> = runs.iter().filter(|r| pick(r)).collect();
@@ -419,12 +420,40 @@ pub fn markdown_table(ec: &ExperimentCensus) -> String {
             if runs == 0 {
                 continue;
             }
-            s.push_str(&format!("| {} | {label}: {runs} |", c.name));
+            s.push_str(&format!(
+                "| {} | {label}: {runs} |",
+                crate::report::md(&c.name)
+            ));
             for (_, k) in group {
                 s.push_str(&format!(" {} |", cell(k)));
             }
             s.push('\n');
         }
+    }
+    let skipped: Vec<String> = ec
+        .conditions
+        .iter()
+        .flat_map(|c| {
+            c.skipped.iter().map(move |(r, why)| {
+                format!(
+                    "{} ({}): {}",
+                    crate::report::md(r),
+                    crate::report::md(&c.name),
+                    crate::report::md(why)
+                )
+            })
+        })
+        .collect();
+    if !skipped.is_empty() {
+        s.push_str(&format!(
+            "\nLeft out ({}):\n\n{}\n",
+            skipped.len(),
+            skipped
+                .iter()
+                .map(|x| format!("- {x}"))
+                .collect::<Vec<_>>()
+                .join("\n")
+        ));
     }
     s
 }
@@ -498,11 +527,12 @@ pub fn battle_of(dir: &Path) -> BattleConfig {
         .unwrap_or_default()
 }
 
-/// Writes each example's picture as `DIR/<behaviour>.png`; returns the files written.
+/// Writes each example's picture as `DIR/<prefix><behaviour>.png`; returns the files written.
 pub fn write_pictures(
     examples: &[Example],
     battle: &BattleConfig,
     dir: &Path,
+    prefix: &str,
 ) -> Result<Vec<std::path::PathBuf>, UserError> {
     std::fs::create_dir_all(dir)
         .map_err(|e| UserError::in_file(dir, format!("cannot create the folder: {e}")))?;
@@ -511,7 +541,7 @@ pub fn write_pictures(
         let Some(example) = examples.iter().find(|x| x.behaviour == b) else {
             continue;
         };
-        let path = dir.join(format!("{}.png", b.name()));
+        let path = dir.join(format!("{prefix}{}.png", b.name()));
         crate::figures::write_png(&BehaviourFigure { example, battle }, &path)?;
         written.push(path);
     }

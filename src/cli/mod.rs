@@ -500,7 +500,7 @@ fn behaviours(a: BehavioursArgs) -> Result<(), UserError> {
         }
     }
     if let Some(dir) = &a.pictures {
-        for p in b::write_pictures(&examples, &battle, dir)? {
+        for p in b::write_pictures(&examples, &battle, dir, "")? {
             if !a.json {
                 outln!("  {}", p.display());
             }

@@ -363,6 +363,48 @@ pub fn markdown(an: &Analysis) -> String {
     s
 }
 
+/// The behaviour census's section: the per-condition table and one picture per behaviour seen.
+pub fn behaviours_section(
+    census: &crate::behaviours::ExperimentCensus,
+    examples: &[crate::behaviours::Example],
+) -> String {
+    use crate::behaviours::{Behaviour, RUN_MIN_EPISODES};
+    let mut s = String::new();
+    let _ = writeln!(s, "\n\n## Behaviours\n");
+    let _ = writeln!(
+        s,
+        "The behaviour census (`mmevo behaviours --experiment`, definitions in `docs/behaviours.md`): \
+         each ended run's final parents play {} fresh Fight episodes at its last level played, teamed as \
+         in training, and each of its best genomes a quarter as many in all four slots; a run shows a \
+         behaviour seen in at least {RUN_MIN_EPISODES} of its episodes. A cell is the runs that show it \
+         of the runs in the row. Every episode's findings are in `behaviours.json`.\n",
+        census.episodes_per_run
+    );
+    s.push_str(&crate::behaviours::markdown_table(census));
+    s.push('\n');
+    for b in Behaviour::ALL {
+        let Some(e) = examples.iter().find(|x| x.behaviour == b) else {
+            let _ = writeln!(s, "- {}: not seen in any episode.", b.title());
+            continue;
+        };
+        let _ = writeln!(
+            s,
+            "\n### {}\n\n{} (monsters {}; the numbered rings are the moments that define it)\n\n![{}](behaviour-{}.png)",
+            b.title(),
+            md(&e.label),
+            e.sighting
+                .slots
+                .iter()
+                .map(|x| x.to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+            b.title(),
+            b.name()
+        );
+    }
+    s
+}
+
 #[cfg(test)]
 mod tests {
     #[test]

@@ -10,6 +10,7 @@ mod markdown;
 mod read;
 
 pub use figures::{BeatenFigure, ObjectivesFigure, ParetoFigure, SpeedsFigure, non_dominated};
+pub(crate) use markdown::md;
 pub use markdown::{markdown, pair_table};
 pub use read::*;
 
@@ -33,13 +34,43 @@ pub fn write_report(an: &Analysis, out: &Path) -> Result<ReportFiles, UserError>
     write_both(&SpeedsFigure(an), out, "speeds")?;
     write_both(&ObjectivesFigure(an), out, "objectives")?;
     write_both(&ParetoFigure(an), out, "pareto")?;
+    // The behaviour census plays fresh episodes of the saved final parents (the evolution
+    // itself is not re-run): its table, one picture per behaviour seen, and its JSON.
+    let mut examples = Vec::new();
+    let census = crate::behaviours::census_experiment(
+        &an.dir,
+        crate::behaviours::Request {
+            level: None,
+            episodes: crate::behaviours::DEFAULT_EPISODES,
+            seed: 0,
+        },
+        false,
+        &mut examples,
+        || {},
+    )?;
+    let battle = census
+        .conditions
+        .iter()
+        .flat_map(|c| c.runs.first())
+        .next()
+        .map(|r| crate::behaviours::battle_of(&an.dir.join(&r.source)))
+        .unwrap_or_default();
+    let pictures = crate::behaviours::write_pictures(&examples, &battle, out, "behaviour-")?;
+    let json = out.join("behaviours.json");
+    let text = serde_json::to_string_pretty(&census).expect("a census serialises") + "\n";
+    write_atomic(&json, text.as_bytes())
+        .map_err(|e| UserError::in_file(&json, format!("cannot write: {e}")))?;
     let md = out.join("report.md");
-    write_atomic(&md, markdown(an).as_bytes())
+    let mut body = markdown(an);
+    body.push_str(&markdown::behaviours_section(&census, &examples));
+    write_atomic(&md, body.as_bytes())
         .map_err(|e| UserError::in_file(&md, format!("cannot write: {e}")))?;
-    let figures = ["beaten", "speeds", "objectives", "pareto"]
+    let mut figures: Vec<PathBuf> = ["beaten", "speeds", "objectives", "pareto"]
         .iter()
         .flat_map(|n| [out.join(format!("{n}.svg")), out.join(format!("{n}.png"))])
         .collect();
+    figures.extend(pictures);
+    figures.push(json);
     Ok(ReportFiles {
         dir: out.to_path_buf(),
         markdown: md,
