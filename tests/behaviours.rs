@@ -9,6 +9,9 @@
 //! (`tanh(atanh(x)) = x`). Policies that remember (taking turns) keep their state per episode,
 //! keyed by its seed.
 
+mod common;
+
+use common::{mmevo, tmp};
 use mmevo::behaviours::{Behaviour, census};
 use mmevo::world::geometry::{angle_of, bearing, wrap};
 use mmevo::world::rules::network::{LinkDesc, ModeDesc, NetworkDesc, NodeDesc, NodeKind};
@@ -443,4 +446,127 @@ fn mode_switching_is_seen_in_a_network_that_retreats_after_hits_and_not_in_one_m
         0
     );
     assert_eq!(seen(Behaviour::ModeSwitching, Policy::Rusher, 1.0), 0);
+}
+
+/// `mmevo behaviours` on a run, an experiment and a genome: the same bytes on 1 thread or 2,
+/// every behaviour reported, the experiment's table per condition, pictures written, and bad
+/// input refused with exit code 2 and what is allowed.
+#[test]
+fn behaviours_command_censuses_runs_experiments_and_genomes() {
+    let dir = tmp("behaviours-cli");
+    std::fs::create_dir_all(&dir).unwrap();
+    let homo = dir.join("homo.ron");
+    std::fs::write(
+        &homo,
+        "(name: \"H\", seed: 2, generations: 3, population: 8, teams: homogeneous, \
+         selection: nsga2, fresh_episodes: 2, battle: (steps: 120))",
+    )
+    .unwrap();
+    let hetero = dir.join("hetero.ron");
+    std::fs::write(
+        &hetero,
+        "(name: \"E\", seed: 2, generations: 3, population: 8, teams: heterogeneous, \
+         selection: nsga2, fresh_episodes: 2, battle: (steps: 120))",
+    )
+    .unwrap();
+    let exp = dir.join("exp");
+    let (code, _, err) = mmevo(&[
+        "experiment",
+        homo.to_str().unwrap(),
+        hetero.to_str().unwrap(),
+        "--runs",
+        "2",
+        "--out",
+        exp.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let run = exp.join("homo/seed-1");
+    let run = run.to_str().unwrap();
+    let mut jsons = Vec::new();
+    for threads in ["1", "2"] {
+        let (code, text, err) = mmevo(&[
+            "behaviours",
+            "--run",
+            run,
+            "--episodes",
+            "4",
+            "--json",
+            "--threads",
+            threads,
+        ]);
+        assert_eq!(code, 0, "{err}");
+        jsons.push(text);
+    }
+    assert_eq!(jsons[0], jsons[1], "the census on 1 thread and on 2");
+    let v: serde_json::Value = serde_json::from_str(&jsons[0]).unwrap();
+    // 4 parents' episodes and, for each of the 3 best genomes, 2.
+    assert_eq!(v["episodes"].as_array().unwrap().len(), 4 + 3 * 2);
+    assert_eq!(v["seen_in"].as_array().unwrap().len(), Behaviour::ALL.len());
+    assert_eq!(v["level"], 0.0);
+    let (code, text, err) = mmevo(&["behaviours", "--run", run, "--episodes", "4"]);
+    assert_eq!(code, 0, "{err}");
+    for b in Behaviour::ALL {
+        assert!(text.contains(b.title()), "{b:?} in {text}");
+    }
+    let pictures = dir.join("pictures");
+    let (code, text, err) = mmevo(&[
+        "behaviours",
+        "--experiment",
+        exp.to_str().unwrap(),
+        "--episodes",
+        "4",
+        "--quiet",
+        "--pictures",
+        pictures.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(text.contains("| H |") && text.contains("| E |"), "{text}");
+    for line in text
+        .lines()
+        .filter(|l| l.starts_with("| H ") || l.starts_with("| E "))
+    {
+        assert_eq!(
+            line.matches('|').count(),
+            3 + Behaviour::ALL.len(),
+            "{line}"
+        );
+    }
+    for p in text.lines().filter(|l| l.trim_start().ends_with(".png")) {
+        let (w, h, _) = common::png_pixels(std::path::Path::new(p.trim()));
+        assert!(w > 100 && h > 100);
+    }
+    let genome = exp.join("homo/seed-1/best_damage_dealt.ron");
+    let (code, text, err) = mmevo(&[
+        "behaviours",
+        "--genome",
+        genome.to_str().unwrap(),
+        "--episodes",
+        "2",
+        "--level",
+        "0.5",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let g: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(g["episodes"].as_array().unwrap().len(), 8);
+    assert_eq!(g["level"], 0.5);
+    for (args, says) in [
+        (vec!["behaviours", "--run", run, "--level", "1.5"], "level"),
+        (vec!["behaviours", "--run", run, "--episodes", "0"], "1"),
+        (
+            vec!["behaviours", "--run", dir.to_str().unwrap()],
+            "not a run folder",
+        ),
+        (
+            vec!["behaviours", "--experiment", dir.to_str().unwrap()],
+            "experiment.ron",
+        ),
+        (vec!["behaviours"], "required"),
+    ] {
+        let (code, _, err) = mmevo(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -692,3 +692,42 @@ fn mode_switching(st: &Steps) -> (Option<Sighting>, Vec<ModeStats>) {
     }));
     (seen, stats)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A trace that is not a whole Fight episode (Flight, no steps, a frame without its four
+    /// monsters) shows nothing, and nothing panics on it.
+    #[test]
+    fn traces_that_are_not_whole_fight_episodes_show_nothing() {
+        let cfg = BattleConfig::default();
+        let mut t = Trace {
+            task: "fight".into(),
+            level_speed: 1.0,
+            seed: 0,
+            steps_run: 0,
+            end: String::new(),
+            frames: Vec::new(),
+            objectives: Default::default(),
+        };
+        assert_eq!(census(&t, &cfg), EpisodeCensus::default());
+        let frame = mmevo_systems::Frame {
+            t: 0,
+            opponent: mmevo_systems::OpponentFrame {
+                x: 0.0,
+                y: 0.0,
+                heading: 0.0,
+                hp: 50,
+                knockback: 0,
+                swing_phase: 0,
+            },
+            monsters: Vec::new(),
+            events: Vec::new(),
+        };
+        t.frames = vec![frame.clone(), frame];
+        assert_eq!(census(&t, &cfg), EpisodeCensus::default());
+        t.task = "flight".into();
+        assert_eq!(census(&t, &cfg), EpisodeCensus::default());
+    }
+}
