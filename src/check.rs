@@ -39,31 +39,7 @@ pub fn check_source(
             (cfg, vec![g], None, goals, 1.0, req.seed, 0)
         }
         Source::Run(dir) => {
-            let cfg_path = dir.join(crate::run::CONFIG_FILE);
-            if !cfg_path.exists() {
-                return Err(UserError(format!(
-                    "{}: not a run folder (it has no {}); give the --out folder of a run",
-                    dir.display(),
-                    crate::run::CONFIG_FILE
-                )));
-            }
-            let cfg = RunConfig::load(&cfg_path)?;
-            if !dir.join(crate::run::CHECKPOINT_FILE).exists() {
-                return Err(UserError(format!(
-                    "{}: holds no {} yet (the run has not recorded its first generation), so \
-                     it has no parents to check",
-                    dir.display(),
-                    crate::run::CHECKPOINT_FILE
-                )));
-            }
-            let cp = crate::run::read_checkpoint(dir)?;
-            let st = cp.state;
-            st.check(&cfg).map_err(|(field, what)| {
-                UserError(format!(
-                    "{}: {field}: {what}",
-                    dir.join(crate::run::CHECKPOINT_FILE).display()
-                ))
-            })?;
+            let (cfg, st) = crate::run::read_run_state(dir, "check")?;
             let genomes: Vec<Genome> = st.parents.iter().map(|p| p.genome.clone()).collect();
             let recorded: Vec<Vec<f64>> = st.parents.iter().map(|p| p.scores.clone()).collect();
             let speed = st.level_speed(&cfg);

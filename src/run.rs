@@ -922,6 +922,35 @@ fn drive(
     })
 }
 
+/// A run folder's configuration and its last recorded state (its final parents once it has
+/// finished), checked against each other; `what` says what the parents are wanted for, in the
+/// error when the run has recorded no generation yet.
+pub fn read_run_state(dir: &Path, what: &str) -> Result<(RunConfig, RunState), UserError> {
+    let cfg_path = dir.join(CONFIG_FILE);
+    if !cfg_path.exists() {
+        return Err(UserError(format!(
+            "{}: not a run folder (it has no {CONFIG_FILE}); give the --out folder of a run",
+            dir.display()
+        )));
+    }
+    let cfg = RunConfig::load(&cfg_path)?;
+    if !dir.join(CHECKPOINT_FILE).exists() {
+        return Err(UserError(format!(
+            "{}: holds no {CHECKPOINT_FILE} yet (the run has not recorded its first generation), \
+             so it has no parents to {what}",
+            dir.display()
+        )));
+    }
+    let st = read_checkpoint(dir)?.state;
+    st.check(&cfg).map_err(|(field, problem)| {
+        UserError(format!(
+            "{}: {field}: {problem}",
+            dir.join(CHECKPOINT_FILE).display()
+        ))
+    })?;
+    Ok((cfg, st))
+}
+
 /// The fresh check of a finished run's final parents: `cfg.fresh_episodes` fresh evaluations
 /// each at the last level played, teamed as in training.
 pub fn final_fresh_check(

@@ -84,36 +84,13 @@ struct Played {
 }
 
 fn load_run(dir: &Path, level: Option<f32>) -> Result<Played, UserError> {
-    let cfg_path = dir.join(crate::run::CONFIG_FILE);
-    if !cfg_path.exists() {
-        return Err(UserError(format!(
-            "{}: not a run folder (it has no {}); give the --out folder of a run",
-            dir.display(),
-            crate::run::CONFIG_FILE
-        )));
-    }
-    let cfg = RunConfig::load(&cfg_path)?;
+    let (cfg, st) = crate::run::read_run_state(dir, "census")?;
     if !cfg.tasks.contains(&Task::Fight) {
         return Err(UserError(format!(
             "{}: the run plays no Fight task; the census looks for behaviours against the fighter",
             dir.display()
         )));
     }
-    if !dir.join(crate::run::CHECKPOINT_FILE).exists() {
-        return Err(UserError(format!(
-            "{}: holds no {} yet (the run has not recorded its first generation), so it has no \
-             parents to census",
-            dir.display(),
-            crate::run::CHECKPOINT_FILE
-        )));
-    }
-    let st = crate::run::read_checkpoint(dir)?.state;
-    st.check(&cfg).map_err(|(field, what)| {
-        UserError(format!(
-            "{}: {field}: {what}",
-            dir.join(crate::run::CHECKPOINT_FILE).display()
-        ))
-    })?;
     let parents: Vec<Genome> = st.parents.iter().map(|p| p.genome.clone()).collect();
     let mut bests = Vec::new();
     for name in cfg.objective_names() {

@@ -46,6 +46,23 @@ pub enum Command {
     Behaviours(BehavioursArgs),
 }
 
+/// What `evaluate` and `behaviours` share: the level their fresh episodes are played at, a
+/// genome's seed, and the threads.
+#[derive(Args, Debug)]
+pub struct FreshPlay {
+    /// The opponent's speed as a fraction of the monsters' (0 to 1) [run: its last level
+    /// played; genome: 1].
+    #[arg(long)]
+    pub level: Option<f32>,
+    /// A genome's episodes come from this seed, through a stream of the command's own (a run's
+    /// from the run's seed).
+    #[arg(long, default_value_t = 0, value_parser = seed_arg)]
+    pub seed: u64,
+    /// Worker threads (0: one per core; at most 1024). Changes no result.
+    #[arg(long, default_value_t = 0, value_parser = at_most::<1024>)]
+    pub threads: usize,
+}
+
 #[derive(Args, Debug)]
 #[command(group = clap::ArgGroup::new("source").required(true).args(["genome", "run", "experiment"]))]
 pub struct BehavioursArgs {
@@ -58,20 +75,12 @@ pub struct BehavioursArgs {
     /// An experiment's folder: every run that ended, counted per condition.
     #[arg(long, value_name = "DIR")]
     pub experiment: Option<PathBuf>,
-    /// The opponent's speed as a fraction of the monsters' (0 to 1) [run: its last level
-    /// played; genome: 1].
-    #[arg(long)]
-    pub level: Option<f32>,
+    #[command(flatten)]
+    pub play: FreshPlay,
     /// Episodes of the parents' teams per run (1 to 10,000); each best genome plays a quarter
     /// as many (at least 2); a genome plays 4 times as many.
     #[arg(long, default_value_t = crate::behaviours::DEFAULT_EPISODES, value_parser = between::<1, 10_000>)]
     pub episodes: usize,
-    /// A genome's episodes come from this seed's census stream (a run's from its own seed).
-    #[arg(long, default_value_t = 0, value_parser = seed_arg)]
-    pub seed: u64,
-    /// Worker threads (0: one per core; at most 1024). Changes no result.
-    #[arg(long, default_value_t = 0, value_parser = at_most::<1024>)]
-    pub threads: usize,
     /// Print the census as JSON.
     #[arg(long)]
     pub json: bool,
@@ -94,10 +103,8 @@ pub struct EvaluateArgs {
     /// check in its summary.json.
     #[arg(long, value_name = "DIR")]
     pub run: Option<PathBuf>,
-    /// The opponent's speed as a fraction of the monsters' (0 to 1) [run: its last level
-    /// played; genome: 1].
-    #[arg(long)]
-    pub level: Option<f32>,
+    #[command(flatten)]
+    pub play: FreshPlay,
     /// Fresh evaluations per genome (1 to 10,000) [run: its fresh_episodes; genome: 10].
     #[arg(long, value_parser = between::<1, 10_000>)]
     pub episodes: Option<usize>,
@@ -105,12 +112,6 @@ pub struct EvaluateArgs {
     /// genome: fight].
     #[arg(long)]
     pub task: Option<Task>,
-    /// A genome's episodes come from this seed's fresh stream (a run's from its own seed).
-    #[arg(long, default_value_t = 0, value_parser = seed_arg)]
-    pub seed: u64,
-    /// Worker threads (0: one per core; at most 1024). Changes no result.
-    #[arg(long, default_value_t = 0, value_parser = at_most::<1024>)]
-    pub threads: usize,
     /// Print the check as JSON (the form of summary.json's fresh_check).
     #[arg(long)]
     pub json: bool,

@@ -401,17 +401,17 @@ fn replay(a: ReplayArgs) -> Result<(), UserError> {
 }
 
 fn evaluate(a: EvaluateArgs) -> Result<(), UserError> {
-    let threads = init_threads(a.threads);
+    let threads = init_threads(a.play.threads);
     let source = match (&a.genome, &a.run) {
         (Some(g), _) => crate::check::Source::Genome(g),
         (None, Some(r)) => crate::check::Source::Run(r),
         (None, None) => unreachable!("clap requires --genome or --run"),
     };
     let req = crate::check::Request {
-        speed: a.level,
+        speed: a.play.level,
         episodes: a.episodes,
         task: a.task,
-        seed: a.seed,
+        seed: a.play.seed,
     };
     let check = crate::check::check_source(source, req, threads > 1)?;
     if a.json {
@@ -431,11 +431,11 @@ fn evaluate(a: EvaluateArgs) -> Result<(), UserError> {
 
 fn behaviours(a: BehavioursArgs) -> Result<(), UserError> {
     use crate::behaviours as b;
-    let threads = init_threads(a.threads);
+    let threads = init_threads(a.play.threads);
     let req = b::Request {
-        level: a.level,
+        level: a.play.level,
         episodes: a.episodes,
-        seed: a.seed,
+        seed: a.play.seed,
     };
     let mut examples = Vec::new();
     let battle;
