@@ -1,5 +1,6 @@
 //! One example picture per behaviour: the trajectory image of the first episode the census saw
-//! it in, with the moments that define it marked and numbered in time order.
+//! it in, cut to the steps around the moments that define it, with those moments marked and
+//! numbered in time order.
 
 use super::{Example, detect::Sighting};
 use crate::figures::Figure;
@@ -16,6 +17,9 @@ pub struct BehaviourFigure<'a> {
 
 /// At most this many moments are marked (the first ones), so the rings stay readable.
 const MAX_MARKS: usize = 12;
+/// Steps shown before the first marked moment and after the last.
+const BEFORE: u32 = 40;
+const AFTER: u32 = 20;
 
 fn marks(s: &Sighting) -> Vec<(u32, u8)> {
     let mut m = s.moments.clone();
@@ -32,18 +36,27 @@ impl Figure for BehaviourFigure<'_> {
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
         let e = self.example;
+        let marks = marks(&e.sighting);
+        // A behaviour of the whole episode (no moments) is shown whole.
+        let last = e.trace.frames.len().saturating_sub(1) as u32;
+        let (lo, hi) = match (marks.first(), marks.last()) {
+            (Some(a), Some(b)) => (a.0.saturating_sub(BEFORE), (b.0 + AFTER).min(last)),
+            _ => (0, last),
+        };
+        let mut trace = e.trace.clone();
+        trace.frames = e.trace.frames[lo as usize..=hi as usize].to_vec();
         let slots: Vec<String> = e.sighting.slots.iter().map(|s| s.to_string()).collect();
         let mut fig = TrajectoryFigure::new(
-            &e.trace,
+            &trace,
             self.battle,
             &format!(
-                "{} (monster {}), {}",
+                "{} (monster {}), steps {lo} to {hi}, {}",
                 e.behaviour.title(),
                 slots.join(", "),
                 e.label
             ),
         );
-        fig.marks = marks(&e.sighting);
+        fig.marks = marks.iter().map(|&(t, s)| (t - lo, s)).collect();
         fig.draw(root)
     }
 }

@@ -311,7 +311,7 @@ impl Figure for TrajectoryFigure<'_> {
             chart
                 .draw_series(std::iter::once(Circle::new(
                     at,
-                    2 * r_px,
+                    r_px + 6,
                     MARK.stroke_width(3),
                 )))
                 .map_err(pe)?;
