@@ -430,6 +430,21 @@ fn a_report_builds_from_a_tiny_real_experiment_and_reruns_skip_and_resume() {
         // Lines, text (anti-aliased glyphs) and fills: far more than a blank or one-colour image.
         assert!(colours > 20, "{name}.png has {colours} colours");
     }
+    // The behaviour census: its table with a row for each condition that has runs, its JSON,
+    // and a picture for every behaviour it says it saw.
+    assert!(md.contains("## Behaviours"), "{md}");
+    assert!(md.contains("| Homo Z | "), "{md}");
+    let census: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(rep.join("behaviours.json")).unwrap()).unwrap();
+    assert_eq!(census["episodes_per_run"], 20);
+    for b in mmevo::behaviours::Behaviour::ALL {
+        let picture = rep.join(format!("behaviour-{}.png", b.name()));
+        assert_eq!(
+            md.contains(&format!("](behaviour-{}.png)", b.name())),
+            picture.exists(),
+            "{b:?}"
+        );
+    }
     let _ = std::fs::remove_dir_all(&root);
 }
 
