@@ -451,17 +451,23 @@ fn baiting(st: &Steps, cfg: &BattleConfig) -> Option<Sighting> {
         let mut moments = Vec::new();
         let mut t = 0;
         while t < st.n {
-            let Some(first) = pursued_away(t, k) else {
+            if pursued_away(t, k).is_none() {
                 t += 1;
                 continue;
-            };
+            }
             let start = t;
-            let sign = first.signum();
+            // One way: the first turn that is not zero sets the way, and a turn the other way
+            // ends the run (a zero turn continues it).
+            let mut sign = 0.0;
             let mut curve = 0.0;
             while t < st.n {
                 match pursued_away(t, k) {
-                    // One way: a turn the other way ends the run (a zero turn continues it).
-                    Some(dh) if dh * sign >= 0.0 => curve += dh,
+                    Some(dh) if dh * sign >= 0.0 => {
+                        if sign == 0.0 && dh != 0.0 {
+                            sign = dh.signum();
+                        }
+                        curve += dh;
+                    }
                     _ => break,
                 }
                 t += 1;
