@@ -30,3 +30,4 @@ pub mod report;
 pub mod run;
 pub mod seeds;
 pub mod stats;
+pub mod summary;

@@ -65,3 +65,9 @@ pub fn shown_name(name: &str) -> String {
         name.to_string()
     }
 }
+
+/// Text for a Markdown table cell: its `|` escaped, line breaks (which would end the row) as
+/// spaces.
+pub fn md(text: &str) -> String {
+    text.replace('|', "\\|").replace(['\r', '\n'], " ")
+}

@@ -104,7 +104,7 @@ fn load_run(dir: &Path, level: Option<f32>) -> Result<Played, UserError> {
     }
     let summary_path = dir.join(crate::run::SUMMARY_FILE);
     let summary = if summary_path.exists() {
-        Some(crate::report::parse_summary(&summary_path, &cfg)?)
+        Some(crate::summary::parse_summary(&summary_path, &cfg)?)
     } else {
         None
     };
@@ -399,7 +399,7 @@ pub fn markdown_table(ec: &ExperimentCensus) -> String {
             }
             s.push_str(&format!(
                 "| {} | {label}: {runs} |",
-                crate::report::md(&c.name)
+                crate::out::md(&c.name)
             ));
             for (_, k) in group {
                 s.push_str(&format!(" {} |", cell(k)));
@@ -414,9 +414,9 @@ pub fn markdown_table(ec: &ExperimentCensus) -> String {
             c.skipped.iter().map(move |(r, why)| {
                 format!(
                     "{} ({}): {}",
-                    crate::report::md(r),
-                    crate::report::md(&c.name),
-                    crate::report::md(why)
+                    crate::out::md(r),
+                    crate::out::md(&c.name),
+                    crate::out::md(why)
                 )
             })
         })

@@ -2,6 +2,7 @@
 //! escaped so no name can break a row.
 
 use super::read::*;
+use crate::out::md;
 use crate::stats::{self};
 use std::fmt::Write as _;
 
@@ -21,12 +22,6 @@ pub(crate) fn fmt_p(p: f64) -> String {
     } else {
         format!("{p:.4}")
     }
-}
-
-/// Text for a Markdown table cell: its `|` escaped, line breaks (which would end the row) as
-/// spaces.
-pub(crate) fn md(text: &str) -> String {
-    text.replace('|', "\\|").replace(['\r', '\n'], " ")
 }
 
 /// Text inside a Markdown heading: line breaks (which would end the heading and start a

@@ -10,7 +10,6 @@ mod markdown;
 mod read;
 
 pub use figures::{BeatenFigure, ObjectivesFigure, ParetoFigure, SpeedsFigure, non_dominated};
-pub(crate) use markdown::md;
 pub use markdown::{markdown, pair_table};
 pub use read::*;
 

@@ -5,14 +5,15 @@ use std::f32::consts::PI;
 use std::fmt;
 
 /// The task an episode plays. Fight: the fighter with its bat; Flight: the prey; a registered
-/// task: one defined outside the engine ([`crate::base::task::TaskDef`], registered by
-/// [`crate::base::task::register`]). Written and read by name (`fight`, `flight`, or the
-/// registered task's name).
+/// task: one defined outside the engine (`base::task::TaskDef`, registered by
+/// `base::task::register`). Written and read by name (`fight`, `flight`, or the registered
+/// task's name, from [`crate::base::task_names`]); its objectives are `Task::objectives`
+/// (in `base::task`, beside the registered tasks' definitions).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Task {
     Fight,
     Flight,
-    /// The registered task of this index ([`crate::base::task::def`]).
+    /// The registered task of this index (`base::task::def`).
     Registered(u8),
 }
 
@@ -29,27 +30,7 @@ impl Task {
         match self {
             Task::Fight => "fight",
             Task::Flight => "flight",
-            Task::Registered(i) => crate::base::task::def(i).name(),
-        }
-    }
-    /// The per-trial objectives of this task, as (name, minimum, goal).
-    pub fn objectives(self, cfg: &BattleConfig) -> Vec<ObjectiveSpec> {
-        match self {
-            Task::Fight => vec![
-                ObjectiveSpec::new("damage_dealt", 0.0, cfg.goals.damage_dealt),
-                ObjectiveSpec::new(
-                    "damage_received",
-                    -(cfg.health as f32),
-                    cfg.goals.damage_received,
-                ),
-                ObjectiveSpec::new("time_alive", 0.0, cfg.goals.time_alive),
-            ],
-            Task::Flight => vec![ObjectiveSpec::new(
-                "flight_damage_dealt",
-                0.0,
-                cfg.goals.flight_damage_dealt,
-            )],
-            Task::Registered(i) => crate::base::task::def(i).objectives(cfg),
+            Task::Registered(i) => crate::base::task_names::name(i),
         }
     }
 }
@@ -60,13 +41,15 @@ impl std::str::FromStr for Task {
         match s {
             "fight" => Ok(Task::Fight),
             "flight" => Ok(Task::Flight),
-            other => crate::base::task::find(other).ok_or_else(|| {
-                let names: Vec<String> = crate::base::task::names()
-                    .iter()
-                    .map(|n| format!("`{n}`"))
-                    .collect();
-                format!("unknown task `{other}`: expected {}", names.join(" or "))
-            }),
+            other => crate::base::task_names::find(other)
+                .map(Task::Registered)
+                .ok_or_else(|| {
+                    let names: Vec<String> = crate::base::task_names::all()
+                        .iter()
+                        .map(|n| format!("`{n}`"))
+                        .collect();
+                    format!("unknown task `{other}`: expected {}", names.join(" or "))
+                }),
         }
     }
 }

@@ -14,6 +14,7 @@ pub mod order;
 pub mod resources;
 pub mod table;
 pub mod task;
+pub mod task_names;
 pub mod trace;
 
 /// Inputs per monster that the Battle sensors write. Sensors registered beyond them

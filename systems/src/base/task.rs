@@ -39,8 +39,32 @@ pub trait TaskDef: Send + Sync + 'static {
     fn scores(&self, out: &EpisodeOutcome) -> Vec<f32>;
 }
 
-/// Every registered task, by [`Task::Registered`] index.
+/// Every registered task, by [`Task::Registered`] index (its name is at the same index in
+/// [`crate::base::task_names`]).
 static TASKS: RwLock<Vec<&'static dyn TaskDef>> = RwLock::new(Vec::new());
+
+impl Task {
+    /// The per-trial objectives of this task, as (name, minimum, goal).
+    pub fn objectives(self, cfg: &BattleConfig) -> Vec<ObjectiveSpec> {
+        match self {
+            Task::Fight => vec![
+                ObjectiveSpec::new("damage_dealt", 0.0, cfg.goals.damage_dealt),
+                ObjectiveSpec::new(
+                    "damage_received",
+                    -(cfg.health as f32),
+                    cfg.goals.damage_received,
+                ),
+                ObjectiveSpec::new("time_alive", 0.0, cfg.goals.time_alive),
+            ],
+            Task::Flight => vec![ObjectiveSpec::new(
+                "flight_damage_dealt",
+                0.0,
+                cfg.goals.flight_damage_dealt,
+            )],
+            Task::Registered(i) => def(i).objectives(cfg),
+        }
+    }
+}
 
 /// Registers a task (once per process, before it is played or named in a configuration) and
 /// returns its [`Task`]. Registering a task of the same name again returns the same value.
@@ -60,7 +84,9 @@ pub fn register(def: &'static dyn TaskDef) -> Task {
     }
     assert!(tasks.len() < 200, "too many registered tasks");
     tasks.push(def);
-    Task::Registered((tasks.len() - 1) as u8)
+    let i = crate::base::task_names::push(name);
+    debug_assert_eq!(i as usize, tasks.len() - 1);
+    Task::Registered(i)
 }
 
 /// The definition of registered task `i`.
@@ -77,17 +103,10 @@ pub fn def(i: u8) -> &'static dyn TaskDef {
 
 /// The registered task of this name, if any.
 pub fn find(name: &str) -> Option<Task> {
-    let tasks = TASKS.read().unwrap_or_else(|e| e.into_inner());
-    tasks
-        .iter()
-        .position(|t| t.name() == name)
-        .map(|i| Task::Registered(i as u8))
+    crate::base::task_names::find(name).map(Task::Registered)
 }
 
 /// The names of every task, built-in and registered, for messages.
 pub fn names() -> Vec<&'static str> {
-    let tasks = TASKS.read().unwrap_or_else(|e| e.into_inner());
-    let mut v = vec!["fight", "flight"];
-    v.extend(tasks.iter().map(|t| t.name()));
-    v
+    crate::base::task_names::all()
 }

@@ -2,7 +2,6 @@
 //! brains and task marker, and the world's resources.
 
 use super::Batch;
-use super::cut::MIN_PARALLEL_EPISODES;
 use super::schedule::{FusedStep, StepPlan, fused_step};
 use super::traces::blank_traces;
 use crate::base::N_INPUTS;
@@ -22,6 +21,9 @@ use glam::Vec2;
 use rand::SeedableRng;
 use std::sync::Arc;
 use std::time::Instant;
+
+/// Fewest episodes for which a world steps in parallel.
+pub const MIN_PARALLEL_EPISODES: usize = 512;
 
 /// Checks a batch: the configuration, every episode's level speed and networks.
 pub(super) fn validate(

@@ -9,9 +9,6 @@ use crate::rules::network::CompiledNetwork;
 use std::sync::Arc;
 use std::time::Instant;
 
-/// Fewest episodes for which a world steps in parallel.
-pub const MIN_PARALLEL_EPISODES: usize = 512;
-
 /// Most episodes one world holds in [`run_batch`]. A step streams every component and table
 /// row of the world through the cache, stage after stage, so a world whose data stays in the
 /// core's cache between stages steps fastest; but each world-step also pays a fixed cost (a

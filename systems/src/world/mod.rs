@@ -10,9 +10,10 @@ mod cut;
 mod schedule;
 mod traces;
 
+pub use build::MIN_PARALLEL_EPISODES;
 pub use cut::{
-    MAX_WORLD_EPISODES, MIN_PARALLEL_EPISODES, align_cuts, batch_threads, run_batch,
-    run_batch_in_worlds, run_batch_on, world_sizes,
+    MAX_WORLD_EPISODES, align_cuts, batch_threads, run_batch, run_batch_in_worlds, run_batch_on,
+    world_sizes,
 };
 
 use crate::base::components::*;
