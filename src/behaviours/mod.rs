@@ -122,15 +122,18 @@ fn load_run(dir: &Path, level: Option<f32>) -> Result<Played, UserError> {
     })
 }
 
-/// Censuses a run folder's final parents and best genomes.
+/// Censuses a run folder's final parents and best genomes; `label` names the run in the census
+/// and its pictures (an experiment's runs by their folders relative to it, so that the census
+/// is the same wherever the experiment lies).
 pub fn census_run(
     dir: &Path,
+    label: &str,
     req: Request,
     parallel: bool,
     examples: &mut Vec<Example>,
 ) -> Result<RunCensus, UserError> {
     let p = load_run(dir, req.level)?;
-    play(p, &dir.display().to_string(), req, parallel, examples)
+    play(p, label, req, parallel, examples)
 }
 
 /// Censuses one genome in all four slots.
@@ -318,12 +321,13 @@ pub fn census_experiment(
                 skipped.push((rel.clone(), "has not ended".to_string()));
                 continue;
             }
-            match census_run(&run_dir, req, parallel, examples) {
-                Ok(mut r) => {
-                    r.source = rel.clone();
-                    runs.push(r);
-                }
-                Err(e) => skipped.push((rel.clone(), e.0)),
+            match census_run(&run_dir, rel, req, parallel, examples) {
+                Ok(r) => runs.push(r),
+                // Named by `rel` too, so the census reads the same wherever the experiment is.
+                Err(e) => skipped.push((
+                    rel.clone(),
+                    e.0.replace(&run_dir.display().to_string(), rel),
+                )),
             }
         }
         let group = |pick: &dyn Fn(&RunCensus) -> bool| -> Vec<(Behaviour, Count)> {

@@ -486,7 +486,13 @@ fn behaviours(a: BehavioursArgs) -> Result<(), UserError> {
             }
             (None, Some(dir)) => {
                 battle = b::battle_of(dir);
-                b::census_run(dir, req, threads > 1, &mut examples)?
+                b::census_run(
+                    dir,
+                    &dir.display().to_string(),
+                    req,
+                    threads > 1,
+                    &mut examples,
+                )?
             }
             (None, None) => unreachable!("clap requires --genome, --run or --experiment"),
         };
