@@ -67,6 +67,8 @@ pub struct RunCensus {
 #[derive(Clone, Debug)]
 pub struct Example {
     pub behaviour: Behaviour,
+    /// The task configuration its episode was played with (the picture's geometry).
+    pub battle: BattleConfig,
     pub label: String,
     pub trace: Trace,
     pub sighting: Sighting,
@@ -236,6 +238,7 @@ fn play(
             if !examples.iter().any(|x| x.behaviour == *b) {
                 examples.push(Example {
                     behaviour: *b,
+                    battle: p.cfg.battle.clone(),
                     label: format!("{source}: {played}"),
                     trace: trace.clone(),
                     sighting: s.clone(),
@@ -501,17 +504,9 @@ pub fn run_text(r: &RunCensus) -> String {
     s
 }
 
-/// The configuration the pictures are drawn with.
-pub fn battle_of(dir: &Path) -> BattleConfig {
-    RunConfig::load(&dir.join(crate::run::CONFIG_FILE))
-        .map(|c| c.battle)
-        .unwrap_or_default()
-}
-
 /// Writes each example's picture as `DIR/<prefix><behaviour>.png`; returns the files written.
 pub fn write_pictures(
     examples: &[Example],
-    battle: &BattleConfig,
     dir: &Path,
     prefix: &str,
 ) -> Result<Vec<std::path::PathBuf>, UserError> {
@@ -523,7 +518,7 @@ pub fn write_pictures(
             continue;
         };
         let path = dir.join(format!("{prefix}{}.png", b.name()));
-        crate::figures::write_png(&BehaviourFigure { example, battle }, &path)?;
+        crate::figures::write_png(&BehaviourFigure { example }, &path)?;
         written.push(path);
     }
     Ok(written)

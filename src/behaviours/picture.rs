@@ -5,14 +5,12 @@
 use super::{Example, detect::Sighting};
 use crate::figures::Figure;
 use crate::replay::TrajectoryFigure;
-use mmevo_systems::BattleConfig;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
 /// A behaviour's example: the trajectory of its episode with its moments marked.
 pub struct BehaviourFigure<'a> {
     pub example: &'a Example,
-    pub battle: &'a BattleConfig,
 }
 
 /// At most this many moments are marked (the first ones), so the rings stay readable.
@@ -48,7 +46,7 @@ impl Figure for BehaviourFigure<'_> {
         let slots: Vec<String> = e.sighting.slots.iter().map(|s| s.to_string()).collect();
         let mut fig = TrajectoryFigure::new(
             &trace,
-            self.battle,
+            &e.battle,
             &format!(
                 "{} (monster {}), steps {lo} to {hi}, {}",
                 e.behaviour.title(),

@@ -438,7 +438,6 @@ fn behaviours(a: BehavioursArgs) -> Result<(), UserError> {
         seed: a.play.seed,
     };
     let mut examples = Vec::new();
-    let battle;
     if let Some(dir) = &a.experiment {
         let total = b::experiment_runs(dir)?;
         let pb = if a.quiet || a.json {
@@ -456,13 +455,6 @@ fn behaviours(a: BehavioursArgs) -> Result<(), UserError> {
         };
         let census = b::census_experiment(dir, req, threads > 1, &mut examples, || pb.inc(1))?;
         pb.finish_and_clear();
-        battle = census
-            .conditions
-            .iter()
-            .flat_map(|c| c.runs.first())
-            .next()
-            .map(|r| b::battle_of(&dir.join(&r.source)))
-            .unwrap_or_default();
         if a.json {
             outln!(
                 "{}",
@@ -480,20 +472,14 @@ fn behaviours(a: BehavioursArgs) -> Result<(), UserError> {
         }
     } else {
         let r = match (&a.genome, &a.run) {
-            (Some(g), _) => {
-                battle = mmevo_systems::BattleConfig::default();
-                b::census_genome(g, req, threads > 1, &mut examples)?
-            }
-            (None, Some(dir)) => {
-                battle = b::battle_of(dir);
-                b::census_run(
-                    dir,
-                    &dir.display().to_string(),
-                    req,
-                    threads > 1,
-                    &mut examples,
-                )?
-            }
+            (Some(g), _) => b::census_genome(g, req, threads > 1, &mut examples)?,
+            (None, Some(dir)) => b::census_run(
+                dir,
+                &dir.display().to_string(),
+                req,
+                threads > 1,
+                &mut examples,
+            )?,
             (None, None) => unreachable!("clap requires --genome, --run or --experiment"),
         };
         if a.json {
@@ -506,7 +492,7 @@ fn behaviours(a: BehavioursArgs) -> Result<(), UserError> {
         }
     }
     if let Some(dir) = &a.pictures {
-        for p in b::write_pictures(&examples, &battle, dir, "")? {
+        for p in b::write_pictures(&examples, dir, "")? {
             if !a.json {
                 outln!("  {}", p.display());
             }

@@ -47,14 +47,7 @@ pub fn write_report(an: &Analysis, out: &Path) -> Result<ReportFiles, UserError>
         &mut examples,
         || {},
     )?;
-    let battle = census
-        .conditions
-        .iter()
-        .flat_map(|c| c.runs.first())
-        .next()
-        .map(|r| crate::behaviours::battle_of(&an.dir.join(&r.source)))
-        .unwrap_or_default();
-    let pictures = crate::behaviours::write_pictures(&examples, &battle, out, "behaviour-")?;
+    let pictures = crate::behaviours::write_pictures(&examples, out, "behaviour-")?;
     let json = out.join("behaviours.json");
     let text = serde_json::to_string_pretty(&census).expect("a census serialises") + "\n";
     write_atomic(&json, text.as_bytes())
