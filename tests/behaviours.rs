@@ -36,6 +36,8 @@ enum Policy {
     Arc,
     /// Straight ahead at full thrust, whatever happens.
     Straight,
+    /// The constant arc of `Arc`, turning the other way after each bat hit it takes.
+    ArcFlip,
     /// The monster the fighter pursues backs away keeping the fighter 25 degrees to its left (so
     /// the line between them turns and its path curves); the others close on the fighter.
     Bait,
@@ -45,6 +47,12 @@ enum Policy {
     LeftSwiper,
     /// The same on the fighter's right front, where its swing starts.
     RightSwiper,
+    /// The swipers' aim and timing, three hits on the left edge, then three on the right, and so
+    /// on: chains of three on the left, but no side kept.
+    Weaver,
+    /// The swipers' timing aimed at the fighter's centre: head-on hits, as often left of its
+    /// heading as right.
+    HeadOn,
     /// One attacker at a time closes on the fighter while the others hold a ring out of its
     /// reach; after each hit the next monster counter-clockwise around the fighter attacks.
     TurnsCcw,
@@ -52,16 +60,19 @@ enum Policy {
     TurnsCw,
 }
 
-const POLICIES: [Policy; 11] = [
+const POLICIES: [Policy; 14] = [
     Policy::Coward,
     Policy::Rusher,
     Policy::Creeper,
     Policy::Arc,
     Policy::Straight,
+    Policy::ArcFlip,
     Policy::Bait,
     Policy::StraightBait,
     Policy::LeftSwiper,
     Policy::RightSwiper,
+    Policy::Weaver,
+    Policy::HeadOn,
     Policy::TurnsCcw,
     Policy::TurnsCw,
 ];
@@ -147,6 +158,10 @@ fn act(p: Policy, c: &SenseContext) -> (f32, f32) {
         Policy::Creeper => (steer(cfg, to_fighter), 0.4),
         Policy::Arc => (0.3, 1.0),
         Policy::Straight => (0.0, 1.0),
+        Policy::ArcFlip => {
+            let hits_taken = c.row.damage_taken[c.slot] / cfg.damage;
+            (if hits_taken % 2 == 0 { 0.3 } else { -0.3 }, 1.0)
+        }
         Policy::Bait | Policy::StraightBait => {
             if fighter_target(c) == Some(c.slot) {
                 let offset = if p == Policy::Bait {
@@ -159,13 +174,21 @@ fn act(p: Policy, c: &SenseContext) -> (f32, f32) {
                 (steer(cfg, to_fighter), 1.0)
             }
         }
-        Policy::LeftSwiper | Policy::RightSwiper => {
-            // Aims at the edge of the fighter on its left (right).
-            let side = if p == Policy::LeftSwiper { 1.0 } else { -1.0 };
+        Policy::LeftSwiper | Policy::RightSwiper | Policy::Weaver => {
+            // Aims at the edge of the fighter on its left (right); the weaver's hits so far are
+            // the team's (its teammates never hit).
+            let hits = c.row.damage_dealt / cfg.damage;
+            let left = match p {
+                Policy::LeftSwiper => true,
+                Policy::RightSwiper => false,
+                _ => (hits / 3) % 2 == 0,
+            };
+            let side = if left { 1.0 } else { -1.0 };
             let a = o.heading + side * PI / 2.0;
             let spot = o.pos + Vec2::new(a.cos(), a.sin()) * cfg.radius;
             (steer(cfg, bearing(me.pos, me.heading, spot)), timed(c, d))
         }
+        Policy::HeadOn => (steer(cfg, to_fighter), timed(c, d)),
         Policy::TurnsCcw | Policy::TurnsCw => {
             if attacker(c, p == Policy::TurnsCcw) == c.slot {
                 (steer(cfg, to_fighter), timed(c, d))
@@ -381,10 +404,13 @@ fn baiting_is_seen_when_a_curving_bait_draws_the_fighter_and_not_otherwise() {
     assert!(bait >= 8, "baiting seen in {bait} of {EPISODES}");
     assert_eq!(seen(Behaviour::Baiting, Policy::StraightBait, 0.8), 0);
     assert_eq!(seen(Behaviour::Baiting, Policy::Rusher, 0.8), 0);
+    // The curving bait with teammates that never hit: no hit from behind, no baiting.
+    let alone = [policy_network(Policy::Bait), policy_network(Policy::Coward)];
+    assert_eq!(seen_in(Behaviour::Baiting, &alone, [0, 1, 1, 1], 0.8), 0);
 }
 
 #[test]
-fn side_swipe_is_seen_in_hits_on_the_left_front_and_not_on_the_right() {
+fn side_swipe_is_seen_in_hits_on_the_left_front_and_not_on_the_right_head_on_or_weaving() {
     script_at();
     // One swiper; the others keep out of its way.
     let team = |p: Policy| [policy_network(p), policy_network(Policy::Coward)];
@@ -404,6 +430,18 @@ fn side_swipe_is_seen_in_hits_on_the_left_front_and_not_on_the_right() {
         0.8,
     );
     assert_eq!(right, 0);
+    // Head-on hits at the fighter's centre fall on its heading line, either side by rounding;
+    // at this level they make chains of three "left" hits in half the episodes, were the
+    // offset not required.
+    let head_on = team(Policy::HeadOn);
+    assert_eq!(
+        seen_in(Behaviour::SideSwipe, &head_on, [0, 1, 1, 1], 0.8),
+        0
+    );
+    // Three hits on the left edge, three on the right: at full speed it makes chains of three
+    // on the left in 4 of the 10 episodes, but it keeps no side.
+    let weaver = team(Policy::Weaver);
+    assert_eq!(seen_in(Behaviour::SideSwipe, &weaver, [0, 1, 1, 1], 1.0), 0);
 }
 
 #[test]
@@ -416,11 +454,14 @@ fn taking_turns_is_seen_when_attackers_hand_over_counter_clockwise_and_not_clock
 }
 
 #[test]
-fn fixed_curved_path_is_seen_in_a_constant_arc_and_not_in_lines_or_steering() {
+fn fixed_curved_path_is_seen_in_a_constant_arc_and_not_in_lines_steering_or_reacting_to_hits() {
     script_at();
     assert_eq!(seen(Behaviour::FixedCurvedPath, Policy::Arc, 1.0), 10);
     assert_eq!(seen(Behaviour::FixedCurvedPath, Policy::Straight, 1.0), 0);
     assert_eq!(seen(Behaviour::FixedCurvedPath, Policy::Rusher, 1.0), 0);
+    // The same arc, turning the other way after each bat hit: steady in most of its steps,
+    // but it reacts to being hit.
+    assert_eq!(seen(Behaviour::FixedCurvedPath, Policy::ArcFlip, 1.0), 0);
 }
 
 #[test]

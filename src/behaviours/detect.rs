@@ -67,6 +67,9 @@ pub const COWARD_AWAY_SHARE: f64 = 0.95;
 pub const RUSH_MIN_CLOSING: f64 = 15.0;
 /// Aggressive rushing: an approach turns at most this much in all (straight in).
 pub const RUSH_MAX_TURN: f64 = FRAC_PI_4;
+/// Aggressive rushing: each step of an approach moves the monster within this of the direction
+/// to the fighter (it closes in itself; a retreat the fighter runs down is no rush).
+pub const RUSH_AIM_CONE: f64 = FRAC_PI_4;
 /// Aggressive rushing: an approach's mean speed, as a share of the monsters' top speed.
 pub const RUSH_MIN_SPEED_SHARE: f64 = 0.75;
 /// Aggressive rushing: the straight approaches a rushing monster makes in an episode.
@@ -85,6 +88,14 @@ pub const BAIT_PURSUIT_CONE: f64 = FRAC_PI_4;
 pub const BAIT_FOLLOW_STEPS: u32 = 20;
 /// Side-swipe: the contact hits of one chain.
 pub const SWIPE_MIN_HITS: usize = 3;
+/// Side-swipe: how far left of the fighter's heading line a hit's monster centre lies at least
+/// (`d sin b`). A monster aimed at the fighter's centre meets it on that line to within the
+/// rounding of single-precision positions (about 1e-5 at the arena's scale), on either side;
+/// this is a thousand times that.
+pub const SWIPE_MIN_OFFSET: f64 = 0.01;
+/// Side-swipe: the share of the monster's quick hits (each within the chain gap of its hit
+/// before) in the episode that land on the left (a side it keeps, not the luck of a chain).
+pub const SWIPE_MIN_LEFT_SHARE: f64 = 0.75;
 /// Taking turns: the contact hits of one run of turns.
 pub const TURNS_MIN_HITS: usize = 3;
 /// Taking turns: the most steps between two turns.
@@ -101,6 +112,11 @@ pub const ARC_SPEED_TOL_SHARE: f64 = 0.1;
 pub const ARC_MIN_TURN_SHARE: f64 = 0.05;
 /// Fixed curved path: the median speed, over the top speed (it travels the arc).
 pub const ARC_MIN_SPEED_SHARE: f64 = 0.5;
+/// Fixed curved path: the controlled steps just before and just after a bat hit whose median
+/// turn and speed are compared (does it react to being hit?).
+pub const ARC_REACTION_STEPS: usize = 10;
+/// Fixed curved path: the fewest steps on each side of a hit for the comparison to count.
+pub const ARC_REACTION_MIN_STEPS: usize = 3;
 /// Mode switching: the share of its alive steps each of two modes must drive.
 pub const MODE_MIN_SHARE: f64 = 0.05;
 /// Mode switching: the switches a monster must make.
@@ -381,8 +397,9 @@ fn cowardly(st: &Steps, cfg: &BattleConfig) -> Option<Sighting> {
 
 /// Aggressive rushing: at least [`RUSH_MIN_APPROACHES`] straight, fast approaches into the
 /// bat's reach, and at least [`RUSH_MIN_BAT_HITS`] bat hits taken. An approach is a run of
-/// controlled steps in each of which the monster's distance to the fighter falls, from outside
-/// the reach to within it, closing at least [`RUSH_MIN_CLOSING`], turning at most
+/// controlled steps in each of which the monster's distance to the fighter falls and its own
+/// move points within [`RUSH_AIM_CONE`] of the fighter, from outside the reach to within it (or
+/// to a bat hit in the step after the run), closing at least [`RUSH_MIN_CLOSING`], turning at most
 /// [`RUSH_MAX_TURN`] in all, at a mean speed of at least [`RUSH_MIN_SPEED_SHARE`] of the top.
 fn rushing(st: &Steps, cfg: &BattleConfig) -> Option<Sighting> {
     let v = cfg.monster_speed as f64;
@@ -391,16 +408,27 @@ fn rushing(st: &Steps, cfg: &BattleConfig) -> Option<Sighting> {
         if hits < RUSH_MIN_BAT_HITS {
             return None;
         }
+        // The monster closes in itself in step `t`: the distance falls and its own move points
+        // within RUSH_AIM_CONE of the fighter.
+        let closing = |t: usize| {
+            if !st.controlled(t, k) || st.dist(t + 1, k) >= st.dist(t, k) {
+                return false;
+            }
+            let (m0, m1) = (&st.m[t][k], &st.m[t + 1][k]);
+            let (mx, my) = (m1.x - m0.x, m1.y - m0.y);
+            let (fx, fy) = (st.ox[t] - m0.x, st.oy[t] - m0.y);
+            mx * fx + my * fy >= RUSH_AIM_CONE.cos() * mx.hypot(my) * fx.hypot(fy)
+        };
         let mut arrivals = Vec::new();
         let mut t = 0;
         while t < st.n {
-            if !(st.controlled(t, k) && st.dist(t + 1, k) < st.dist(t, k)) {
+            if !closing(t) {
                 t += 1;
                 continue;
             }
             let start = t;
             let (mut turn, mut path) = (0.0, 0.0);
-            while t < st.n && st.controlled(t, k) && st.dist(t + 1, k) < st.dist(t, k) {
+            while t < st.n && closing(t) {
                 let (dh, ds) = st.motion(t, k);
                 turn += dh.abs();
                 path += ds;
@@ -408,8 +436,11 @@ fn rushing(st: &Steps, cfg: &BattleConfig) -> Option<Sighting> {
             }
             let (d0, d1) = (st.dist(start, k), st.dist(t, k));
             let steps = (t - start) as f64;
+            // A bat hit in the step that ends the run is an arrival: the monster moved into the
+            // reach in it and was hit there, before the next start of a step could show it.
+            let batted = t < st.n && st.m[t][k].bat_hit;
             if d0 > reach(cfg)
-                && d1 <= reach(cfg)
+                && (d1 <= reach(cfg) || batted)
                 && d0 - d1 >= RUSH_MIN_CLOSING
                 && turn <= RUSH_MAX_TURN
                 && path / steps >= RUSH_MIN_SPEED_SHARE * v
@@ -475,7 +506,8 @@ fn baiting(st: &Steps, cfg: &BattleConfig) -> Option<Sighting> {
             if t - start < BAIT_MIN_STEPS || curve.abs() < BAIT_MIN_CURVE {
                 continue;
             }
-            let until = t as u32 + BAIT_FOLLOW_STEPS;
+            // `t - 1` is the run's last step.
+            let until = (t - 1) as u32 + BAIT_FOLLOW_STEPS;
             let behind = contacts.iter().find(|&&(h, j)| {
                 j != k
                     && h >= start
@@ -493,22 +525,35 @@ fn baiting(st: &Steps, cfg: &BattleConfig) -> Option<Sighting> {
 
 /// Side-swipe: a chain of at least [`SWIPE_MIN_HITS`] contact hits by one monster, each from
 /// the fighter's left front (bearing from its heading in (0, pi/2] at the start of the hitting
-/// step: the fighter swings from its right, so the left is where the bat arrives last), each
-/// within `knockback_steps + swing_phases` steps of the one before (before the restarted swing
-/// has swept once), with no bat hit on the monster between them.
+/// step, its centre at least [`SWIPE_MIN_OFFSET`] left of the fighter's heading line: the
+/// fighter swings from its right, so the left is where the bat arrives last), each within
+/// `knockback_steps + swing_phases - 1` steps of the one before (while the restarted swing has
+/// not come round: knocked back for `knockback_steps`, it sweeps in the next
+/// `swing_phases - 1` steps), with no bat hit on the monster between them; and at least
+/// [`SWIPE_MIN_LEFT_SHARE`] of the monster's quick hits (each within that gap of its hit before)
+/// land on the left.
 fn side_swipe(st: &Steps, cfg: &BattleConfig) -> Option<Sighting> {
-    let gap = (cfg.knockback_steps + cfg.swing_phases) as usize;
+    let gap = (cfg.knockback_steps + cfg.swing_phases).saturating_sub(1) as usize;
     let contacts = st.contacts();
     per_monster((0..4).filter_map(|k| {
         let left = |t: usize| {
             let b = st.bearing_from_opponent(t, k);
-            b > 0.0 && b <= FRAC_PI_2
+            b > 0.0 && b <= FRAC_PI_2 && st.dist(t, k) * b.sin() >= SWIPE_MIN_OFFSET
         };
         let mine: Vec<usize> = contacts
             .iter()
             .filter(|&&(_, j)| j == k)
             .map(|&(t, _)| t)
             .collect();
+        let quick: Vec<usize> = mine
+            .windows(2)
+            .filter(|w| w[1] - w[0] <= gap)
+            .map(|w| w[1])
+            .collect();
+        let quick_left = quick.iter().filter(|&&t| left(t)).count();
+        if (quick_left as f64) < SWIPE_MIN_LEFT_SHARE * quick.len() as f64 {
+            return None;
+        }
         let mut moments = Vec::new();
         let mut chain: Vec<usize> = Vec::new();
         let flush = |chain: &mut Vec<usize>, moments: &mut Vec<(u32, u8)>| {
@@ -608,14 +653,15 @@ fn median(v: &mut [f64]) -> f64 {
 /// [`ARC_SPEED_TOL_SHARE`] of the top speed of their medians in [`ARC_SHARE`] of its steps,
 /// whatever happens (bat hits, the fighter's moves), with a median turn of at least
 /// [`ARC_MIN_TURN_SHARE`] of the top rate (a curve) and a median speed of at least
-/// [`ARC_MIN_SPEED_SHARE`] of the top (it travels it).
+/// [`ARC_MIN_SPEED_SHARE`] of the top (it travels it); and it does not react to being hit:
+/// around no bat hit do the median turn and speed of its [`ARC_REACTION_STEPS`] controlled
+/// steps before and after the hit (at least [`ARC_REACTION_MIN_STEPS`] each) differ by more
+/// than those tolerances.
 fn fixed_curved_path(st: &Steps, cfg: &BattleConfig) -> Option<Sighting> {
     let (w, v) = (cfg.turn_rate as f64, cfg.monster_speed as f64);
     per_monster((0..4).filter_map(|k| {
-        let steps: Vec<(f64, f64)> = (0..st.n)
-            .filter(|&t| st.controlled(t, k))
-            .map(|t| st.motion(t, k))
-            .collect();
+        let controlled: Vec<usize> = (0..st.n).filter(|&t| st.controlled(t, k)).collect();
+        let steps: Vec<(f64, f64)> = controlled.iter().map(|&t| st.motion(t, k)).collect();
         if steps.len() < ARC_MIN_STEPS {
             return None;
         }
@@ -632,7 +678,23 @@ fn fixed_curved_path(st: &Steps, cfg: &BattleConfig) -> Option<Sighting> {
                     && (ds - ms).abs() <= ARC_SPEED_TOL_SHARE * v
             })
             .count();
-        (steady as f64 >= ARC_SHARE * steps.len() as f64).then(|| (k, Vec::new()))
+        if (steady as f64) < ARC_SHARE * steps.len() as f64 {
+            return None;
+        }
+        let reacts = (0..st.n).filter(|&h| st.m[h][k].bat_hit).any(|h| {
+            let at = controlled.partition_point(|&t| t < h);
+            let before = &steps[at.saturating_sub(ARC_REACTION_STEPS)..at];
+            let after = &steps[at..(at + ARC_REACTION_STEPS).min(steps.len())];
+            if before.len() < ARC_REACTION_MIN_STEPS || after.len() < ARC_REACTION_MIN_STEPS {
+                return false;
+            }
+            let med = |s: &[(f64, f64)], f: fn(&(f64, f64)) -> f64| {
+                median(&mut s.iter().map(f).collect::<Vec<_>>())
+            };
+            (med(before, |s| s.0) - med(after, |s| s.0)).abs() > ARC_TURN_TOL_SHARE * w
+                || (med(before, |s| s.1) - med(after, |s| s.1)).abs() > ARC_SPEED_TOL_SHARE * v
+        });
+        (!reacts).then(|| (k, Vec::new()))
     }))
 }
 
@@ -735,5 +797,88 @@ mod tests {
         assert_eq!(census(&t, &cfg), EpisodeCensus::default());
         t.task = "flight".into();
         assert_eq!(census(&t, &cfg), EpisodeCensus::default());
+    }
+
+    /// A frame of the synthetic traces below: the fighter at `fx` facing +x, monster 0 at `mx`
+    /// facing it, the other monsters far off and still.
+    fn frame(t: u32, fx: f32, mx: f32, knockback: u8, events: &[&str]) -> mmevo_systems::Frame {
+        let monster =
+            |slot: u8, x: f32, y: f32, heading: f32, knockback: u8| mmevo_systems::MonsterFrame {
+                slot,
+                alive: true,
+                x,
+                y,
+                heading,
+                hp: 50,
+                knockback,
+                inputs: None,
+                outputs: None,
+                mode: None,
+            };
+        let mut monsters = vec![monster(0, mx, 0.0, PI as f32, knockback)];
+        monsters.extend((1..4).map(|s| monster(s, -1000.0, 1000.0 * s as f32, 0.0, 0)));
+        mmevo_systems::Frame {
+            t,
+            opponent: mmevo_systems::OpponentFrame {
+                x: fx,
+                y: 0.0,
+                heading: 0.0,
+                hp: 50,
+                knockback: 0,
+                swing_phase: 0,
+            },
+            monsters,
+            events: events
+                .iter()
+                .map(|k| mmevo_systems::TraceEvent {
+                    kind: k.to_string(),
+                    slot: Some(0),
+                })
+                .collect(),
+        }
+    }
+
+    /// Two approaches of monster 0 from 80 away, the fighter moving `fighter_step` and the
+    /// monster `monster_step` along +x each step; the bat hits it in the step that starts at a
+    /// distance of at most `hit_at`, and it is knocked back to 80 away.
+    fn approaches(fighter_step: f32, monster_step: f32, hit_at: f64) -> Trace {
+        let (mut fx, mut mx) = (0.0f32, 80.0f32);
+        let mut frames = Vec::new();
+        for _ in 0..2 {
+            while (mx - fx) as f64 > hit_at {
+                frames.push(frame(frames.len() as u32, fx, mx, 0, &[]));
+                fx += fighter_step;
+                mx += monster_step;
+            }
+            frames.push(frame(frames.len() as u32, fx, mx, 0, &["bat_hit"]));
+            mx = fx + 80.0;
+            for k in (1..=5).rev() {
+                frames.push(frame(frames.len() as u32, fx, mx, k, &[]));
+            }
+        }
+        frames.push(frame(frames.len() as u32, fx, mx, 0, &[]));
+        Trace {
+            task: "fight".into(),
+            level_speed: 1.0,
+            seed: 0,
+            steps_run: frames.len() as u32 - 1,
+            end: "time".into(),
+            frames,
+            objectives: Default::default(),
+        }
+    }
+
+    /// Rushing is a monster's own closing in: one that drives at the fighter and is batted is
+    /// seen, also when the bat catches it in the step it crosses into the reach; one that backs
+    /// away slower than the fighter pursues it, so the distance falls as fast, is not.
+    #[test]
+    fn aggressive_rushing_is_the_monsters_own_closing_in() {
+        let cfg = BattleConfig::default();
+        let rush = census(&approaches(0.0, -1.6, reach(&cfg)), &cfg);
+        assert!(rush.has(Behaviour::AggressiveRushing), "{rush:?}");
+        let edge = census(&approaches(0.0, -1.6, reach(&cfg) + 1.6), &cfg);
+        assert!(edge.has(Behaviour::AggressiveRushing), "{edge:?}");
+        let run_down = census(&approaches(2.0, 1.6, reach(&cfg)), &cfg);
+        assert!(!run_down.has(Behaviour::AggressiveRushing), "{run_down:?}");
     }
 }
