@@ -117,7 +117,10 @@ fn load_run(dir: &Path, level: Option<f32>) -> Result<Played, UserError> {
             generation: 0,
         },
         success: summary.as_ref().map(|s| s.success),
-        holds: summary.as_ref().map(|s| s.success_holds()),
+        // A summary without a fresh check (written before runs had one) leaves it unknown.
+        holds: summary
+            .as_ref()
+            .and_then(|s| s.fresh.as_ref().map(|_| s.success_holds())),
         cfg,
         parents,
         bests,
@@ -397,7 +400,7 @@ pub fn markdown_table(ec: &ExperimentCensus) -> String {
     for c in &ec.conditions {
         for (label, group) in [
             ("successes that hold", &c.held),
-            ("successes that do not hold", &c.unheld),
+            ("successes that do not hold (or were not checked)", &c.unheld),
             ("not successful", &c.failed),
         ] {
             let runs = group.first().map_or(0, |(_, k)| k.runs);
