@@ -583,7 +583,8 @@ fn side_swipe(st: &Steps, cfg: &BattleConfig) -> Option<Sighting> {
 /// Taking turns: at least [`TURNS_MIN_HITS`] successive contact hits in which each hit after
 /// the first is by the next living monster counter-clockwise around the fighter from the one
 /// before (by their angles about its centre when the earlier hit landed, with at least three
-/// monsters alive then), within [`TURNS_MAX_GAP`] steps of it, while every other living
+/// monsters alive then), within [`TURNS_MAX_GAP`] steps of it and with no respawn from its
+/// step to the hit (a respawn puts every monster back in its slot), while every other living
 /// monster holds back out of the bat's reach at the step of the hit.
 fn taking_turns(st: &Steps, cfg: &BattleConfig) -> Option<Sighting> {
     let contacts = st.contacts();
@@ -621,6 +622,7 @@ fn taking_turns(st: &Steps, cfg: &BattleConfig) -> Option<Sighting> {
         let continues = run.last().is_some_and(|&(t0, k0)| {
             k != k0
                 && (t - t0) as u32 <= TURNS_MAX_GAP
+                && !st.respawn[t0..t].iter().any(|&r| r)
                 && next_ccw(t0, k0) == Some(k)
                 && others_back(t, k)
         });
@@ -880,5 +882,55 @@ mod tests {
         assert!(edge.has(Behaviour::AggressiveRushing), "{edge:?}");
         let run_down = census(&approaches(2.0, 1.6, reach(&cfg)), &cfg);
         assert!(!run_down.has(Behaviour::AggressiveRushing), "{run_down:?}");
+    }
+
+    /// Three contact hits in counter-clockwise order around a standing fighter (slots 0, 1, 2
+    /// at 0, 90 and 180 degrees), each hitter closing in for its hit while the others hold back
+    /// 60 away; `respawn_at` puts a respawn between the first two hits.
+    fn turns(respawn_at: Option<u32>) -> Trace {
+        let hits = [(10u32, 0usize), (20, 1), (30, 2)];
+        let frames = (0..=40u32)
+            .map(|t| {
+                let mut f = frame(t, 0.0, 0.0, 0, &[]);
+                for (k, m) in f.monsters.iter_mut().enumerate() {
+                    let a = k as f32 * std::f32::consts::FRAC_PI_2;
+                    let d = if hits.contains(&(t, k)) { 15.0 } else { 60.0 };
+                    (m.x, m.y, m.heading) = (d * a.cos(), d * a.sin(), a + std::f32::consts::PI);
+                }
+                if let Some(&(_, k)) = hits.iter().find(|h| h.0 == t) {
+                    f.events.push(mmevo_systems::TraceEvent {
+                        kind: "contact_hit".into(),
+                        slot: Some(k as u8),
+                    });
+                }
+                if respawn_at == Some(t) {
+                    f.events.push(mmevo_systems::TraceEvent {
+                        kind: "respawn".into(),
+                        slot: None,
+                    });
+                }
+                f
+            })
+            .collect();
+        Trace {
+            task: "fight".into(),
+            level_speed: 0.0,
+            seed: 0,
+            steps_run: 40,
+            end: "time".into(),
+            frames,
+            objectives: Default::default(),
+        }
+    }
+
+    /// Turns taken counter-clockwise are seen; the same hits with a respawn between two of them
+    /// (every monster back in its slot, a new fight) are not one run of turns.
+    #[test]
+    fn taking_turns_is_not_carried_across_a_respawn() {
+        let cfg = BattleConfig::default();
+        let seen = census(&turns(None), &cfg);
+        assert!(seen.has(Behaviour::TakingTurns), "{seen:?}");
+        let split = census(&turns(Some(15)), &cfg);
+        assert!(!split.has(Behaviour::TakingTurns), "{split:?}");
     }
 }

@@ -400,7 +400,10 @@ pub fn markdown_table(ec: &ExperimentCensus) -> String {
     for c in &ec.conditions {
         for (label, group) in [
             ("successes that hold", &c.held),
-            ("successes that do not hold (or were not checked)", &c.unheld),
+            (
+                "successes that do not hold (or were not checked)",
+                &c.unheld,
+            ),
             ("not successful", &c.failed),
         ] {
             let runs = group.first().map_or(0, |(_, k)| k.runs);
