@@ -431,8 +431,8 @@ fn side_swipe_is_seen_in_hits_on_the_left_front_and_not_on_the_right_head_on_or_
     );
     assert_eq!(right, 0);
     // Head-on hits at the fighter's centre fall on its heading line, either side by rounding;
-    // at this level they make chains of three "left" hits in half the episodes, were the
-    // offset not required.
+    // at this level they would show side-swipe in 2 of the 10 episodes, were the offset not
+    // required.
     let head_on = team(Policy::HeadOn);
     assert_eq!(
         seen_in(Behaviour::SideSwipe, &head_on, [0, 1, 1, 1], 0.8),
