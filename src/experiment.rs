@@ -514,19 +514,11 @@ pub fn run_experiment(
     let running: Mutex<Vec<usize>> = Mutex::new(Vec::new());
     let done = AtomicUsize::new(total - todo.len());
 
-    let pb = if opts.progress {
-        let pb = indicatif::ProgressBar::new(total as u64);
-        pb.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:30}] runs {pos}/{len} (eta {eta}) {wide_msg}",
-            )
-            .expect("a valid template")
-            .progress_chars("=> "),
-        );
-        pb
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
+    let pb = crate::out::progress_bar(
+        total as u64,
+        "{elapsed_precise} [{bar:30}] runs {pos}/{len} (eta {eta}) {wide_msg}",
+        opts.progress,
+    );
     pb.set_position(done.load(Ordering::SeqCst) as u64);
     let workers = n_jobs.min(todo.len()).max(1);
     let run_opts = RunOptions {

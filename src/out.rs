@@ -71,3 +71,19 @@ pub fn shown_name(name: &str) -> String {
 pub fn md(text: &str) -> String {
     text.replace('|', "\\|").replace(['\r', '\n'], " ")
 }
+
+/// A progress bar of `len` steps in the commands' one style, drawn from `template` (an
+/// `indicatif` template); hidden when `show` is false (`--quiet`, or output meant for a
+/// program).
+pub fn progress_bar(len: u64, template: &str, show: bool) -> indicatif::ProgressBar {
+    if !show {
+        return indicatif::ProgressBar::hidden();
+    }
+    let pb = indicatif::ProgressBar::new(len);
+    pb.set_style(
+        indicatif::ProgressStyle::with_template(template)
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    pb
+}

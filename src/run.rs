@@ -838,16 +838,10 @@ fn record_in_background(
 }
 
 fn progress_bar(cfg: &RunConfig, st: &RunState, show: bool) -> indicatif::ProgressBar {
-    if !show {
-        return indicatif::ProgressBar::hidden();
-    }
-    let pb = indicatif::ProgressBar::new(cfg.generations as u64);
-    pb.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:30}] gen {pos}/{len} {msg}",
-        )
-        .expect("a valid template")
-        .progress_chars("=> "),
+    let pb = crate::out::progress_bar(
+        cfg.generations as u64,
+        "{elapsed_precise} [{bar:30}] gen {pos}/{len} {msg}",
+        show,
     );
     pb.set_position(st.generation as u64);
     pb

@@ -440,19 +440,11 @@ fn behaviours(a: BehavioursArgs) -> Result<(), UserError> {
     let mut examples = Vec::new();
     if let Some(dir) = &a.experiment {
         let total = b::experiment_runs(dir)?;
-        let pb = if a.quiet || a.json {
-            indicatif::ProgressBar::hidden()
-        } else {
-            let pb = indicatif::ProgressBar::new(total as u64);
-            pb.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{elapsed_precise} [{bar:30}] runs censused {pos}/{len} (eta {eta})",
-                )
-                .expect("a valid template")
-                .progress_chars("=> "),
-            );
-            pb
-        };
+        let pb = crate::out::progress_bar(
+            total as u64,
+            "{elapsed_precise} [{bar:30}] runs censused {pos}/{len} (eta {eta})",
+            !(a.quiet || a.json),
+        );
         let census = b::census_experiment(dir, req, threads > 1, &mut examples, || pb.inc(1))?;
         pb.finish_and_clear();
         if a.json {
